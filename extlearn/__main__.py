@@ -1,0 +1,5 @@
+import sys
+
+from extlearn.cli import main
+
+sys.exit(main())

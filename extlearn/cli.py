@@ -1,0 +1,239 @@
+"""The ``extlearn`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+from extlearn.errors import ExtlearnError
+
+LEARN_DIR_ENV = "EXTLEARN_LEARN_DIR"
+
+
+def _learn_dir(args) -> Path:
+    """LEARN's data folder: holds ``game_state_ckpts/`` and ``test_lang_data.pkl``."""
+    value = args.learn_dir or os.environ.get(LEARN_DIR_ENV)
+    if not value:
+        raise ExtlearnError(
+            f"--learn-dir not given: pass the folder holding LEARN's game_state_ckpts/ and "
+            f"test_lang_data.pkl (or set {LEARN_DIR_ENV})"
+        )
+    path = Path(value)
+    if not path.is_dir():
+        raise ExtlearnError(f"--learn-dir {path}: not a directory")
+    return path
+
+
+def _ckpt_dir(args) -> Path:
+    return Path(args.ckpt_dir) if args.ckpt_dir else _learn_dir(args) / "game_state_ckpts"
+
+
+def _instructions(args) -> dict[int, list[str]]:
+    from extlearn.game.tasks import load_instructions
+
+    path = Path(args.instructions) if args.instructions else _learn_dir(args) / "test_lang_data.pkl"
+    if not path.is_file():
+        raise ExtlearnError(f"{path}: no such instruction file (LEARN's test_lang_data.pkl)")
+    return load_instructions(path)
+
+
+def _solutions_dir(args) -> Path:
+    from extlearn.game.solutions import SOLUTIONS_DIR
+
+    return Path(args.solutions) if args.solutions else SOLUTIONS_DIR
+
+
+def _task_ids(values: list[str] | None) -> list[int]:
+    from extlearn.game.tasks import TASKS, get_task
+
+    return [get_task(v).id for v in values] if values else list(TASKS)
+
+
+# ---------------------------------------------------------------- tasks
+def cmd_tasks_list(args) -> int:
+    from extlearn.game.tasks import TASKS
+
+    instr = _instructions(args) if (args.instructions or args.learn_dir or os.environ.get(LEARN_DIR_ENV)) else {}
+    rows = []
+    for t in TASKS.values():
+        rows.append(
+            {
+                "task": t.id,
+                "room": t.start_room,
+                "start": list(t.start_xy),
+                "goal": t.goal_text,
+                "instruction": (instr.get(t.id) or ["-"])[0],
+            }
+        )
+    if args.json:
+        print(json.dumps(rows))
+        return 0
+    print(f"{'task':>4}  {'room':>4}  {'start':<10}  {'goal':<32}  first instruction")
+    for r in rows:
+        start = f"({r['start'][0]},{r['start'][1]})"
+        print(f"{r['task']:>4}  {r['room']:>4}  {start:<10}  {r['goal']:<32}  {r['instruction']}")
+    if not instr:
+        print(f"(pass --learn-dir or set {LEARN_DIR_ENV} to show the human instructions)")
+    return 0
+
+
+def cmd_tasks_show(args) -> int:
+    from extlearn.game.render import save_png, task_picture
+    from extlearn.game.solutions import load_solution, replay_solution, solution_path
+    from extlearn.game.tasks import get_task
+
+    task = get_task(args.task)
+    ckpt = _ckpt_dir(args)
+    goal_frame = None
+    if solution_path(task.id, _solutions_dir(args)).is_file():
+        rep = replay_solution(task, load_solution(task.id, _solutions_dir(args)), ckpt, keep_frames=True)
+        goal_frame = rep.frames[-1] if rep.success else None
+    out = save_png(task_picture(task, ckpt, goal_frame), args.out)
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_tasks_gallery(args) -> int:
+    from extlearn.game.render import gallery, save_png
+
+    out = save_png(gallery(_ckpt_dir(args)), args.out)
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_tasks_verify(args) -> int:
+    from extlearn.game.solutions import load_solution, replay_solution
+    from extlearn.game.tasks import get_task
+
+    ckpt = _ckpt_dir(args)
+    per_task = []
+    for tid in _task_ids(args.task):
+        task = get_task(tid)
+        try:
+            rep = replay_solution(task, load_solution(tid, _solutions_dir(args)), ckpt)
+            per_task.append({"task": tid, "steps": rep.steps, "success": rep.success})
+        except ExtlearnError as e:
+            if "no stored solution" not in str(e):
+                raise
+            per_task.append({"task": tid, "steps": None, "success": False, "error": str(e)})
+        if not args.json:
+            r = per_task[-1]
+            print(f"task {tid:>2}: {'solved' if r['success'] else 'NOT solved'} in {r['steps']} steps", flush=True)
+    solved = sum(r["success"] for r in per_task)
+    summary = {"tasks": len(per_task), "solved": solved, "per_task": per_task}
+    print(json.dumps(summary) if args.json else f"{solved}/{len(per_task)} tasks solved")
+    return 0 if solved == len(per_task) else 1
+
+
+def cmd_tasks_solve(args) -> int:
+    from extlearn.game.env import get_preset
+    from extlearn.game.solutions import replay_solution, save_solution, solution_path
+    from extlearn.game.solver import SolverConfig, solve
+    from extlearn.game.tasks import MAX_EPISODE_STEPS, get_task, start_ram
+
+    from tqdm import tqdm
+
+    ckpt, out_dir = _ckpt_dir(args), _solutions_dir(args)
+    preset = get_preset("learn", deterministic=True)
+    failed = []
+    for tid in _task_ids(args.task):
+        task = get_task(tid)
+        if solution_path(tid, out_dir).is_file() and not args.force:
+            print(f"task {tid:>2}: solution exists ({solution_path(tid, out_dir)}); --force to search again")
+            continue
+        cfg = SolverConfig(max_seconds=args.seconds, seed=args.seed)
+        with tqdm(total=int(args.seconds), desc=f"task {tid:>2}", unit="s", leave=False) as bar:
+
+            def progress(elapsed: float, cells: int) -> None:
+                bar.n = int(elapsed)
+                bar.set_postfix(cells=cells)
+                bar.refresh()
+
+            sol = solve(task, start_ram(task, ckpt), preset, MAX_EPISODE_STEPS, cfg, progress)
+        if sol is None:
+            print(f"task {tid:>2}: no solution within {args.seconds:.0f}s (try --seconds more or another --seed)")
+            failed.append(tid)
+            continue
+        record = sol.to_json()
+        replay = replay_solution(task, record, ckpt)
+        if not replay.success:  # never store what does not replay
+            print(f"task {tid:>2}: found a sequence that does not replay in the environment; not stored")
+            failed.append(tid)
+            continue
+        # The environment may see the goal a step before the solver's survival check accepted it.
+        record["actions"] = record["actions"][: replay.steps - record["noops"]]
+        record["steps"] = replay.steps
+        path = save_solution(record, out_dir)
+        print(f"task {tid:>2}: solved in {record['steps']} steps ({sol.searched_steps} searched, {sol.seconds:.1f}s) -> {path}")
+    return 1 if failed else 0
+
+
+# ---------------------------------------------------------------- parser
+def build_parser() -> argparse.ArgumentParser:
+    from extlearn import __version__
+
+    p = argparse.ArgumentParser(prog="extlearn", description="Language-shaped rewards for RL on Montezuma's Revenge.")
+    p.add_argument("--version", action="version", version=f"extlearn {__version__}")
+    sub = p.add_subparsers(dest="group", required=True)
+
+    tasks = sub.add_parser("tasks", help="LEARN's 15 tasks: list, show, solve, verify")
+    tsub = tasks.add_subparsers(dest="command", required=True)
+
+    def data_args(q, instructions=False):
+        q.add_argument("--learn-dir", help=f"folder with LEARN's game_state_ckpts/ and test_lang_data.pkl (env {LEARN_DIR_ENV})")
+        q.add_argument("--ckpt-dir", help="start-state folder, if not <learn-dir>/game_state_ckpts")
+        if instructions:
+            q.add_argument("--instructions", help="LEARN's test_lang_data.pkl, if not in <learn-dir>")
+
+    q = tsub.add_parser("list", help="id, room, start, goal and first human instruction of each task")
+    data_args(q, instructions=True)
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_tasks_list)
+
+    q = tsub.add_parser("show", help="a task's start frame with the goal marked (and the frame it is reached)")
+    q.add_argument("task", help="task id 1..15")
+    q.add_argument("--out", required=True, help="PNG file to write")
+    q.add_argument("--solutions", help="solution folder (default: the ones shipped with extlearn)")
+    data_args(q)
+    q.set_defaults(func=cmd_tasks_show)
+
+    q = tsub.add_parser("gallery", help="all 15 start states in one picture")
+    q.add_argument("--out", required=True, help="PNG file to write")
+    data_args(q)
+    q.set_defaults(func=cmd_tasks_gallery)
+
+    q = tsub.add_parser("verify", help="replay every stored solution in a fresh emulator")
+    q.add_argument("--task", nargs="*", help="only these task ids")
+    q.add_argument("--solutions", help="solution folder (default: the ones shipped with extlearn)")
+    q.add_argument("--json", action="store_true", help="print one JSON summary")
+    data_args(q)
+    q.set_defaults(func=cmd_tasks_verify)
+
+    q = tsub.add_parser("solve", help="search for action sequences that solve tasks")
+    q.add_argument("--task", nargs="*", help="only these task ids (default: all)")
+    q.add_argument("--seconds", type=float, default=300.0, help="search time per task (default 300)")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--force", action="store_true", help="search again where a solution is stored")
+    q.add_argument("--solutions", help="folder to write solutions to (default: extlearn's own)")
+    data_args(q)
+    q.set_defaults(func=cmd_tasks_solve)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ExtlearnError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,113 @@
+"""Gymnasium wrappers for Montezuma's Revenge, each named by what it changes.
+
+They sit on an ALE env that emulates exactly one frame per step (``frameskip=1``), so that
+later layers (language shaping) can see every emulator frame inside the skip loop.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import gymnasium as gym
+import numpy as np
+
+from extlearn.game import ram as R
+from extlearn.game.emulator import write_ram
+from extlearn.game.tasks import MAX_EPISODE_STEPS, Task
+
+FrameHook = Callable[[Any], None]  # called with the ALE interface after every emulated frame
+
+
+class FrameSkip(gym.Wrapper):
+    """Repeat each action for ``skip`` emulator frames, summing rewards.
+
+    ``skip`` is an int or an inclusive range ``(lo, hi)`` drawn uniformly per step (LEARN's
+    ``{2, 3, 4}`` is ``(2, 4)``). ``frame_hooks`` run after every emulated frame. Stops early
+    when the game ends.
+    """
+
+    def __init__(self, env: gym.Env, skip: int | tuple[int, int]):
+        super().__init__(env)
+        lo, hi = (skip, skip) if isinstance(skip, int) else skip
+        if not 1 <= lo <= hi:
+            raise ValueError(f"frame skip must be >= 1 (got {skip!r})")
+        self._lo, self._hi = int(lo), int(hi)
+        self.frame_hooks: list[FrameHook] = []
+
+    def step(self, action):
+        skip = self._lo if self._lo == self._hi else int(self.np_random.integers(self._lo, self._hi + 1))
+        ale = self.unwrapped.ale
+        total = 0.0
+        for _ in range(skip):
+            obs, reward, terminated, truncated, info = self.env.step(action)
+            total += float(reward)
+            for hook in self.frame_hooks:
+                hook(ale)
+            if terminated or truncated:
+                break
+        info["frames"] = skip
+        return obs, total, terminated, truncated, info
+
+
+class TaskEpisode(gym.Wrapper):
+    """Turn the game into one of LEARN's tasks.
+
+    Reset writes the task's start RAM, then plays ``noops`` + U{0..random_noops} NOOP steps
+    (they count towards ``max_steps``, as in LEARN). Reward is +1 when the goal is reached and
+    0 otherwise; reaching the goal ends the episode, and so does losing a life (no reward);
+    ``max_steps`` agent steps truncate it. ``info`` carries ``success``, ``game_reward`` (the
+    game's own score change) and the player's room and position.
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        task: Task,
+        start_ram: np.ndarray,
+        noops: int = 9,
+        random_noops: int = 0,
+        max_steps: int = MAX_EPISODE_STEPS,
+    ):
+        super().__init__(env)
+        if noops + random_noops >= max_steps:
+            raise ValueError("set-up NOOPs must leave room for the agent within max_steps")
+        self.task = task
+        self.start_ram = np.asarray(start_ram, dtype=np.uint8).copy()
+        self.noops, self.random_noops, self.max_steps = noops, random_noops, max_steps
+        self.steps = 0
+        self._lives = 0
+
+    def reset(self, *, seed=None, options=None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        ale = self.unwrapped.ale
+        write_ram(ale, self.start_ram)
+        n = self.noops + (int(self.np_random.integers(0, self.random_noops + 1)) if self.random_noops else 0)
+        for _ in range(n):
+            obs, *_ = self.env.step(0)
+        self.steps = n
+        self._lives = ale.lives()
+        return obs, self._info(ale, success=False, game_reward=0.0)
+
+    def step(self, action):
+        obs, game_reward, terminated, truncated, info = self.env.step(action)
+        self.steps += 1
+        ale = self.unwrapped.ale
+        lost_life = ale.lives() < self._lives
+        success = (not lost_life) and self.task.reached(ale.getRAM())
+        terminated = terminated or lost_life or success
+        truncated = (truncated or self.steps >= self.max_steps) and not terminated
+        out = self._info(ale, success=success, game_reward=float(game_reward))
+        out["lost_life"] = lost_life
+        out["frames"] = info.get("frames", 1)
+        return obs, float(success), terminated, truncated, out
+
+    def _info(self, ale, success: bool, game_reward: float) -> dict:
+        ram = ale.getRAM()
+        return {
+            "success": success,
+            "game_reward": game_reward,
+            "room": int(ram[R.ROOM]),
+            "x": int(ram[R.PLAYER_X]),
+            "y": int(ram[R.PLAYER_Y]),
+            "task_steps": self.steps,
+        }

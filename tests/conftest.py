@@ -1,0 +1,44 @@
+"""Shared fixtures: the public reference data, read from ../shared/data (or $EXTLEARN_SHARED_DATA)."""
+
+import os
+from pathlib import Path
+
+import pytest
+
+from extlearn.game.emulator import make_ale, write_ram
+from extlearn.game.tasks import get_task, start_ram
+
+SHARED = Path(os.environ.get("EXTLEARN_SHARED_DATA", Path(__file__).resolve().parents[1] / ".." / "shared" / "data"))
+
+
+@pytest.fixture(scope="session")
+def learn_dir() -> Path:
+    path = SHARED / "learn"
+    if not (path / "game_state_ckpts").is_dir():
+        pytest.fail(f"reference data not found at {path} (set EXTLEARN_SHARED_DATA to the shared/data folder)")
+    return path
+
+
+@pytest.fixture(scope="session")
+def ckpt_dir(learn_dir) -> Path:
+    return learn_dir / "game_state_ckpts"
+
+
+@pytest.fixture
+def task_ale(ckpt_dir):
+    """A raw emulator at a task's start, after the deterministic set-up (9 NOOP steps of 4 frames)."""
+
+    def make(task_id: int):
+        ale = make_ale()
+        ale.reset_game()
+        write_ram(ale, start_ram(get_task(task_id), ckpt_dir))
+        for _ in range(36):
+            ale.act(0)
+        return ale
+
+    return make
+
+
+def step(ale, action: int, n: int = 1, frames: int = 4):
+    for _ in range(n * frames):
+        ale.act(action)

@@ -1,0 +1,90 @@
+"""The command line: outputs, and one-line errors (no traceback) for bad input."""
+
+import json
+import os
+import subprocess
+import sys
+
+from PIL import Image
+
+from extlearn.cli import main
+
+
+def run_cli(*args):
+    env = {k: v for k, v in os.environ.items() if k != "EXTLEARN_LEARN_DIR"}
+    return subprocess.run([sys.executable, "-m", "extlearn", *args], capture_output=True, text=True, env=env, timeout=300)
+
+
+def assert_one_line_error(proc, *needles):
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
+    for n in needles:
+        assert n in lines[0]
+
+
+def test_verify_json_all_solved(learn_dir, capsys):
+    assert main(["tasks", "verify", "--json", "--learn-dir", str(learn_dir)]) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["tasks"] == 15 and out["solved"] == 15
+    assert [r["task"] for r in out["per_task"]] == list(range(1, 16))
+    assert all(r["success"] and 9 < r["steps"] <= 1000 for r in out["per_task"])
+
+
+def test_verify_fails_on_a_missing_solution(learn_dir, tmp_path, capsys):
+    assert main(["tasks", "verify", "--json", "--task", "4", "--solutions", str(tmp_path), "--learn-dir", str(learn_dir)]) == 1
+    out = json.loads(capsys.readouterr().out)
+    assert out["solved"] == 0 and "no stored solution" in out["per_task"][0]["error"]
+
+
+def test_list_shows_instructions(learn_dir, capsys):
+    assert main(["tasks", "list", "--json", "--learn-dir", str(learn_dir)]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert len(rows) == 15 and rows[3]["instruction"] == "climb down the ladder" and rows[3]["room"] == 4
+
+
+def test_show_and_gallery_write_pngs(learn_dir, tmp_path):
+    assert main(["tasks", "show", "13", "--out", str(tmp_path / "t13.png"), "--learn-dir", str(learn_dir)]) == 0
+    assert main(["tasks", "gallery", "--out", str(tmp_path / "g.png"), "--learn-dir", str(learn_dir)]) == 0
+    show, gal = Image.open(tmp_path / "t13.png"), Image.open(tmp_path / "g.png")
+    assert show.width > 2 * 160 * 3  # start and goal frames side by side
+    assert gal.width > 1000 and gal.height > 500
+
+
+def test_solve_finds_and_stores_an_easy_task(learn_dir, tmp_path):
+    assert main(["tasks", "solve", "--task", "12", "--seconds", "60", "--solutions", str(tmp_path), "--learn-dir", str(learn_dir)]) == 0
+    rec = json.loads((tmp_path / "task_12.json").read_text())
+    assert rec["task"] == 12 and rec["steps"] == rec["noops"] + len(rec["actions"])
+    assert main(["tasks", "verify", "--task", "12", "--solutions", str(tmp_path), "--learn-dir", str(learn_dir)]) == 0
+
+
+def test_missing_learn_dir():
+    assert_one_line_error(run_cli("tasks", "verify"), "--learn-dir")
+
+
+def test_wrong_ckpt_dir(tmp_path):
+    assert_one_line_error(run_cli("tasks", "verify", "--ckpt-dir", str(tmp_path / "nope")), "nope", "not a directory")
+    assert_one_line_error(run_cli("tasks", "gallery", "--out", str(tmp_path / "g.png"), "--ckpt-dir", str(tmp_path)), "ckpt-1-2.npy")
+
+
+def test_unknown_task(learn_dir):
+    assert_one_line_error(run_cli("tasks", "show", "99", "--out", "x.png", "--learn-dir", str(learn_dir)), "unknown task '99'")
+
+
+def test_truncated_npy(ckpt_dir, tmp_path):
+    for f in ckpt_dir.iterdir():
+        (tmp_path / f.name).write_bytes(f.read_bytes())
+    (tmp_path / "ckpt-6.npy").write_bytes((ckpt_dir / "ckpt-6.npy").read_bytes()[:300])
+    assert_one_line_error(run_cli("tasks", "verify", "--task", "6", "--ckpt-dir", str(tmp_path)), "ckpt-6.npy")
+
+
+def test_malicious_instruction_pickle(tmp_path):
+    evil = tmp_path / "evil.pkl"
+    evil.write_bytes(b"cos\nsystem\n(Vtouch " + str(tmp_path / "pwned").encode() + b"\ntR.")
+    assert_one_line_error(run_cli("tasks", "list", "--instructions", str(evil)), "evil.pkl", "os.system")
+    assert not (tmp_path / "pwned").exists()
+
+
+def test_png_name_required(learn_dir, tmp_path):
+    assert_one_line_error(run_cli("tasks", "gallery", "--out", str(tmp_path / "g.jpg"), "--learn-dir", str(learn_dir)), ".png")
