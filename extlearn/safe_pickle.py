@@ -8,6 +8,7 @@ needs to rebuild an array and refuses everything else.
 
 from __future__ import annotations
 
+import codecs
 import io
 import pickle
 from pathlib import Path
@@ -25,6 +26,8 @@ _ALLOWED = {
     ("numpy._core.multiarray", "scalar"): np._core.multiarray.scalar,
     ("numpy", "ndarray"): np.ndarray,
     ("numpy", "dtype"): np.dtype,
+    # Protocol-2 pickles spell bytes as _codecs.encode(text, "latin1"): a pure function.
+    ("_codecs", "encode"): codecs.encode,
 }
 
 

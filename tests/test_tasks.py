@@ -103,7 +103,7 @@ def test_presets_shapes(ckpt_dir):
     obs, _ = env.reset(seed=0)
     assert obs.shape == (4, 84, 84) and obs.dtype == np.uint8
     assert env.unwrapped.get_action_meanings()[:5] == ["NOOP", "FIRE", "UP", "RIGHT", "LEFT"]
-    assert list(env.unwrapped._action_set) == list(range(18))  # agent action == ALE action
+    assert [a.value for a in env.unwrapped._action_set] == list(range(18))  # agent action == ALE action
     p = get_preset("default", deterministic=True)
     assert p.sticky == 0 and p.frameskip == 4 and p.random_noops == 0
 

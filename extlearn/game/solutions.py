@@ -29,6 +29,7 @@ def save_solution(record: dict, directory: Path = SOLUTIONS_DIR) -> Path:
     with os.fdopen(fd, "w") as f:
         json.dump(record, f, indent=None, separators=(",", ":"))
         f.write("\n")
+    os.chmod(tmp, 0o644)  # mkstemp makes it private; these are shared project files
     os.replace(tmp, path)
     return path
 

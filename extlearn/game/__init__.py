@@ -1,0 +1,1 @@
+"""Montezuma's Revenge on ale-py: emulator, RAM map, old-state loading, LEARN's tasks, solver."""
