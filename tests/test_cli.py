@@ -7,6 +7,8 @@ import sys
 
 from PIL import Image
 
+from conftest import SHARED
+
 from extlearn.cli import main
 
 
@@ -88,3 +90,29 @@ def test_malicious_instruction_pickle(tmp_path):
 
 def test_png_name_required(learn_dir, tmp_path):
     assert_one_line_error(run_cli("tasks", "gallery", "--out", str(tmp_path / "g.jpg"), "--learn-dir", str(learn_dir)), ".png")
+
+
+# ------------------------------------------------------------------ data commands
+DEMO = SHARED / "atari-demo" / "MontezumaRevenge.demo"
+
+
+def test_data_build_stats_sheet(tmp_path, capsys):
+    out = tmp_path / "ds"
+    assert main(["data", "build", "--demo", str(DEMO), "--out", str(out), "--explore", "20", "--demo-frames", "800"]) == 0
+    capsys.readouterr()
+    assert main(["data", "stats", str(out), "--json"]) == 0
+    stats = json.loads(capsys.readouterr().out)
+    for key in ("clips", "human_clips", "descriptions", "rooms", "train_rooms", "val_rooms", "vocabulary"):
+        assert key in stats
+    assert stats["human_clips"] == 14 and stats["clips"] == 34 and len(stats["val_rooms"]) == 10
+    assert main(["data", "sheet", str(out), "--out", str(tmp_path / "s.png"), "-n", "3"]) == 0
+    assert Image.open(tmp_path / "s.png").width == 15 * 80
+
+
+def test_data_bad_input(tmp_path):
+    assert_one_line_error(run_cli("data", "build", "--demo", str(tmp_path / "no.demo"), "--out", str(tmp_path / "o")), "no.demo")
+    junk = tmp_path / "junk.demo"
+    junk.write_bytes(b"\x80\x04not a pickle at all")
+    assert_one_line_error(run_cli("data", "build", "--demo", str(junk), "--out", str(tmp_path / "o")), "junk.demo")
+    assert_one_line_error(run_cli("data", "stats", str(tmp_path / "nothing")), "not a data-set folder")
+    assert not (tmp_path / "o").exists()

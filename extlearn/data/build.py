@@ -24,9 +24,10 @@ from extlearn.game import ram as R
 @dataclass
 class BuildConfig:
     explore: int = 3000  # exploration clips
-    human_descriptions: int = 5  # per human clip
+    human_descriptions: int = 7  # per human clip: 7,413 on the full demo, above the paper's 6,870
     explore_descriptions: int = 2  # per exploration clip
     seed: int = 0
+    demo_frames: int | None = None  # only the start of the demo (tests, quick builds)
 
 
 def vocabulary(texts) -> set[str]:
@@ -42,7 +43,7 @@ def _concat(a: ClipBatch, b: ClipBatch) -> ClipBatch:
 
 def build(demo_path: str | Path, out: str | Path, cfg: BuildConfig = BuildConfig(), force: bool = False, log=print) -> dict:
     t0 = time.monotonic()
-    demo = load_demo(demo_path)
+    demo = load_demo(demo_path, cfg.demo_frames)
     with tqdm(total=demo.frames, desc="replay demo", unit="frame", unit_scale=True, disable=None) as bar:
         replay = replay_demo(demo, progress=bar.update)
     if replay.mismatches:
@@ -91,7 +92,8 @@ def build(demo_path: str | Path, out: str | Path, cfg: BuildConfig = BuildConfig
         "narrator_version": narrator.NARRATOR_VERSION,
         "split": {"by": "room", "train_rooms": list(TRAIN_ROOMS), "val_rooms": list(VAL_ROOMS)},
         "build": {"explore": cfg.explore, "human_descriptions": cfg.human_descriptions,
-                  "explore_descriptions": cfg.explore_descriptions, "seed": cfg.seed},
+                  "explore_descriptions": cfg.explore_descriptions, "seed": cfg.seed,
+                  "demo_frames": demo.frames},
         "demo_check": {"segments": replay.segments, "exact": replay.exact_segments, "mismatches": replay.mismatches},
         "counts": counts,
     }

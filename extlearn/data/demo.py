@@ -38,8 +38,10 @@ class Demo:
         return len(self.actions)
 
 
-def load_demo(path: str | Path) -> Demo:
-    """Read and check the demo file (through the restricted unpickler)."""
+def load_demo(path: str | Path, max_frames: int | None = None) -> Demo:
+    """Read and check the demo file (through the restricted unpickler).
+
+    ``max_frames`` keeps only the start of the playthrough (tests, quick builds)."""
     path = Path(path)
     if not path.is_file():
         raise ExtlearnError(f"--demo {path}: no such file (expected MontezumaRevenge.demo from {DEMO_SOURCE})")
@@ -56,8 +58,12 @@ def load_demo(path: str | Path) -> Demo:
         raise ExtlearnError(f"{path}: malformed demo arrays ({e})") from None
     if actions.ndim != 1 or actions.min(initial=0) < 0 or actions.max(initial=0) > 17:
         raise ExtlearnError(f"{path}: actions must be a list of ALE actions 0..17")
-    if len(frames) != len(rams) or len(frames) == 0 or np.any(np.diff(frames) != SEGMENT) or frames[-1] >= len(actions):
+    if len(frames) != len(rams) or len(frames) == 0 or np.any(np.diff(frames) != SEGMENT) or frames[0] != SEGMENT or frames[-1] >= len(actions):
         raise ExtlearnError(f"{path}: checkpoints must come every {SEGMENT} frames within the {len(actions)} actions")
+    if max_frames is not None:
+        actions = actions[:max_frames]
+        keep = frames < len(actions)
+        frames, rams = frames[keep], rams[keep]
     return Demo(path, hashlib.sha256(blob).hexdigest(), actions.astype(np.uint8), frames, rams)
 
 

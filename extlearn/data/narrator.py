@@ -132,7 +132,6 @@ def events(rams: np.ndarray, actions: np.ndarray) -> list[Event]:
 
     # Instant events.
     for t in range(T):
-        a = rams[t]
         if room[t + 1] != room[t]:
             # The position is updated a frame after the room number.
             u = min(t + 2, T)
@@ -150,8 +149,9 @@ def events(rams: np.ndarray, actions: np.ndarray) -> list[Event]:
         lost = inv[t] & ~inv[t + 1]
         if gained:
             out.append(Event("pickup", t, t + 1, None, ITEM_NAMES[_top_bit(gained)]))
-        elif item[t] != 0 and item[t + 1] == 0 and RamState.from_ram(rams[min(t + 8, T)]).score > RamState.from_ram(a).score:
-            # the item vanishes first; the score catches up a few frames later
+        elif item[t] != 0 and item[t + 1] == 0 and (
+            RamState.from_ram(rams[min(t + 8, T)]).score > RamState.from_ram(rams[max(t - 16, 0)]).score
+        ):  # the item's flag and the score change a few frames apart, in either order
             out.append(Event("pickup", t, t + 1, None, "jewel"))
         if lost & KEY_BITS and objects[t + 1] != objects[t]:
             out.append(Event("door", t, t + 1))

@@ -1,0 +1,235 @@
+"""The data set on small slices of the real demo: replay, exact clip regeneration, narrator
+events on play whose content is known, pairs, storage and bad input."""
+
+import json
+import os
+import shutil
+
+import numpy as np
+import pytest
+from conftest import SHARED
+
+from extlearn.data import narrator
+from extlearn.data.build import BuildConfig, build
+from extlearn.data.clip import FRAME_INDICES, ClipPlayer
+from extlearn.data.demo import load_demo, replay_demo
+from extlearn.data.learn_format import action_frequencies, load_annotations, read_action_labels
+from extlearn.data.pairs import PairSampler
+from extlearn.data.splits import TASK_ROOMS, TRAIN_ROOMS, VAL_ROOMS
+from extlearn.data.store import load_dataset
+from extlearn.errors import ExtlearnError
+from extlearn.game.emulator import make_ale, write_ram
+from extlearn.game.solutions import load_solution
+from extlearn.game.tasks import TASKS, start_ram
+
+DEMO = SHARED / "atari-demo" / "MontezumaRevenge.demo"
+
+
+@pytest.fixture(scope="module")
+def demo_slice():
+    demo = load_demo(DEMO, max_frames=1200)  # 12 segments: room 1 and the way to room 2
+    return demo, replay_demo(demo)
+
+
+@pytest.fixture(scope="module")
+def small_ds(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ds") / "small"
+    build(DEMO, out, BuildConfig(explore=40, demo_frames=1500))
+    return load_dataset(out)
+
+
+def test_demo_slice_replays_onto_every_checkpoint(demo_slice):
+    demo, rep = demo_slice
+    assert demo.frames == 1200 and rep.segments == 12
+    assert rep.mismatches == []
+    # 11 segment ends have a checkpoint to land on; all but the first (played from reset, which
+    # leaves a few timer bytes apart) match it byte for byte
+    assert rep.exact_segments == 10
+    assert rep.rams[0, 3] == 1 and rep.rams[-1, 3] != 1  # starts in room 1, has left it by frame 1200
+
+
+def test_clip_regenerates_bit_exactly_mid_segment(demo_slice):
+    demo, rep = demo_slice
+    s = 250  # starts mid-segment, crosses two checkpoints
+    frames, rams = ClipPlayer().play(rep.rams[s], demo.actions[s : s + 150], FRAME_INDICES, trace=True)
+    np.testing.assert_array_equal(rams, rep.rams[s : s + 151])
+    # the same frames from a continuous replay starting at the previous checkpoint
+    ale = make_ale()
+    ale.reset_game()
+    write_ram(ale, demo.checkpoint_rams[1])  # frame 200
+    want = []
+    for f in range(200, s + 150):
+        ale.act(int(demo.actions[f]))
+        if f >= s and (f - s) in FRAME_INDICES:
+            want.append(ale.getScreenRGB())
+    np.testing.assert_array_equal(frames, np.stack(want))
+    assert frames.shape == (15, 210, 160, 3)
+
+
+def _solution_trace(task_id, ckpt_dir):
+    rec = load_solution(task_id)
+    ale = make_ale()
+    ale.reset_game()
+    write_ram(ale, start_ram(TASKS[task_id], ckpt_dir))
+    for _ in range(rec["noops"] * rec["frameskip"]):
+        ale.act(0)
+    actions = np.repeat(np.array(rec["actions"], dtype=np.uint8), rec["frameskip"])
+    rams = [ale.getRAM().copy()]
+    for a in actions:
+        ale.act(int(a))
+        rams.append(ale.getRAM().copy())
+    return np.array(rams), actions
+
+
+def kinds(evs):
+    return [(e.kind, e.direction, e.obj) for e in evs]
+
+
+def test_narrator_on_stored_solutions(ckpt_dir):
+    ev4 = kinds(narrator.events(*_solution_trace(4, ckpt_dir)))
+    assert ev4 == [("climb", "down", "ladder")]
+    ev14 = kinds(narrator.events(*_solution_trace(14, ckpt_dir)))
+    assert ("pickup", None, "key") in ev14 and ev14[-1] == ("climb", "down", "rope")
+    assert ev14.index(("pickup", None, "key")) < ev14.index(("climb", "down", "rope"))
+    ev13 = kinds(narrator.events(*_solution_trace(13, ckpt_dir)))
+    assert ev13[0] == ("climb", "up", "rope") and ("pickup", None, "key") in ev13
+    ev7 = kinds(narrator.events(*_solution_trace(7, ckpt_dir)))
+    assert ("pickup", None, "jewel") in ev7 and ("climb", "down", "ladder") in ev7
+
+
+def test_narrator_room_change_death_and_idle(task_ale):
+    def trace(ale, action, frames):
+        rams, acts = [ale.getRAM().copy()], []
+        for _ in range(frames):
+            ale.act(action)
+            acts.append(action)
+            rams.append(ale.getRAM().copy())
+        return np.array(rams), np.array(acts)
+
+    assert kinds(narrator.events(*trace(task_ale(1), 3, 150)))[0] == ("room", "right", None)  # RIGHT off room 0
+    ev = kinds(narrator.events(*trace(task_ale(11), 4, 150)))  # LEFT off room 8's platform
+    assert ev[-2:] == [("fall", "down", None), ("die", None, None)]
+    assert kinds(narrator.events(*trace(task_ale(14), 0, 150))) == [("idle", None, None)]
+
+
+def test_descriptions_vary_and_are_reproducible():
+    evs = [narrator.Event("climb", 0, 40, "down", "ladder"), narrator.Event("walk", 40, 100, "left")]
+    a = narrator.descriptions(evs, 6, seed=3)
+    assert a == narrator.descriptions(evs, 6, seed=3) and len(set(a)) == 6
+    joined = " ".join(a).lower()
+    assert ("ladder" in joined or "stairs" in joined) and "left" in joined
+    for d in a:  # temporal order: the climb is said before the walk
+        low = d.lower()
+        assert low.find("left") > max(low.find("ladder"), low.find("stairs"), low.find("lader"))
+
+
+def test_split_rule():
+    assert len(TRAIN_ROOMS) == 14 and len(VAL_ROOMS) == 10 and set(TASK_ROOMS) <= set(VAL_ROOMS)
+    assert not set(TRAIN_ROOMS) & set(VAL_ROOMS)
+
+
+def test_small_build_loads_and_pairs(small_ds):
+    ds = small_ds
+    c = ds.card["counts"]
+    assert c["human_clips"] == (1500 - 150) // 50 + 1 and c["explore_clips"] == 40
+    assert c["descriptions"] == 7 * c["human_clips"] + 2 * 40
+    assert set(ds.clips["room"][ds.split == "val"]) <= set(VAL_ROOMS)
+    # stored traces regenerate from start RAM + actions
+    i = int(np.nonzero(ds.clips["source"] == "explore")[0][3])
+    _, rams = ClipPlayer().play(ds.start_ram[i], ds.actions[i], trace=True)
+    np.testing.assert_array_equal(rams, ds.ram_trace[i])
+    for split in ("train", "val"):
+        sampler = PairSampler(ds, split)
+        p = sampler.sample(2000, seed=1)
+        assert abs(p.label.mean() - 0.5) < 0.05
+        assert (ds.split[p.clip] == split).all() and (ds.split[ds.desc_clip[p.desc]] == split).all()
+        pos, neg = p.label == 1, p.label == 0
+        assert (ds.desc_clip[p.desc[pos]] == p.clip[pos]).all()
+        other = ds.desc_clip[p.desc[neg]]
+        same_traj = ds.clips["trajectory"][other] == ds.clips["trajectory"][p.clip[neg]]
+        gap = np.abs(ds.clips["start_frame"][other] - ds.clips["start_frame"][p.clip[neg]])
+        assert same_traj.mean() > 0.6 and (gap[same_traj] >= 150).all()  # never an overlapping section
+        room_or_traj = same_traj | (ds.clips["room"][other] == ds.clips["room"][p.clip[neg]])
+        assert room_or_traj.mean() > 0.98
+    lp = PairSampler(ds, "train", scheme="learn").sample(2000, seed=2)
+    assert 0.15 < lp.random_actions.mean() < 0.35 and not lp.random_actions[lp.label == 1].any()
+
+
+def test_full_human_part(tmp_path):
+    """The whole demo: at least 1,000 human clips and 6,870 descriptions, the split as specified."""
+    build(DEMO, tmp_path / "full", BuildConfig(explore=300))
+    c = load_dataset(tmp_path / "full").card["counts"]
+    assert c["human_clips"] >= 1000 and c["descriptions"] >= 6870 and c["rooms"] == 24
+
+
+def test_learn_formats(learn_dir, tmp_path):
+    clips = read_action_labels(learn_dir / "action_labels.txt")
+    assert len(clips.trajectory) == 2694 and len(set(clips.trajectory)) == 20 and clips.actions.shape == (2694, 150)
+    f = action_frequencies(clips.actions[:3])
+    assert f.shape == (3, 18) and np.allclose(f.sum(1), 1)
+    assert [a["sentence"] for a in load_annotations(learn_dir / "test_lang_data.pkl")][9] == "climb down the ladder"
+    bad = tmp_path / "labels.txt"
+    bad.write_text("traj/clip_1.mp4 1 2 3\n")
+    with pytest.raises(ExtlearnError, match="labels.txt:1"):
+        read_action_labels(bad)
+
+
+# ------------------------------------------------------------------ bad input
+def test_wrong_and_truncated_demo(tmp_path, ckpt_dir):
+    with pytest.raises(ExtlearnError, match="no such file"):
+        load_demo(tmp_path / "missing.demo")
+    trunc = tmp_path / "cut.demo"
+    trunc.write_bytes(DEMO.read_bytes()[:100_000])
+    with pytest.raises(ExtlearnError, match="cut.demo"):
+        load_demo(trunc)
+    wrong = tmp_path / "wrong.demo"
+    wrong.write_bytes((ckpt_dir / "ckpt-6.npy").read_bytes())
+    with pytest.raises(ExtlearnError, match="wrong.demo"):
+        load_demo(wrong)
+
+
+def _copy(ds, tmp_path):
+    dst = tmp_path / "copy"
+    shutil.copytree(ds.path, dst)
+    return dst
+
+
+def test_missing_or_corrupt_array_and_unknown_version(small_ds, tmp_path):
+    d = _copy(small_ds, tmp_path)
+    (d / "actions.npy").unlink()
+    with pytest.raises(ExtlearnError, match="actions.npy: missing"):
+        load_dataset(d)
+    d = _copy(small_ds, tmp_path / "b")
+    blob = (d / "ram_trace.npy").read_bytes()
+    (d / "ram_trace.npy").write_bytes(blob[: len(blob) // 3])
+    with pytest.raises(ExtlearnError, match="ram_trace.npy"):
+        load_dataset(d)
+    d = _copy(small_ds, tmp_path / "c")
+    card = json.loads((d / "dataset.json").read_text())
+    card["version"] = 99
+    (d / "dataset.json").write_text(json.dumps(card))
+    with pytest.raises(ExtlearnError, match="version 99"):
+        load_dataset(d)
+
+
+def test_interrupted_build_leaves_nothing_that_loads(tmp_path, monkeypatch):
+    calls = {"n": 0}
+    real = narrator.events
+
+    def ctrl_c_midway(*a, **k):
+        calls["n"] += 1
+        if calls["n"] == 30:
+            raise KeyboardInterrupt
+        return real(*a, **k)
+
+    monkeypatch.setattr(narrator, "events", ctrl_c_midway)
+    with pytest.raises(KeyboardInterrupt):
+        build(DEMO, tmp_path / "ds", BuildConfig(explore=0, demo_frames=3000))
+    assert os.listdir(tmp_path) == []
+    with pytest.raises(ExtlearnError, match="not a data-set folder"):
+        load_dataset(tmp_path / "ds")
+
+
+def test_existing_output_is_not_overwritten(small_ds):
+    with pytest.raises(ExtlearnError, match="already exists"):
+        build(DEMO, small_ds.path, BuildConfig(explore=0, demo_frames=300))
