@@ -234,6 +234,71 @@ def cmd_data_sheet(args) -> int:
     return 0
 
 
+# ---------------------------------------------------------------- align
+def _threads() -> None:
+    import torch
+
+    torch.set_num_threads(1)  # measured: more threads on a busy 2-core box collapse throughput
+
+
+def cmd_align_features(args) -> int:
+    from extlearn.data.store import load_dataset
+    from extlearn.encoders.cache import frame_features, text_features
+
+    _threads()
+    ds = load_dataset(args.data)
+    _, text_name = text_features(ds, args.text_encoder)
+    _, image_name = frame_features(ds, args.image_encoder, workers=args.workers)
+    print(f"features ready in {ds.path / 'features'}: {image_name}, {text_name}")
+    return 0
+
+
+def cmd_align_train(args) -> int:
+    from extlearn.align.train import TrainConfig, train
+
+    _threads()
+    cfg = TrainConfig(model=args.model, epochs=args.epochs, pairs_per_epoch=args.pairs_per_epoch, batch=args.batch,
+                      lr=args.lr, patience=args.patience, scheme=args.scheme, shuffle_frames=args.shuffle_frames,
+                      seed=args.seed, image_encoder=args.image_encoder, text_encoder=args.text_encoder)
+    overrides = {}
+    for item in args.set or []:
+        key, _, value = item.partition("=")
+        if not value:
+            raise ExtlearnError(f"--set {item!r}: expected KEY=VALUE (a field of the model config)")
+        try:
+            overrides[key] = json.loads(value)  # numbers, true/false
+        except ValueError:
+            overrides[key] = value  # a plain string such as concat
+    state = train(args.data, args.out, cfg, overrides, log=lambda m: print(m, file=sys.stderr))
+    print(json.dumps({"best_val_accuracy": state["best_val_accuracy"], "best_epoch": state["best_epoch"], "epochs": state["epoch"]}))
+    return 0
+
+
+def cmd_align_eval(args) -> int:
+    from extlearn.align.evaluate import evaluate
+
+    _threads()
+    learn_dir = args.learn_dir or os.environ.get(LEARN_DIR_ENV)
+    result = evaluate(args.run, learn_dir, args.data)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for k, v in result.items():
+            print(f"{k:>26}: {v}")
+        if learn_dir is None:
+            print(f"(pass --learn-dir or set {LEARN_DIR_ENV} for task retrieval on the 45 human instructions)")
+    return 0
+
+
+def cmd_align_score(args) -> int:
+    from extlearn.align.score import score_demo_pairs
+
+    _threads()
+    probs = score_demo_pairs(args.run, args.demo, args.pairs)
+    print(json.dumps([round(float(p), 6) for p in probs]))
+    return 0
+
+
 # ---------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
     from extlearn import __version__
@@ -308,6 +373,43 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--source", choices=["human", "explore"], help="pick only from this source")
     q.add_argument("--seed", type=int, default=0)
     q.set_defaults(func=cmd_data_sheet)
+
+    align = sub.add_parser("align", help="alignment models: features, train, eval, score")
+    asub = align.add_subparsers(dest="command", required=True)
+    q = asub.add_parser("features", help="encode a data set's frames and descriptions once (cached beside it)")
+    q.add_argument("--data", required=True)
+    q.add_argument("--image-encoder", default="efficientnet-lite0")
+    q.add_argument("--text-encoder", default="minilm", help="'minilm' (offline default), a Hugging Face name or a local folder")
+    q.add_argument("--workers", type=int, help="encoding processes (default: all cores)")
+    q.set_defaults(func=cmd_align_features)
+    q = asub.add_parser("train", help="train Ext-LEARN or LEARN on a data set")
+    q.add_argument("--data", required=True)
+    q.add_argument("--model", default="ext-learn", help="ext-learn or learn")
+    q.add_argument("--out", required=True, help="run folder (resumed if it holds this run)")
+    q.add_argument("--epochs", type=int, default=30)
+    q.add_argument("--pairs-per-epoch", type=int, default=160_000)
+    q.add_argument("--batch", type=int, default=256)
+    q.add_argument("--lr", type=float, default=3e-4)
+    q.add_argument("--patience", type=int, default=4)
+    q.add_argument("--scheme", default="trajectory", help="negatives: trajectory (the paper's) or learn")
+    q.add_argument("--shuffle-frames", action="store_true", help="ablation: frames in random order")
+    q.add_argument("--set", nargs="*", metavar="KEY=VALUE", help="model config fields, e.g. width=256 temporal=false")
+    q.add_argument("--image-encoder", default="efficientnet-lite0")
+    q.add_argument("--text-encoder", default="minilm")
+    q.add_argument("--seed", type=int, default=0)
+    q.set_defaults(func=cmd_align_train)
+    q = asub.add_parser("eval", help="held-out pair accuracy/AUROC and task retrieval from the 45 human instructions")
+    q.add_argument("run")
+    q.add_argument("--data", help="the data set (default: the one the run was trained on)")
+    q.add_argument("--learn-dir", help=f"LEARN's files, for task retrieval (env {LEARN_DIR_ENV})")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_align_eval)
+    q = asub.add_parser("score", help="match probabilities of your own (demo clip, instruction) pairs")
+    q.add_argument("run")
+    q.add_argument("--demo", required=True)
+    q.add_argument("--pairs", required=True, help='JSONL: {"start_frame": S, "text": "..."} per line')
+    q.add_argument("--json", action="store_true", help="(the last line is always the JSON list)")
+    q.set_defaults(func=cmd_align_score)
     return p
 
 

@@ -149,7 +149,7 @@ def events(rams: np.ndarray, actions: np.ndarray) -> list[Event]:
         lost = inv[t] & ~inv[t + 1]
         if gained:
             out.append(Event("pickup", t, t + 1, None, ITEM_NAMES[_top_bit(gained)]))
-        elif item[t] != 0 and item[t + 1] == 0 and (
+        elif item[t] != 0 and item[t + 1] == 0 and not _inventory_gain_near(inv, t, 16) and (
             RamState.from_ram(rams[min(t + 8, T)]).score > RamState.from_ram(rams[max(t - 16, 0)]).score
         ):  # the item's flag and the score change a few frames apart, in either order
             out.append(Event("pickup", t, t + 1, None, "jewel"))
@@ -166,6 +166,12 @@ def events(rams: np.ndarray, actions: np.ndarray) -> list[Event]:
     if not out:  # nothing moved enough to mention
         out = [Event("idle", 0, T)]
     return out
+
+
+def _inventory_gain_near(inv: np.ndarray, t: int, k: int) -> bool:
+    """An item went into the inventory within k frames of t (then the room item was that, not a jewel)."""
+    lo, hi = max(t - k, 0), min(t + k, len(inv) - 1)
+    return bool(np.any(inv[lo + 1 : hi + 1] & ~inv[lo:hi]))
 
 
 def _top_bit(v: int) -> int:

@@ -4,7 +4,8 @@ The archive maps a coarse cell (room, x and y buckets, inventory, whether the ro
 still there) to the shortest action sequence found that reaches it and the emulator state it
 leads to. Each iteration picks a cell, favouring rarely chosen ones, restores its state and
 explores with sticky random actions; every new cell, or a shorter way to a known one, goes
-into the archive. Runs on the deterministic preset (sticky actions 0, fixed frame skip), so
+into the archive. After the first solution it searches a while longer and keeps the shortest
+(first solutions wander). Runs on the deterministic preset (sticky actions 0, fixed frame skip), so
 the sequence found replays exactly in :func:`extlearn.game.env.make_env`.
 """
 
@@ -31,6 +32,8 @@ class SolverConfig:
     cell_y: int = 8
     seed: int = 0
     survive_frames: int = 32  # a goal only counts if NOOPs this long afterwards lose no life
+    polish_seconds: float = 30.0  # after the first solution, keep searching this long for a shorter one
+    stay_in_room: bool = True
 
 
 @dataclass
@@ -126,7 +129,9 @@ def solve(
     def done(actions: list[int]) -> Solution:
         return Solution(task.id, actions, skip, preset.noops, searched, time.monotonic() - t0, len(archive))
 
-    while time.monotonic() - t0 < cfg.max_seconds:
+    best: list[int] | None = None
+    deadline = t0 + cfg.max_seconds
+    while time.monotonic() < deadline:
         keys = list(archive)
         # Go-Explore's count-based priority: rarely chosen and rarely passed-through cells first.
         weights = np.array([1.0 / math.sqrt(1.0 + archive[k].chosen) + 1.0 / math.sqrt(1.0 + archive[k].seen) for k in keys])
@@ -146,8 +151,14 @@ def solve(
             if ale.lives() < lives or ale.game_over():
                 break
             ram = ale.getRAM()
+            if cfg.stay_in_room and int(ram[R.ROOM]) != task.goal_room:
+                break  # LEARN's tasks live in one room; leaving it only finds detours (and glitches)
             if task.reached(ram) and _survives(ale, cfg.survive_frames, lives):
-                return done(actions)
+                if best is None:
+                    deadline = min(deadline, time.monotonic() + cfg.polish_seconds)
+                if best is None or len(actions) < len(best):
+                    best = list(actions)
+                break
             key = _cell(ram, prev_y, cfg)
             prev_y = int(ram[R.PLAYER_Y])
             known = archive.get(key)
@@ -158,4 +169,4 @@ def solve(
         if progress is not None and now - last_report >= 1.0:
             progress(now - t0, len(archive))
             last_report = now
-    return None
+    return None if best is None else done(best)

@@ -1,0 +1,1 @@
+"""Training and evaluating alignment models on a data set's cached features."""

@@ -1,0 +1,93 @@
+"""A run folder: ``config.json`` (rebuilds the model, names its encoders) and safetensors weights."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import asdict
+from pathlib import Path
+
+import torch
+from safetensors import SafetensorError
+from safetensors.torch import load_file, save_file
+
+from extlearn.errors import ExtlearnError
+from extlearn.models import MODELS
+
+RUN_VERSION = 1
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def save_weights(model: torch.nn.Module, path: Path) -> None:
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    save_file({k: v.detach().contiguous() for k, v in model.state_dict().items()}, str(tmp))
+    os.replace(tmp, path)
+
+
+def run_config(model_name: str, model_cfg, train_cfg, image_encoder: str, text_encoder: str, data: dict) -> dict:
+    return {
+        "version": RUN_VERSION,
+        "model": model_name,
+        "model_config": asdict(model_cfg),
+        "train_config": asdict(train_cfg),
+        "encoders": {"image": image_encoder, "text": text_encoder},
+        "data": data,
+    }
+
+
+def read_config(run_dir: str | Path) -> dict:
+    path = Path(run_dir) / "config.json"
+    if not path.is_file():
+        raise ExtlearnError(f"{run_dir}: not a run folder (no config.json; train one with `extlearn align train`)")
+    try:
+        cfg = json.loads(path.read_text())
+    except ValueError as e:
+        raise ExtlearnError(f"{path}: not valid JSON ({e})") from None
+    if cfg.get("version") != RUN_VERSION:
+        raise ExtlearnError(f"{path}: run config version {cfg.get('version')!r} is not supported (expected {RUN_VERSION})")
+    if cfg.get("model") not in MODELS:
+        raise ExtlearnError(f"{path}: unknown model {cfg.get('model')!r} (expected one of {', '.join(MODELS)})")
+    return cfg
+
+
+def build_model(cfg: dict) -> torch.nn.Module:
+    cls, cfg_cls = MODELS[cfg["model"]]
+    try:
+        return cls(cfg_cls(**cfg["model_config"]))
+    except TypeError as e:
+        raise ExtlearnError(f"model_config does not fit {cfg['model']} ({e})") from None
+
+
+def load_model(run_dir: str | Path, which: str = "best", image_encoder: str | None = None, text_encoder: str | None = None):
+    """Model and config of a run; ``image_encoder``/``text_encoder``, if given, must be the
+    encoders it was trained on."""
+    cfg = read_config(run_dir)
+    for kind, given in (("image", image_encoder), ("text", text_encoder)):
+        want = cfg["encoders"][kind]
+        if given is not None and given != want:
+            raise ExtlearnError(f"{run_dir}: trained on {kind} encoder {want!r}, not {given!r}")
+    model = build_model(cfg)
+    path = Path(run_dir) / f"{which}.safetensors"
+    if not path.is_file():
+        raise ExtlearnError(f"{path}: missing weights")
+    try:
+        state = load_file(str(path))
+    except (SafetensorError, OSError, ValueError) as e:
+        raise ExtlearnError(f"{path}: unreadable weights ({e})") from None
+    own = model.state_dict()
+    missing = [k for k in own if k not in state]
+    if missing:
+        raise ExtlearnError(f"{path}: missing tensor {missing[0]!r} ({len(missing)} missing)")
+    extra = [k for k in state if k not in own]
+    if extra:
+        raise ExtlearnError(f"{path}: unexpected tensor {extra[0]!r}")
+    bad = [k for k in own if own[k].shape != state[k].shape]
+    if bad:
+        raise ExtlearnError(f"{path}: tensor {bad[0]!r} has shape {tuple(state[bad[0]].shape)}, expected {tuple(own[bad[0]].shape)}")
+    model.load_state_dict(state)
+    return model.eval(), cfg

@@ -1,0 +1,57 @@
+"""Model inputs for a data set, in memory: frame features, token features, action frequencies."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from extlearn.data.learn_format import action_frequencies
+from extlearn.data.pairs import Pairs
+from extlearn.data.store import Dataset
+from extlearn.encoders.cache import frame_features, text_features
+
+
+@dataclass
+class Inputs:
+    frames: torch.Tensor  # (N, 15, F) float16
+    tokens: torch.Tensor  # (D, L, E) float16
+    mask: torch.Tensor  # (D, L) bool
+    pooled: torch.Tensor  # (D, E) float16
+    action_freq: torch.Tensor  # (N, 18) float32
+    image_encoder: str  # full names, as run configs record them
+    text_encoder: str
+
+    @classmethod
+    def load(cls, ds: Dataset, image_encoder: str, text_encoder: str, need_frames: bool = True, build: bool = True) -> "Inputs":
+        (tok, mask, pooled), text_name = text_features(ds, text_encoder, build=build)
+        if need_frames:
+            arr, image_name = frame_features(ds, image_encoder, build=build)
+            frames = torch.from_numpy(np.ascontiguousarray(arr))
+        else:
+            frames, image_name = torch.zeros((len(ds), 15, 1), dtype=torch.float16), "none"
+        return cls(frames, torch.from_numpy(np.ascontiguousarray(tok)), torch.from_numpy(mask),
+                   torch.from_numpy(np.ascontiguousarray(pooled)), torch.from_numpy(action_frequencies(np.asarray(ds.actions))),
+                   image_name, text_name)
+
+
+def batch_inputs(model_name: str, inp: Inputs, pairs: Pairs, idx: np.ndarray, rng: np.random.Generator, shuffle_frames: bool = False):
+    """Arguments of ``model(*args)`` for rows ``idx`` of ``pairs``."""
+    clip, desc = pairs.clip[idx], pairs.desc[idx]
+    rand = pairs.random_actions[idx]
+    if model_name == "learn":
+        af = inp.action_freq[clip].clone()
+        if rand.any():  # LEARN's scheme: a random action vector instead of the clip's
+            af[torch.from_numpy(rand)] = torch.from_numpy(rng.dirichlet(np.ones(af.shape[1]), int(rand.sum())).astype(np.float32))
+        return af, inp.pooled[desc].float()
+    if rand.any():
+        clip = clip.copy()
+        clip[rand] = rng.integers(0, len(inp.frames), int(rand.sum()))
+    frames = inp.frames[clip].float()
+    if shuffle_frames:  # ablation: order in time destroyed
+        perm = torch.from_numpy(np.argsort(rng.random((len(idx), frames.shape[1])), axis=1))
+        frames = torch.gather(frames, 1, perm[..., None].expand_as(frames))
+    mask = inp.mask[desc]
+    L = max(1, int(mask.sum(1).max()))  # drop columns that are padding in every row: same result, less work
+    return frames, inp.tokens[desc, :L].float(), mask[:, :L]

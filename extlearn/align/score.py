@@ -1,0 +1,58 @@
+"""Scoring a user's own (demo clip, instruction) pairs with a trained run."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from extlearn.align.checkpoint import load_model
+from extlearn.data.clip import CLIP_FRAMES, FRAME_INDICES, ClipPlayer
+from extlearn.data.demo import load_demo, replay_demo
+from extlearn.data.learn_format import action_frequencies
+from extlearn.errors import ExtlearnError
+
+
+def read_pairs(path: str | Path, frames: int) -> list[tuple[int, str]]:
+    path = Path(path)
+    if not path.is_file():
+        raise ExtlearnError(f"--pairs {path}: no such file")
+    out = []
+    for n, line in enumerate(path.read_text().splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            rec = json.loads(line)
+            s, text = int(rec["start_frame"]), str(rec["text"])
+        except (ValueError, KeyError, TypeError):
+            raise ExtlearnError(f"{path}:{n}: expected {{\\"start_frame\\": S, \\"text\\": \\"...\\"}}") from None
+        if not 0 <= s <= frames - CLIP_FRAMES:
+            raise ExtlearnError(f"{path}:{n}: start_frame {s} outside 0..{frames - CLIP_FRAMES} (the demo has {frames} frames)")
+        out.append((s, text))
+    if not out:
+        raise ExtlearnError(f"{path}: no pairs")
+    return out
+
+
+@torch.no_grad()
+def score_demo_pairs(run_dir: str | Path, demo_path: str | Path, pairs_path: str | Path) -> np.ndarray:
+    model, cfg = load_model(run_dir)
+    demo = load_demo(demo_path)
+    pairs = read_pairs(pairs_path, demo.frames)
+    last = max(s for s, _ in pairs) + CLIP_FRAMES
+    rams = replay_demo(load_demo(demo_path, max_frames=((last + 99) // 100) * 100 + 100)).rams
+    from extlearn.encoders.text import make_text_encoder
+
+    text = make_text_encoder(cfg["train_config"]["text_encoder"], cfg["model_config"].get("max_tokens", 32))
+    tokens, mask, pooled = text.encode([t for _, t in pairs])
+    if cfg["model"] == "learn":
+        af = torch.from_numpy(action_frequencies(np.stack([demo.actions[s : s + CLIP_FRAMES] for s, _ in pairs])))
+        return torch.sigmoid(model(af, torch.from_numpy(pooled))).numpy()
+    from extlearn.encoders.image import make_image_encoder
+
+    image = make_image_encoder(cfg["train_config"]["image_encoder"])
+    player = ClipPlayer()
+    feats = np.stack([image.encode(player.play(rams[s], demo.actions[s : s + CLIP_FRAMES], FRAME_INDICES)) for s, _ in pairs])
+    return torch.sigmoid(model(torch.from_numpy(feats), torch.from_numpy(tokens), torch.from_numpy(mask))).numpy()

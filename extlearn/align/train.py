@@ -1,0 +1,166 @@
+"""``extlearn align train``: AdamW on sampled pairs, validation each epoch, best checkpoint
+kept, early stopping, TensorBoard logs, resumable after a kill."""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.nn import functional as F
+from tqdm import tqdm
+
+from extlearn.align.checkpoint import atomic_write_text, build_model, read_config, run_config, save_weights
+from extlearn.align.features import Inputs, batch_inputs
+from extlearn.data.pairs import PairSampler, Pairs
+from extlearn.data.store import Dataset, load_dataset
+from extlearn.errors import ExtlearnError
+from extlearn.models import MODELS
+
+
+@dataclass
+class TrainConfig:
+    model: str = "ext-learn"
+    epochs: int = 30
+    pairs_per_epoch: int = 160_000
+    val_pairs: int = 40_000
+    batch: int = 256
+    lr: float = 3e-4
+    weight_decay: float = 0.01
+    patience: int = 4  # epochs without a better validation accuracy before stopping
+    scheme: str = "trajectory"
+    shuffle_frames: bool = False
+    seed: int = 0
+    image_encoder: str = "efficientnet-lite0"
+    text_encoder: str = "minilm"
+
+
+def auroc(scores: np.ndarray, labels: np.ndarray) -> float:
+    labels = labels.astype(bool)
+    n_pos, n_neg = labels.sum(), (~labels).sum()
+    if n_pos == 0 or n_neg == 0:
+        return float("nan")
+    order = np.argsort(scores, kind="mergesort")
+    ranks = np.empty(len(scores))
+    ranks[order] = np.arange(1, len(scores) + 1)
+    # average ranks over ties
+    s = scores[order]
+    i = 0
+    while i < len(s):
+        j = i
+        while j + 1 < len(s) and s[j + 1] == s[i]:
+            j += 1
+        if j > i:
+            ranks[order[i : j + 1]] = (i + j + 2) / 2
+        i = j + 1
+    return float((ranks[labels].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
+
+
+@torch.no_grad()
+def score_pairs(model, model_name: str, inp: Inputs, pairs: Pairs, batch: int = 1024, shuffle_frames: bool = False, seed: int = 0) -> np.ndarray:
+    model.eval()
+    rng = np.random.default_rng(seed)
+    out = np.zeros(len(pairs), dtype=np.float32)
+    for s in range(0, len(pairs), batch):
+        idx = np.arange(s, min(s + batch, len(pairs)))
+        out[idx] = torch.sigmoid(model(*batch_inputs(model_name, inp, pairs, idx, rng, shuffle_frames))).numpy()
+    return out
+
+
+def pair_metrics(probs: np.ndarray, labels: np.ndarray) -> dict:
+    eps = 1e-7
+    loss = -np.mean(labels * np.log(probs + eps) + (1 - labels) * np.log(1 - probs + eps))
+    return {"accuracy": float(((probs > 0.5) == labels).mean()), "auroc": auroc(probs, labels), "loss": float(loss)}
+
+
+def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: dict | None = None, log=print) -> dict:
+    if cfg.model not in MODELS:
+        raise ExtlearnError(f"--model {cfg.model!r}: expected one of {', '.join(MODELS)}")
+    torch.manual_seed(cfg.seed)
+    ds = load_dataset(data)
+    out = Path(out)
+    inp = Inputs.load(ds, cfg.image_encoder, cfg.text_encoder, need_frames=cfg.model == "ext-learn")
+    _, cfg_cls = MODELS[cfg.model]
+    try:
+        model_cfg = cfg_cls(**(model_overrides or {}))
+    except TypeError as e:
+        raise ExtlearnError(f"--set: not a field of the {cfg.model} model config ({e})") from None
+    if cfg.model == "ext-learn":
+        model_cfg.frame_dim, model_cfg.token_dim, model_cfg.max_tokens = inp.frames.shape[2], inp.tokens.shape[2], inp.tokens.shape[1]
+    else:
+        model_cfg.sentence_dim = inp.pooled.shape[1]
+    config = run_config(cfg.model, model_cfg, cfg, inp.image_encoder, inp.text_encoder, {"path": str(ds.path), "created": ds.card["created"]})
+
+    out.mkdir(parents=True, exist_ok=True)
+    state_path = out / "state.json"
+    model = build_model(config)
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    state = {"epoch": 0, "best_val_accuracy": -1.0, "best_epoch": 0, "history": [], "done": False}
+    if state_path.is_file():
+        old = read_config(out)
+        if old["train_config"] != config["train_config"] or old["model_config"] != config["model_config"] or old["data"] != config["data"]:
+            raise ExtlearnError(f"--out {out}: holds a different run (other settings or data); choose another folder")
+        state = json.loads(state_path.read_text())
+        from safetensors.torch import load_file
+
+        model.load_state_dict(load_file(str(out / "last.safetensors")))
+        opt.load_state_dict(torch.load(out / "last_optim.pt", weights_only=True))
+        log(f"resuming {out} after epoch {state['epoch']}")
+    else:
+        atomic_write_text(out / "config.json", json.dumps(config, indent=2) + "\n")
+    if state["done"]:
+        log(f"{out}: already finished (best val accuracy {state['best_val_accuracy']:.4f} at epoch {state['best_epoch']})")
+        return state
+
+    from torch.utils.tensorboard import SummaryWriter
+
+    writer = SummaryWriter(str(out / "tb"))
+    train_sampler = PairSampler(ds, "train", cfg.scheme)
+    val_pairs = PairSampler(ds, "val", "trajectory").sample(cfg.val_pairs, seed=10_000 + cfg.seed)
+    for epoch in range(state["epoch"] + 1, cfg.epochs + 1):
+        t0 = time.monotonic()
+        rng = np.random.default_rng(cfg.seed * 1000 + epoch)
+        pairs = train_sampler.sample(cfg.pairs_per_epoch, seed=cfg.seed * 1000 + epoch)
+        model.train()
+        order = rng.permutation(len(pairs))
+        total, n = 0.0, 0
+        with tqdm(range(0, len(order), cfg.batch), desc=f"epoch {epoch}", unit="batch", leave=False, disable=None) as bar:
+            for s in bar:
+                idx = order[s : s + cfg.batch]
+                logits = model(*batch_inputs(cfg.model, inp, pairs, idx, rng, cfg.shuffle_frames))
+                loss = F.binary_cross_entropy_with_logits(logits, torch.from_numpy(pairs.label[idx]).float())
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+                opt.step()
+                total += float(loss.detach()) * len(idx)
+                n += len(idx)
+        train_seconds = time.monotonic() - t0
+        val = pair_metrics(score_pairs(model, cfg.model, inp, val_pairs, shuffle_frames=cfg.shuffle_frames), val_pairs.label)
+        rec = {"epoch": epoch, "train_loss": total / n, "val_accuracy": val["accuracy"], "val_auroc": val["auroc"],
+               "val_loss": val["loss"], "train_seconds": round(train_seconds, 1), "pairs_per_second": round(n / train_seconds)}
+        for k, v in rec.items():
+            if k != "epoch":
+                writer.add_scalar(k, v, epoch)
+        writer.flush()
+        state["history"].append(rec)
+        if val["accuracy"] > state["best_val_accuracy"]:
+            state["best_val_accuracy"], state["best_epoch"] = val["accuracy"], epoch
+            save_weights(model, out / "best.safetensors")
+        save_weights(model, out / "last.safetensors")
+        torch.save(opt.state_dict(), out / "last_optim.pt.tmp")
+        (out / "last_optim.pt.tmp").replace(out / "last_optim.pt")
+        state["epoch"] = epoch
+        stop = epoch - state["best_epoch"] >= cfg.patience
+        state["done"] = stop or epoch == cfg.epochs
+        atomic_write_text(state_path, json.dumps(state, indent=2) + "\n")  # last: the epoch counts once this is written
+        log(f"epoch {epoch}: train loss {rec['train_loss']:.4f}  val acc {val['accuracy']:.4f}  auroc {val['auroc']:.4f}  "
+            f"({rec['pairs_per_second']} pairs/s)")
+        if stop:
+            log(f"early stop: no better validation accuracy for {cfg.patience} epochs")
+            break
+    writer.close()
+    return state

@@ -1,0 +1,1 @@
+"""Frozen pretrained encoders (text and image) and the per-data-set feature cache."""

@@ -1,0 +1,139 @@
+"""Features of a data set, computed once and kept beside it, keyed by encoder name.
+
+    DIR/features/<image encoder name>/frames.npy   (clips, 15, dim) float16
+    DIR/features/<text encoder name>/tokens.npy    (descriptions, max_tokens, dim) float16
+                                    /mask.npy      (descriptions, max_tokens) bool
+                                    /pooled.npy    (descriptions, dim) float16
+
+Frames are regenerated from each clip's start RAM and actions and encoded in worker
+processes (one thread each). Work is written into memory-mapped arrays with a per-row
+"done" mark, so an interrupted run resumes where it stopped; ``meta.json`` is written last
+and marks the cache complete.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from extlearn.data.clip import FRAME_INDICES
+from extlearn.data.store import Dataset
+from extlearn.errors import ExtlearnError
+
+CHUNK = 16  # clips per work item
+
+
+def _folder(ds: Dataset, encoder_name: str) -> Path:
+    return ds.path / "features" / encoder_name
+
+
+def _complete(folder: Path, ds: Dataset) -> bool:
+    meta = folder / "meta.json"
+    if not meta.is_file():
+        return False
+    try:
+        m = json.loads(meta.read_text())
+    except ValueError:
+        return False
+    return m.get("dataset_created") == ds.card.get("created")
+
+
+def _write_meta(folder: Path, ds: Dataset, encoder_name: str, rows: int) -> None:
+    meta = {"encoder": encoder_name, "dataset_created": ds.card.get("created"), "rows": rows}
+    (folder / "meta.json").write_text(json.dumps(meta) + "\n")
+
+
+_worker_state: dict = {}
+
+
+def _init_worker(image_name: str, start_ram, actions):
+    os.environ["OMP_NUM_THREADS"] = "1"
+    from extlearn.data.clip import ClipPlayer
+    from extlearn.encoders.image import make_image_encoder
+
+    _worker_state.update(encoder=make_image_encoder(image_name), player=ClipPlayer(), start_ram=start_ram, actions=actions)
+
+
+def _encode_chunk(rows: list[int]):
+    st = _worker_state
+    frames = np.concatenate([st["player"].play(st["start_ram"][i], st["actions"][i], FRAME_INDICES) for i in rows])
+    feats = st["encoder"].encode(frames).reshape(len(rows), len(FRAME_INDICES), -1)
+    return rows, feats.astype(np.float16)
+
+
+def frame_features(ds: Dataset, image_name: str = "efficientnet-lite0", workers: int | None = None, build: bool = True):
+    """(clips, 15, dim) float16, memory-mapped, and the encoder's full name; computed and
+    cached on first use."""
+    from extlearn.encoders.image import make_image_encoder
+
+    encoder = make_image_encoder(image_name)
+    folder = _folder(ds, encoder.name)
+    if not _complete(folder, ds):
+        if not build:
+            raise ExtlearnError(f"{ds.path}: no frame features for {encoder.name} (run `extlearn align features --data {ds.path}`)")
+        _build_frames(ds, image_name, encoder, folder, workers)
+    return np.load(folder / "frames.npy", mmap_mode="r"), encoder.name
+
+
+def _build_frames(ds, image_name, encoder, folder: Path, workers):
+    if (folder / "meta.json").exists():  # features of an older build of this folder
+        shutil.rmtree(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    n, T = len(ds), len(FRAME_INDICES)
+    path, done_path = folder / "frames.npy", folder / "done.npy"
+    feats = (np.lib.format.open_memmap(path, mode="r+") if path.is_file()
+             else np.lib.format.open_memmap(path, mode="w+", dtype=np.float16, shape=(n, T, encoder.dim)))
+    done = np.load(done_path) if done_path.is_file() else np.zeros(n, dtype=bool)
+    todo = np.nonzero(~done)[0].tolist()
+    chunks = [todo[i : i + CHUNK] for i in range(0, len(todo), CHUNK)]
+    workers = workers or max(1, min(os.cpu_count() or 1, 8))
+    ctx = mp.get_context("spawn")
+    with tqdm(total=n, initial=n - len(todo), desc=f"encode frames ({workers} proc)", unit="clip", disable=None) as bar:
+        with ctx.Pool(workers, _init_worker, (image_name, np.asarray(ds.start_ram), np.asarray(ds.actions))) as pool:
+            for k, (rows, f) in enumerate(pool.imap_unordered(_encode_chunk, chunks)):
+                feats[rows] = f
+                done[rows] = True
+                bar.update(len(rows))
+                if k % 20 == 0:
+                    feats.flush()
+                    np.save(done_path, done)
+    feats.flush()
+    del feats
+    np.save(done_path, done)
+    _write_meta(folder, ds, encoder.name, n)
+    done_path.unlink()
+
+
+def text_features(ds: Dataset, text_name: str = "minilm", max_tokens: int = 32, build: bool = True):
+    """(tokens, mask, pooled) for every description, memory-mapped, and the encoder's full
+    name; cached on first use."""
+    from extlearn.encoders.text import make_text_encoder
+
+    encoder = make_text_encoder(text_name, max_tokens)
+    folder = _folder(ds, encoder.name)
+    if not _complete(folder, ds):
+        if not build:
+            raise ExtlearnError(f"{ds.path}: no text features for {encoder.name} (run `extlearn align features --data {ds.path}`)")
+        if folder.exists():
+            shutil.rmtree(folder)
+        folder.mkdir(parents=True)
+        texts = ds.desc_text
+        tok = np.lib.format.open_memmap(folder / "tokens.npy", mode="w+", dtype=np.float16, shape=(len(texts), max_tokens, encoder.dim))
+        mask = np.zeros((len(texts), max_tokens), dtype=bool)
+        pooled = np.zeros((len(texts), encoder.dim), dtype=np.float16)
+        step = 512
+        for s in tqdm(range(0, len(texts), step), desc="encode text", unit="batch", disable=None):
+            t, m, p = encoder.encode(texts[s : s + step])
+            tok[s : s + len(t)], mask[s : s + len(t)], pooled[s : s + len(t)] = t, m, p
+        tok.flush()
+        del tok
+        np.save(folder / "mask.npy", mask)
+        np.save(folder / "pooled.npy", pooled)
+        _write_meta(folder, ds, encoder.name, len(texts))
+    return (np.load(folder / "tokens.npy", mmap_mode="r"), np.load(folder / "mask.npy"), np.load(folder / "pooled.npy")), encoder.name

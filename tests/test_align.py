@@ -1,0 +1,177 @@
+"""Alignment models on a tiny real data set (a slice of the demo, real encoders)."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+import torch
+from conftest import SHARED
+from safetensors.torch import load_file, save_file
+
+from extlearn.align import train as train_mod
+from extlearn.align.checkpoint import load_model
+from extlearn.align.evaluate import evaluate
+from extlearn.align.features import Inputs, batch_inputs
+from extlearn.align.train import TrainConfig, train
+from extlearn.cli import main
+from extlearn.data.build import BuildConfig, build
+from extlearn.data.pairs import PairSampler
+from extlearn.data.store import load_dataset
+from extlearn.errors import ExtlearnError
+from extlearn.models import ExtLearn, ExtLearnConfig
+
+DEMO = SHARED / "atari-demo" / "MontezumaRevenge.demo"
+TINY = {"width": 32, "layers": 1, "heads": 2, "dropout": 0.0}
+
+torch.set_num_threads(1)
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    root = tmp_path_factory.mktemp("align")
+    build(DEMO, root / "ds", BuildConfig(explore=30, demo_frames=1500))
+    ds = load_dataset(root / "ds")
+    inp = Inputs.load(ds, "efficientnet-lite0", "minilm")
+    return root, ds, inp
+
+
+def quick_cfg(**kw):
+    base = dict(epochs=2, pairs_per_epoch=512, val_pairs=256, batch=64, lr=1e-3, patience=5)
+    base.update(kw)
+    return TrainConfig(**base)
+
+
+def test_features_are_cached(tiny):
+    root, ds, inp = tiny
+    assert inp.frames.shape == (len(ds), 15, 1280) and inp.tokens.shape[0] == len(ds.desc_text)
+    again = Inputs.load(ds, "efficientnet-lite0", "minilm", build=False)  # read, not recomputed
+    assert torch.equal(again.frames, inp.frames)
+
+
+def test_tiny_model_overfits_tiny_data(tiny):
+    _, ds, inp = tiny
+    torch.manual_seed(0)
+    pairs = PairSampler(ds, "train").sample(128, seed=0)
+    model = ExtLearn(ExtLearnConfig(**TINY))
+    opt = torch.optim.AdamW(model.parameters(), lr=2e-3)
+    rng = np.random.default_rng(0)
+    idx = np.arange(len(pairs))
+    y = torch.from_numpy(pairs.label).float()
+    for _ in range(150):
+        loss = torch.nn.functional.binary_cross_entropy_with_logits(model(*batch_inputs("ext-learn", inp, pairs, idx, rng)), y)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    model.eval()
+    with torch.no_grad():
+        acc = ((model(*batch_inputs("ext-learn", inp, pairs, idx, rng)) > 0) == y.bool()).float().mean()
+    assert acc >= 0.95
+
+
+def test_mask_ignores_padding(tiny):
+    _, ds, inp = tiny
+    model = ExtLearn(ExtLearnConfig(**TINY)).eval()
+    pairs = PairSampler(ds, "train").sample(16, seed=1)
+    frames, tokens, mask = batch_inputs("ext-learn", inp, pairs, np.arange(16), np.random.default_rng(0))
+    assert (~mask).any()
+    garbage = tokens.clone()
+    garbage[~mask] = torch.randn(int((~mask).sum()), tokens.shape[-1]) * 10
+    with torch.no_grad():
+        assert torch.allclose(model(frames, tokens, mask), model(frames, garbage, mask), atol=1e-5)
+        changed = tokens.clone()
+        changed[mask] += 1.0
+        assert not torch.allclose(model(frames, tokens, mask), model(frames, changed, mask))
+
+
+def test_train_save_load_identical_and_resume(tiny, tmp_path, monkeypatch):
+    root, ds, inp = tiny
+    cfg = quick_cfg(epochs=3)
+    real = train_mod.score_pairs
+    calls = {"n": 0}
+
+    def killed_in_epoch_2(*a, **k):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt
+        return real(*a, **k)
+
+    monkeypatch.setattr(train_mod, "score_pairs", killed_in_epoch_2)
+    with pytest.raises(KeyboardInterrupt):
+        train(ds.path, tmp_path / "run", cfg, TINY, log=lambda m: None)
+    assert json.loads((tmp_path / "run" / "state.json").read_text())["epoch"] == 1
+    monkeypatch.setattr(train_mod, "score_pairs", real)
+    state = train(ds.path, tmp_path / "run", cfg, TINY, log=lambda m: None)
+    assert [h["epoch"] for h in state["history"]] == [1, 2, 3] and state["done"]
+    assert any((tmp_path / "run" / "tb").iterdir())
+
+    model, rcfg = load_model(tmp_path / "run", "last")
+    again, _ = load_model(tmp_path / "run", "last")
+    pairs = PairSampler(ds, "val").sample(32, seed=3)
+    args = batch_inputs("ext-learn", inp, pairs, np.arange(32), np.random.default_rng(0))
+    with torch.no_grad():
+        assert torch.equal(model(*args), again(*args))
+    assert rcfg["encoders"]["image"].startswith("image-efficientnet-lite0") and rcfg["model_config"]["width"] == 32
+
+
+def test_shuffled_labels_give_chance(tiny, monkeypatch):
+    _, ds, inp = tiny
+    real_sample = PairSampler.sample
+
+    def shuffled(self, n, seed=0):
+        p = real_sample(self, n, seed)
+        if n != 256:  # training pairs only; validation keeps its true labels
+            p.label = np.random.default_rng(seed).permutation(p.label)
+        return p
+
+    monkeypatch.setattr(PairSampler, "sample", shuffled)
+    state = train(ds.path, ds.path.parent / "shuffled", quick_cfg(epochs=3, pairs_per_epoch=2048), TINY, log=lambda m: None)
+    accs = [h["val_accuracy"] for h in state["history"]]
+    assert all(abs(a - 0.5) < 0.12 for a in accs), accs
+
+
+def test_learn_baseline_trains(tiny, tmp_path):
+    _, ds, _ = tiny
+    state = train(ds.path, tmp_path / "learn", quick_cfg(model="learn"), {"width": 32}, log=lambda m: None)
+    assert state["epoch"] == 2 and 0 <= state["best_val_accuracy"] <= 1
+
+
+def test_eval_and_score_commands(tiny, learn_dir, tmp_path, capsys):
+    _, ds, _ = tiny
+    train(ds.path, tmp_path / "run", quick_cfg(epochs=1), TINY, log=lambda m: None)
+    result = evaluate(tmp_path / "run", learn_dir)
+    for key in ("val_accuracy", "val_auroc", "task_retrieval_top1", "task_retrieval_top3"):
+        assert 0 <= result[key] <= 1
+    assert result["instructions"] == 45
+    pairs = tmp_path / "pairs.jsonl"
+    pairs.write_text('{"start_frame": 0, "text": "climb down the ladder"}\n{"start_frame": 400, "text": "jump over the skull"}\n')
+    assert main(["align", "score", str(tmp_path / "run"), "--demo", str(DEMO), "--pairs", str(pairs), "--json"]) == 0
+    probs = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert len(probs) == 2 and all(0 <= p <= 1 for p in probs)
+
+
+# ------------------------------------------------------------------ bad input
+def test_checkpoint_with_a_missing_tensor(tiny, tmp_path):
+    _, ds, _ = tiny
+    train(ds.path, tmp_path / "run", quick_cfg(epochs=1), TINY, log=lambda m: None)
+    w = tmp_path / "run" / "best.safetensors"
+    state = load_file(str(w))
+    state.pop("head.1.weight")
+    save_file(state, str(w))
+    with pytest.raises(ExtlearnError, match="missing tensor 'head.1.weight'"):
+        load_model(tmp_path / "run")
+    cfg = json.loads((tmp_path / "run" / "config.json").read_text())
+    cfg["version"] = 7
+    (tmp_path / "run" / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(ExtlearnError, match="version 7"):
+        load_model(tmp_path / "run")
+
+
+def test_wrong_encoder_and_missing_features(tiny, tmp_path):
+    root, ds, _ = tiny
+    train(ds.path, tmp_path / "run", quick_cfg(epochs=1), TINY, log=lambda m: None)
+    with pytest.raises(ExtlearnError, match="trained on image encoder"):
+        load_model(tmp_path / "run", image_encoder="image-resnet18-abc")
+    build(DEMO, tmp_path / "bare", BuildConfig(explore=0, demo_frames=400))
+    with pytest.raises(ExtlearnError, match="no text features.*extlearn align features"):
+        Inputs.load(load_dataset(tmp_path / "bare"), "efficientnet-lite0", "minilm", build=False)
