@@ -8,6 +8,7 @@ import os
 import sys
 from pathlib import Path
 
+from extlearn.encoders import DEFAULT_IMAGE_FEATURES
 from extlearn.errors import ExtlearnError
 
 LEARN_DIR_ENV = "EXTLEARN_LEARN_DIR"
@@ -248,8 +249,8 @@ def cmd_align_features(args) -> int:
     _threads()
     ds = load_dataset(args.data)
     _, text_name = text_features(ds, args.text_encoder)
-    _, image_name = frame_features(ds, args.image_encoder, workers=args.workers)
-    print(f"features ready in {ds.path / 'features'}: {image_name}, {text_name}")
+    names = [frame_features(ds, name.strip(), workers=args.workers)[1] for name in args.image_encoder.split(",")]
+    print(f"features ready in {ds.path / 'features'}: {', '.join(names)}, {text_name}")
     return 0
 
 
@@ -378,7 +379,7 @@ def build_parser() -> argparse.ArgumentParser:
     asub = align.add_subparsers(dest="command", required=True)
     q = asub.add_parser("features", help="encode a data set's frames and descriptions once (cached beside it)")
     q.add_argument("--data", required=True)
-    q.add_argument("--image-encoder", default="efficientnet-lite0")
+    q.add_argument("--image-encoder", default=DEFAULT_IMAGE_FEATURES, help=f"image encoder(s), comma-separated (default {DEFAULT_IMAGE_FEATURES})")
     q.add_argument("--text-encoder", default="minilm", help="'minilm' (offline default), a Hugging Face name or a local folder")
     q.add_argument("--workers", type=int, help="encoding processes (default: all cores)")
     q.set_defaults(func=cmd_align_features)
@@ -387,14 +388,14 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--model", default="ext-learn", help="ext-learn or learn")
     q.add_argument("--out", required=True, help="run folder (resumed if it holds this run)")
     q.add_argument("--epochs", type=int, default=30)
-    q.add_argument("--pairs-per-epoch", type=int, default=160_000)
+    q.add_argument("--pairs-per-epoch", type=int, default=40_000)
     q.add_argument("--batch", type=int, default=256)
-    q.add_argument("--lr", type=float, default=3e-4)
+    q.add_argument("--lr", type=float, default=1e-3)
     q.add_argument("--patience", type=int, default=4)
     q.add_argument("--scheme", default="trajectory", help="negatives: trajectory (the paper's) or learn")
     q.add_argument("--shuffle-frames", action="store_true", help="ablation: frames in random order")
     q.add_argument("--set", nargs="*", metavar="KEY=VALUE", help="model config fields, e.g. width=256 temporal=false")
-    q.add_argument("--image-encoder", default="efficientnet-lite0")
+    q.add_argument("--image-encoder", default=DEFAULT_IMAGE_FEATURES)
     q.add_argument("--text-encoder", default="minilm")
     q.add_argument("--seed", type=int, default=0)
     q.set_defaults(func=cmd_align_train)

@@ -22,7 +22,7 @@ from extlearn.errors import ExtlearnError
 from extlearn.models import ExtLearn, ExtLearnConfig
 
 DEMO = SHARED / "atari-demo" / "MontezumaRevenge.demo"
-TINY = {"width": 32, "layers": 1, "heads": 2, "dropout": 0.0}
+TINY = {"width": 32, "layers": 1, "heads": 2, "dropout": 0.0}  # frames_in="centered" by default
 
 torch.set_num_threads(1)
 
@@ -37,7 +37,7 @@ def tiny(tmp_path_factory):
 
 
 def quick_cfg(**kw):
-    base = dict(epochs=2, pairs_per_epoch=512, val_pairs=256, batch=64, lr=1e-3, patience=5)
+    base = dict(epochs=2, pairs_per_epoch=512, val_pairs=256, batch=64, lr=1e-3, patience=5, image_encoder="efficientnet-lite0")
     base.update(kw)
     return TrainConfig(**base)
 
@@ -47,6 +47,22 @@ def test_features_are_cached(tiny):
     assert inp.frames.shape == (len(ds), 15, 1280) and inp.tokens.shape[0] == len(ds.desc_text)
     again = Inputs.load(ds, "efficientnet-lite0", "minilm", build=False)  # read, not recomputed
     assert torch.equal(again.frames, inp.frames)
+
+
+def test_cached_features_match_on_the_fly_encoding(tiny):
+    from extlearn.data.clip import ClipPlayer
+    from extlearn.encoders.cache import frame_features
+    from extlearn.encoders.image import ImageFeatures
+
+    _, ds, inp = tiny
+    spec = "efficientnet-lite0,efficientnet-lite0-motion"
+    cached = np.concatenate([np.asarray(frame_features(ds, n)[0][:2]) for n in spec.split(",")], 2)
+    image = ImageFeatures(spec)
+    for i in range(2):
+        screens = ClipPlayer().play(ds.start_ram[i], ds.actions[i], tuple(range(150)))
+        live = image.encode_at(screens, range(0, 150, 10))
+        np.testing.assert_allclose(cached[i].astype(np.float32), live, rtol=2e-3, atol=2e-3)
+    assert cached.shape[2] == 1280 + 2320  # pooled appearance + motion (pooled + grid)
 
 
 def test_tiny_model_overfits_tiny_data(tiny):

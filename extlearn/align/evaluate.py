@@ -34,7 +34,7 @@ WINDOW = 15
 
 
 def solution_frames(task_id: int, ckpt_dir: str | Path) -> tuple[np.ndarray, np.ndarray]:
-    """Every 10th screen of the task's stored solution (frame i = after action i) and all
+    """Every screen of the task's stored solution (frame i = after action i) and all
     per-frame actions, NOOP set-up included."""
     rec = load_solution(task_id)
     actions = np.concatenate([np.zeros(rec["noops"] * rec["frameskip"], np.uint8),
@@ -43,10 +43,9 @@ def solution_frames(task_id: int, ckpt_dir: str | Path) -> tuple[np.ndarray, np.
     ale.reset_game()
     write_ram(ale, start_ram(TASKS[task_id], ckpt_dir))
     frames = []
-    for i, a in enumerate(actions):
+    for a in actions:
         ale.act(int(a))
-        if i % SAMPLE_EVERY == 0:
-            frames.append(ale.getScreenRGB())
+        frames.append(ale.getScreenRGB())
     return np.stack(frames), actions
 
 
@@ -60,19 +59,21 @@ def windows(feats: np.ndarray) -> np.ndarray:
 @torch.no_grad()
 def task_scores(model, cfg: dict, instructions: list[str], ckpt_dir: str | Path) -> np.ndarray:
     """(instructions, 15 tasks) match scores, aggregated as documented above."""
-    from extlearn.encoders.image import make_image_encoder
+    from extlearn.encoders.image import ImageFeatures
     from extlearn.encoders.text import make_text_encoder
 
     text = make_text_encoder(cfg["train_config"]["text_encoder"], cfg["model_config"].get("max_tokens", 32))
     if text.name != cfg["encoders"]["text"]:
         raise ExtlearnError(f"text encoder is now {text.name}, the run was trained on {cfg['encoders']['text']}")
     tokens, mask, pooled = text.encode(instructions)
-    image = make_image_encoder(cfg["train_config"]["image_encoder"]) if cfg["model"] == "ext-learn" else None
+    image = ImageFeatures(cfg["train_config"]["image_encoder"]) if cfg["model"] == "ext-learn" else None
+    if image is not None and image.name != cfg["encoders"]["image"]:
+        raise ExtlearnError(f"image encoder is now {image.name}, the run was trained on {cfg['encoders']['image']}")
     out = np.zeros((len(instructions), len(TASKS)), dtype=np.float32)
     for j, tid in enumerate(TASKS):
         frames, actions = solution_frames(tid, ckpt_dir)
         if image is not None:
-            w = torch.from_numpy(windows(image.encode(frames)))
+            w = torch.from_numpy(windows(image.encode_at(frames, range(0, len(frames), SAMPLE_EVERY))))
             for i in range(len(instructions)):
                 t = torch.from_numpy(tokens[i : i + 1]).expand(len(w), -1, -1)
                 m = torch.from_numpy(mask[i : i + 1]).expand(len(w), -1)

@@ -26,12 +26,13 @@ class Inputs:
     @classmethod
     def load(cls, ds: Dataset, image_encoder: str, text_encoder: str, need_frames: bool = True, build: bool = True) -> "Inputs":
         (tok, mask, pooled), text_name = text_features(ds, text_encoder, build=build)
-        if need_frames:
-            arr, image_name = frame_features(ds, image_encoder, build=build)
-            frames = torch.from_numpy(np.ascontiguousarray(arr))
+        if need_frames:  # one encoder, or several separated by commas (their features side by side)
+            parts = [frame_features(ds, name.strip(), build=build) for name in image_encoder.split(",")]
+            image_name = "+".join(n for _, n in parts)
+            frames = torch.from_numpy(np.concatenate([np.asarray(a) for a, _ in parts], axis=2))
         else:
             frames, image_name = torch.zeros((len(ds), 15, 1), dtype=torch.float16), "none"
-        return cls(frames, torch.from_numpy(np.ascontiguousarray(tok)), torch.from_numpy(mask),
+        return cls(frames, torch.from_numpy(np.array(tok)), torch.from_numpy(mask),
                    torch.from_numpy(np.ascontiguousarray(pooled)), torch.from_numpy(action_frequencies(np.asarray(ds.actions))),
                    image_name, text_name)
 

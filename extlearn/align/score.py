@@ -27,7 +27,7 @@ def read_pairs(path: str | Path, frames: int) -> list[tuple[int, str]]:
             rec = json.loads(line)
             s, text = int(rec["start_frame"]), str(rec["text"])
         except (ValueError, KeyError, TypeError):
-            raise ExtlearnError(f"{path}:{n}: expected {{\\"start_frame\\": S, \\"text\\": \\"...\\"}}") from None
+            raise ExtlearnError(f'{path}:{n}: expected {{"start_frame": S, "text": "..."}}') from None
         if not 0 <= s <= frames - CLIP_FRAMES:
             raise ExtlearnError(f"{path}:{n}: start_frame {s} outside 0..{frames - CLIP_FRAMES} (the demo has {frames} frames)")
         out.append((s, text))
@@ -50,9 +50,11 @@ def score_demo_pairs(run_dir: str | Path, demo_path: str | Path, pairs_path: str
     if cfg["model"] == "learn":
         af = torch.from_numpy(action_frequencies(np.stack([demo.actions[s : s + CLIP_FRAMES] for s, _ in pairs])))
         return torch.sigmoid(model(af, torch.from_numpy(pooled))).numpy()
-    from extlearn.encoders.image import make_image_encoder
+    from extlearn.encoders.image import ImageFeatures
 
-    image = make_image_encoder(cfg["train_config"]["image_encoder"])
+    image = ImageFeatures(cfg["train_config"]["image_encoder"])
     player = ClipPlayer()
-    feats = np.stack([image.encode(player.play(rams[s], demo.actions[s : s + CLIP_FRAMES], FRAME_INDICES)) for s, _ in pairs])
+    every = tuple(range(CLIP_FRAMES))
+    feats = np.stack([image.encode_at(player.play(rams[s], demo.actions[s : s + CLIP_FRAMES], every), FRAME_INDICES)
+                      for s, _ in pairs])
     return torch.sigmoid(model(torch.from_numpy(feats), torch.from_numpy(tokens), torch.from_numpy(mask))).numpy()

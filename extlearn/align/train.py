@@ -18,6 +18,7 @@ from extlearn.align.features import Inputs, batch_inputs
 from extlearn.data.pairs import PairSampler, Pairs
 from extlearn.data.store import Dataset, load_dataset
 from extlearn.errors import ExtlearnError
+from extlearn.encoders import DEFAULT_IMAGE_FEATURES
 from extlearn.models import MODELS
 
 
@@ -25,16 +26,16 @@ from extlearn.models import MODELS
 class TrainConfig:
     model: str = "ext-learn"
     epochs: int = 30
-    pairs_per_epoch: int = 160_000
+    pairs_per_epoch: int = 40_000
     val_pairs: int = 40_000
     batch: int = 256
-    lr: float = 3e-4
+    lr: float = 1e-3
     weight_decay: float = 0.01
     patience: int = 4  # epochs without a better validation accuracy before stopping
     scheme: str = "trajectory"
     shuffle_frames: bool = False
     seed: int = 0
-    image_encoder: str = "efficientnet-lite0"
+    image_encoder: str = DEFAULT_IMAGE_FEATURES
     text_encoder: str = "minilm"
 
 

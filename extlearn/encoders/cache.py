@@ -60,9 +60,22 @@ def _init_worker(image_name: str, start_ram, actions):
     _worker_state.update(encoder=make_image_encoder(image_name), player=ClipPlayer(), start_ram=start_ram, actions=actions)
 
 
+def clip_frames(player, encoder, start_ram, actions) -> np.ndarray:
+    """The screens an encoder reads for one clip: (15, ...) frames, or (15, 2, ...) pairs
+    (frame t and frame t + MOTION_GAP) for a motion encoder."""
+    if getattr(encoder, "pairs", False):
+        from extlearn.encoders.image import MOTION_GAP
+
+        idx = tuple(sorted(set(FRAME_INDICES) | {i + MOTION_GAP for i in FRAME_INDICES}))
+        frames = player.play(start_ram, actions, idx)
+        pos = {f: k for k, f in enumerate(idx)}
+        return np.stack([np.stack([frames[pos[i]], frames[pos[i + MOTION_GAP]]]) for i in FRAME_INDICES])
+    return player.play(start_ram, actions, FRAME_INDICES)
+
+
 def _encode_chunk(rows: list[int]):
     st = _worker_state
-    frames = np.concatenate([st["player"].play(st["start_ram"][i], st["actions"][i], FRAME_INDICES) for i in rows])
+    frames = np.concatenate([clip_frames(st["player"], st["encoder"], st["start_ram"][i], st["actions"][i]) for i in rows])
     feats = st["encoder"].encode(frames).reshape(len(rows), len(FRAME_INDICES), -1)
     return rows, feats.astype(np.float16)
 

@@ -26,14 +26,19 @@ def _lite0_weights() -> Path:
     return Path(EfficientnetLite0ModelFile.get_model_file_path())
 
 
-def _export_lite0(weights: Path, out: Path) -> None:
+GRID_BLOCK = 10  # last block of the stride-16 stage (112 channels; a 13 x 10 map of a 210 x 160 screen)
+GRID_GROUPS = 8  # its channels averaged in 8 fixed groups of 14: 8 x 13 x 10 = 1,040 values
+
+
+def _export_lite0(weights: Path, out: Path, grid: bool) -> None:
     import torch
     from efficientnet_lite_pytorch import EfficientNet
 
     net = EfficientNet.from_pretrained("efficientnet-lite0", weights_path=str(weights)).eval()  # ReLU6: no set_swish
 
     class Features(torch.nn.Module):
-        """uint8 NHWC screens -> ImageNet-normalised NCHW -> globally pooled 1280-d features."""
+        """uint8 NHWC screens -> ImageNet-normalised NCHW -> globally pooled 1280-d features
+        (and, with ``grid``, a coarse spatial map: where things are, which pooling forgets)."""
 
         def __init__(self):
             super().__init__()
@@ -43,7 +48,19 @@ def _export_lite0(weights: Path, out: Path) -> None:
 
         def forward(self, frames):
             x = (frames.permute(0, 3, 1, 2).float() - self.mean) / self.std
-            return self.net.extract_features(x).mean((2, 3))
+            n = self.net
+            x = n._swish(n._bn0(n._conv_stem(x)))
+            mid = None
+            for i, block in enumerate(n._blocks):
+                x = block(x)
+                if i == GRID_BLOCK:
+                    mid = x
+            pooled = n._swish(n._bn1(n._conv_head(x))).mean((2, 3))
+            if not grid:
+                return pooled
+            b, c, h, w = mid.shape
+            coarse = mid.view(b, GRID_GROUPS, c // GRID_GROUPS, h, w).mean(2).flatten(1)
+            return torch.cat([pooled, coarse], 1)
 
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(f".tmp{os.getpid()}")
@@ -54,19 +71,21 @@ def _export_lite0(weights: Path, out: Path) -> None:
 
 
 class OnnxLite0:
-    """EfficientNet-Lite0 features through onnxruntime, one thread by default."""
+    """EfficientNet-Lite0 features through onnxruntime, one thread by default.
 
-    dim = 1280
+    ``grid=False``: the pooled 1280-d vector. ``grid=True``: that plus a 1,040-d coarse spatial
+    map (2,320-d in all)."""
 
-    def __init__(self, threads: int = 1, batch: int = 32):
+    def __init__(self, threads: int = 1, batch: int = 32, grid: bool = False):
         import onnxruntime as ort
 
         weights = _lite0_weights()
         digest = hashlib.sha256(weights.read_bytes()).hexdigest()[:12]
-        self.name = f"image-efficientnet-lite0-{digest}"
+        self.name = f"image-efficientnet-lite0{'-grid' if grid else ''}-{digest}"
+        self.dim = 1280 + (GRID_GROUPS * 13 * 10 if grid else 0)
         self.onnx_path = cache_dir() / "onnx" / f"{self.name}.onnx"
         if not self.onnx_path.is_file():
-            _export_lite0(weights, self.onnx_path)
+            _export_lite0(weights, self.onnx_path, grid)
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = threads
         opts.inter_op_num_threads = 1
@@ -81,9 +100,65 @@ class OnnxLite0:
         return out
 
 
+MOTION_GAP = 5  # frames between the two screens whose difference shows what moved
+
+
+class MotionLite0:
+    """Motion through the same frozen network: features of the difference between a screen
+    and the screen ``MOTION_GAP`` frames later. A room's picture is static, so the difference
+    image holds only what moves (the player, enemies), which pooled features of the screen
+    itself barely register. Use it beside an appearance encoder
+    (``efficientnet-lite0-grid,efficientnet-lite0-motion``).
+
+    ``encode`` takes pairs: frames of shape (N, 2, 210, 160, 3) -> (N, base.dim)."""
+
+    pairs = True
+
+    def __init__(self, threads: int = 1, grid: bool = True):
+        self.base = OnnxLite0(threads, grid=grid)
+        self.name = self.base.name.replace("image-efficientnet-lite0", "image-efficientnet-lite0-motion")
+        self.dim = self.base.dim
+
+    @staticmethod
+    def difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """|b - a| scaled up, as an RGB image (black where nothing changed)."""
+        d = np.abs(b.astype(np.int16) - a.astype(np.int16)) * 2
+        return np.minimum(d, 255).astype(np.uint8)
+
+    def encode(self, frames: np.ndarray) -> np.ndarray:
+        return self.base.encode(self.difference(frames[:, 0], frames[:, 1]))
+
+
+IMAGE_ENCODERS = (DEFAULT_IMAGE, "efficientnet-lite0-grid", "efficientnet-lite0-motion")
+
+
 def make_image_encoder(name: str = DEFAULT_IMAGE, threads: int = 1):
-    if name == DEFAULT_IMAGE:
-        return OnnxLite0(threads)
+    if name == "efficientnet-lite0-motion":
+        return MotionLite0(threads)
+    if name in IMAGE_ENCODERS:
+        return OnnxLite0(threads, grid=name.endswith("-grid"))
     from extlearn.errors import ExtlearnError
 
-    raise ExtlearnError(f"image encoder {name!r}: unknown (available: {DEFAULT_IMAGE}; add a class in extlearn/encoders/image.py)")
+    raise ExtlearnError(f"image encoder {name!r}: unknown (available: {', '.join(IMAGE_ENCODERS)}; add a class in extlearn/encoders/image.py)")
+
+
+class ImageFeatures:
+    """One image encoder or several side by side (``"a,b"``), applied at chosen frames of a
+    sequence of screens; what the feature cache stores for a clip, computed on the fly (task
+    trajectories, a user's demo clips)."""
+
+    def __init__(self, spec: str, threads: int = 1):
+        self.encoders = [make_image_encoder(n.strip(), threads) for n in spec.split(",")]
+        self.name = "+".join(e.name for e in self.encoders)
+
+    def encode_at(self, screens: np.ndarray, indices) -> np.ndarray:
+        """screens (T, 210, 160, 3); indices into it -> (len(indices), total dim)."""
+        indices = list(indices)
+        parts = []
+        for e in self.encoders:
+            if getattr(e, "pairs", False):
+                later = [min(i + MOTION_GAP, len(screens) - 1) for i in indices]
+                parts.append(e.encode(np.stack([screens[indices], screens[later]], 1)))
+            else:
+                parts.append(e.encode(screens[indices]))
+        return np.concatenate(parts, 1)
