@@ -72,7 +72,7 @@ def main():
                 loss.backward()
                 opt.step()
             pps = args.steps * 256 / (time.perf_counter() - t)
-            print(f"{name}: {pps:.0f} training pairs/s (1 thread, batch 256); one 160,000-pair epoch ≈ {160_000 / pps:.0f} s")
+            print(f"{name}: {pps:.0f} training pairs/s (1 thread, batch 256); one default 40,000-pair epoch ≈ {40_000 / pps:.0f} s")
 
 
 if __name__ == "__main__":
