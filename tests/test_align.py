@@ -1,7 +1,6 @@
 """Alignment models on a tiny real data set (a slice of the demo, real encoders)."""
 
 import json
-import os
 
 import numpy as np
 import pytest

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +16,7 @@ from tqdm import tqdm
 from extlearn.align.checkpoint import atomic_write_text, build_model, read_config, run_config, save_weights
 from extlearn.align.features import Inputs, batch_inputs
 from extlearn.data.pairs import PairSampler, Pairs
-from extlearn.data.store import Dataset, load_dataset
+from extlearn.data.store import load_dataset
 from extlearn.errors import ExtlearnError
 from extlearn.encoders import DEFAULT_IMAGE_FEATURES
 from extlearn.models import MODELS
