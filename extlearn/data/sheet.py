@@ -3,17 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
-from PIL import Image, ImageDraw, ImageFont
+from PIL import Image, ImageDraw
 
 from extlearn.data.clip import FRAME_INDICES, ClipPlayer
 from extlearn.data.store import Dataset
-
-
-def _font(size: int):
-    try:
-        return ImageFont.load_default(size=size)
-    except TypeError:
-        return ImageFont.load_default()
+from extlearn.game.render import font as _font
 
 
 def contact_sheet(ds: Dataset, clips: list[int], scale: float = 0.5) -> Image.Image:

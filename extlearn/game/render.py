@@ -31,7 +31,7 @@ def start_frame(task: Task, ckpt_dir: str | Path, noops: int = 9, frameskip: int
     return ale.getScreenRGB()
 
 
-def _font(size: int):
+def font(size: int):
     try:
         return ImageFont.load_default(size=size)
     except TypeError:  # Pillow built without FreeType
@@ -58,7 +58,7 @@ def annotate(frame: np.ndarray, task: Task, title: str, goal_frame: np.ndarray |
             cx, cy = screen_xy(x, y)
             box = (ox + (cx - tol - 4) * SCALE, (cy - tol - 20) * SCALE, ox + (cx + tol + 4) * SCALE, (cy + tol) * SCALE)
             draw.rectangle(box, outline=colour, width=2)
-    draw.text((4, h * SCALE + 6), title, fill=(255, 255, 255), font=_font(16))
+    draw.text((4, h * SCALE + 6), title, fill=(255, 255, 255), font=font(16))
     return img
 
 
