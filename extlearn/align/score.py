@@ -42,7 +42,7 @@ def score_demo_pairs(run_dir: str | Path, demo_path: str | Path, pairs_path: str
     demo = load_demo(demo_path)
     pairs = read_pairs(pairs_path, demo.frames)
     last = max(s for s, _ in pairs) + CLIP_FRAMES
-    rams = replay_demo(load_demo(demo_path, max_frames=((last + 99) // 100) * 100 + 100)).rams
+    rams = replay_demo(demo.head(((last + 99) // 100) * 100 + 100)).rams  # only as far as the pairs reach
     from extlearn.encoders.text import make_text_encoder
 
     text = make_text_encoder(cfg["train_config"]["text_encoder"], cfg["model_config"].get("max_tokens", 32))

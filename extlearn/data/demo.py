@@ -37,6 +37,11 @@ class Demo:
     def frames(self) -> int:
         return len(self.actions)
 
+    def head(self, frames: int) -> "Demo":
+        """Only the first ``frames`` frames (and the checkpoints inside them)."""
+        keep = self.checkpoint_frames < min(frames, self.frames)
+        return Demo(self.path, self.sha256, self.actions[:frames], self.checkpoint_frames[keep], self.checkpoint_rams[keep])
+
 
 def load_demo(path: str | Path, max_frames: int | None = None) -> Demo:
     """Read and check the demo file (through the restricted unpickler).
@@ -60,11 +65,8 @@ def load_demo(path: str | Path, max_frames: int | None = None) -> Demo:
         raise ExtlearnError(f"{path}: actions must be a list of ALE actions 0..17")
     if len(frames) != len(rams) or len(frames) == 0 or np.any(np.diff(frames) != SEGMENT) or frames[0] != SEGMENT or frames[-1] >= len(actions):
         raise ExtlearnError(f"{path}: checkpoints must come every {SEGMENT} frames within the {len(actions)} actions")
-    if max_frames is not None:
-        actions = actions[:max_frames]
-        keep = frames < len(actions)
-        frames, rams = frames[keep], rams[keep]
-    return Demo(path, hashlib.sha256(blob).hexdigest(), actions.astype(np.uint8), frames, rams)
+    demo = Demo(path, hashlib.sha256(blob).hexdigest(), actions.astype(np.uint8), frames, rams)
+    return demo if max_frames is None else demo.head(max_frames)
 
 
 @dataclass
