@@ -154,11 +154,13 @@ class ImageFeatures:
     def encode_at(self, screens: np.ndarray, indices) -> np.ndarray:
         """screens (T, 210, 160, 3); indices into it -> (len(indices), total dim)."""
         indices = list(indices)
-        parts = []
-        for e in self.encoders:
-            if getattr(e, "pairs", False):
-                later = [min(i + MOTION_GAP, len(screens) - 1) for i in indices]
-                parts.append(e.encode(np.stack([screens[indices], screens[later]], 1)))
-            else:
-                parts.append(e.encode(screens[indices]))
+        later = [min(i + MOTION_GAP, len(screens) - 1) for i in indices]
+        return self.encode_pairs(np.stack([screens[indices], screens[later]], 1))
+
+    def encode_pairs(self, pairs: np.ndarray) -> np.ndarray:
+        """(N, 2, 210, 160, 3): each model frame and the screen ``MOTION_GAP`` frames after it
+        -> (N, total dim). Appearance encoders read the first screen, motion encoders both."""
+        if len(pairs) == 0:
+            return np.zeros((0, sum(e.dim for e in self.encoders)), dtype=np.float32)
+        parts = [e.encode(pairs) if getattr(e, "pairs", False) else e.encode(pairs[:, 0]) for e in self.encoders]
         return np.concatenate(parts, 1)

@@ -29,6 +29,9 @@ class HFTextEncoder:
 
     def __init__(self, name: str = DEFAULT_TEXT, max_tokens: int = 32, batch: int = 128):
         from transformers import AutoModel, AutoTokenizer
+        from transformers.utils import logging as hf_logging
+
+        hf_logging.disable_progress_bar()  # a bar per load of a 90 MB model is noise in every command
 
         where = _resolve(name)
         try:

@@ -89,8 +89,12 @@ class ExtLearn(nn.Module):
         return masked_mean(x, mask)
 
     def forward(self, frames: torch.Tensor, tokens: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-        v = self.encode_frames(frames)
-        t = self.encode_text(tokens, mask)
+        return self.logit(self.encode_frames(frames), self.encode_text(tokens, mask))
+
+    def logit(self, v: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+        """Encoded frames (B, width) and text (B or 1, width) -> logits (B,). Shaping encodes
+        its fixed instruction once and calls this for every new window."""
+        t = t.expand_as(v)
         if not self.cfg.use_frames:
             v = torch.zeros_like(v)
         if not self.cfg.use_text:

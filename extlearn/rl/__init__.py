@@ -1,0 +1,2 @@
+"""PPO (Stable-Baselines3) on LEARN's tasks with language shaping: one run per call of
+:func:`extlearn.rl.train.train`, resumable, with per-episode records and a final evaluation."""

@@ -1,0 +1,285 @@
+"""One PPO run on one of LEARN's tasks, top to bottom.
+
+``train(TrainArgs(...))`` checks everything it will need (task, reward kind, alignment run and
+its encoders, instruction, shaping numbers) before any env is stepped, then trains SB3 PPO
+with the language shaping wrapper, records every finished episode, checkpoints atomically
+every ``checkpoint_every`` steps (and resumes from there when started again on the same
+folder), and finally evaluates the policy for ``eval_steps`` steps without learning.
+
+Run folder::
+
+    config.json         the run's arguments (a different run in the same folder is refused)
+    episodes.jsonl      one line per finished training episode: step (global step at its end),
+                        success, length, env_return, language_return
+    tb/                 TensorBoard logs (SB3's, plus extlearn/* curves)
+    checkpoint/         policy.safetensors, optimizer.pt, state.json (steps, episodes)
+    result.json         written last: totals, AUC, final-policy evaluation; a finished run
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from extlearn.errors import ExtlearnError
+
+RESULT_VERSION = 1
+
+
+@dataclass
+class TrainArgs:
+    task: int
+    out: str
+    reward: str = "none"  # none | learn | ext-learn
+    align_model: str | None = None  # alignment run folder (for learn / ext-learn)
+    instruction: int = 1  # which of the task's three human instructions (1..3)
+    steps: int = 500_000
+    seed: int = 0
+    preset: str = "learn"  # PPO preset (extlearn.rl.presets)
+    lam: float = 1.0  # language reward weight
+    form: str = "learn"  # potential form: learn (2p - 1) or prob (p)
+    learn_dir: str = ""  # LEARN's data folder (game_state_ckpts/, test_lang_data.pkl)
+    eval_steps: int = 10_000
+    checkpoint_every: int = 25_000
+
+    def identity(self) -> dict:
+        """What makes two runs the same run (where they are written is not part of it)."""
+        d = asdict(self)
+        for where in ("out", "learn_dir", "checkpoint_every"):
+            d.pop(where)
+        if self.reward == "none":
+            d.update(align_model=None, instruction=None, lam=None, form=None)
+        return d
+
+
+def _atomic_json(path: Path, obj) -> None:
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    tmp.write_text(json.dumps(obj, indent=2))
+    os.replace(tmp, path)
+
+
+def read_episodes(path: Path, limit: int | None = None) -> list[dict]:
+    if not path.is_file():
+        return []
+    out = []
+    for line in path.read_text().splitlines():
+        if line.strip():
+            try:
+                out.append(json.loads(line))
+            except ValueError:  # a line cut by a kill: everything before it is intact
+                break
+    return out if limit is None else out[:limit]
+
+
+class Prepared:
+    """Everything checked and loaded before the first env step."""
+
+    def __init__(self, args: TrainArgs):
+        from extlearn.game.tasks import get_task, load_instructions
+        from extlearn.rl.presets import get_ppo_preset
+        from extlearn.shaping import REWARD_KINDS, ShapingConfig, load_potential
+
+        self.task = get_task(args.task)
+        if args.reward not in REWARD_KINDS:
+            raise ExtlearnError(f"--reward {args.reward!r}: expected one of {', '.join(REWARD_KINDS)}")
+        for name in ("steps", "eval_steps", "checkpoint_every"):
+            if int(getattr(args, name)) < (1 if name != "eval_steps" else 0):
+                raise ExtlearnError(f"--{name.replace('_', '-')} must be a positive integer, not {getattr(args, name)!r}")
+        self.ppo = get_ppo_preset(args.preset)
+        self.shaping = ShapingConfig(lam=args.lam, gamma=self.ppo.gamma)
+        learn_dir = Path(args.learn_dir) if args.learn_dir else None
+        if learn_dir is None or not learn_dir.is_dir():
+            raise ExtlearnError(f"--learn-dir {args.learn_dir or '(not given)'}: expected LEARN's data folder "
+                                "(game_state_ckpts/ and test_lang_data.pkl)")
+        self.ckpt_dir = learn_dir / "game_state_ckpts"
+        from extlearn.game.tasks import start_ram
+
+        start_ram(self.task, self.ckpt_dir)  # the start state exists and is the task's
+        self.instruction = None
+        if args.reward != "none":
+            texts = load_instructions(learn_dir / "test_lang_data.pkl")[self.task.id]
+            if not 1 <= int(args.instruction) <= len(texts):
+                raise ExtlearnError(f"--instruction {args.instruction}: task {self.task.id} has instructions 1..{len(texts)}")
+            self.instruction = texts[int(args.instruction) - 1]
+        self.potential = load_potential(args.reward, args.align_model, self.instruction or "", self.ppo.n_envs, args.form)
+
+    def make_venv(self, seed: int):
+        from stable_baselines3.common.vec_env import DummyVecEnv
+
+        from extlearn.game.env import make_env
+        from extlearn.shaping import CaptureClipScreens, VecLanguageShaping
+
+        def factory():
+            env = make_env(self.task.id, self.ckpt_dir, self.ppo.env_preset)
+            return CaptureClipScreens(env) if self.potential.needs_screens else env
+
+        venv = DummyVecEnv([factory] * self.ppo.n_envs)
+        venv.seed(seed)
+        return VecLanguageShaping(venv, self.potential, self.shaping)
+
+
+def _make_callback(out: Path, n_done_episodes: int, state: dict, every: int, save):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class RecordAndCheckpoint(BaseCallback):
+        """Appends finished episodes to episodes.jsonl; checkpoints between rollouts (after
+        an update, so weights, optimizer and step count agree)."""
+
+        def _on_training_start(self):
+            self.file = open(out / "episodes.jsonl", "a")
+            self.episodes = n_done_episodes
+            self.successes = 0
+            self.last_ckpt = self.num_timesteps
+
+        def _on_step(self) -> bool:
+            for done, info in zip(self.locals["dones"], self.locals["infos"]):
+                if not done:
+                    continue
+                ep = info["episode_returns"]
+                rec = {"step": int(self.num_timesteps), "success": bool(ep["success"]), "length": ep["length"],
+                       "env_return": ep["env"], "language_return": round(ep["language"], 6)}
+                self.file.write(json.dumps(rec) + "\n")
+                self.episodes += 1
+                self.successes += rec["success"]
+                self.logger.record_mean("extlearn/success", float(rec["success"]))
+                self.logger.record_mean("extlearn/language_return", rec["language_return"])
+                self.logger.record_mean("extlearn/episode_length", rec["length"])
+            return True
+
+        def _on_rollout_start(self):
+            if self.num_timesteps - self.last_ckpt >= every:
+                self.checkpoint()
+
+        def checkpoint(self):
+            self.file.flush()
+            os.fsync(self.file.fileno())
+            save(self.model, self.episodes)
+            self.last_ckpt = self.num_timesteps
+
+        def _on_training_end(self):
+            self.checkpoint()
+            self.file.close()
+
+    return RecordAndCheckpoint()
+
+
+def _save_checkpoint(folder: Path, model, episodes: int) -> None:
+    from safetensors.torch import save_model
+
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = folder / f"policy.safetensors.tmp{os.getpid()}"
+    save_model(model.policy, str(tmp))  # handles the policy's shared feature-extractor tensors
+    os.replace(tmp, folder / "policy.safetensors")
+    tmp = folder / f"optimizer.pt.tmp{os.getpid()}"
+    torch.save(model.policy.optimizer.state_dict(), tmp)
+    os.replace(tmp, folder / "optimizer.pt")
+    # Written last: it names the step count the two files above belong to.
+    _atomic_json(folder / "state.json", {"steps": int(model.num_timesteps), "n_updates": int(model._n_updates),
+                                         "episodes": int(episodes)})
+
+
+def _load_checkpoint(folder: Path, model) -> dict:
+    from safetensors.torch import load_model
+
+    state = json.loads((folder / "state.json").read_text())
+    load_model(model.policy, str(folder / "policy.safetensors"))
+    model.policy.optimizer.load_state_dict(torch.load(folder / "optimizer.pt", weights_only=True))
+    model.num_timesteps = int(state["steps"])
+    model._n_updates = int(state["n_updates"])
+    return state
+
+
+def evaluate(model, prepared: Prepared, steps: int, seed: int) -> dict:
+    """The policy, sampling its actions, for ``steps`` agent steps in the unshaped task."""
+    from extlearn.game.env import make_env
+
+    env = make_env(prepared.task.id, prepared.ckpt_dir, prepared.ppo.env_preset)
+    obs, _ = env.reset(seed=seed)
+    episodes = successes = 0
+    for _ in range(steps):
+        action, _ = model.predict(obs, deterministic=False)
+        obs, _, terminated, truncated, info = env.step(int(action))
+        if terminated or truncated:
+            episodes += 1
+            successes += bool(info["success"])
+            obs, _ = env.reset()
+    env.close()
+    return {"steps": steps, "episodes": episodes, "successes": successes}
+
+
+def train(args: TrainArgs, progress: bool = True) -> dict:
+    """Train (or resume, or return the result of a finished run in ``args.out``)."""
+    from stable_baselines3 import PPO
+
+    from extlearn.rl.metrics import auc
+
+    out = Path(args.out)
+    identity = args.identity()
+    if (out / "config.json").is_file():
+        try:
+            old = json.loads((out / "config.json").read_text())
+        except ValueError:
+            raise ExtlearnError(f"{out}/config.json: not valid JSON") from None
+        if old.get("identity") != identity:
+            raise ExtlearnError(f"{out}: holds a different run ({old.get('identity')}); choose another --out")
+        if (out / "result.json").is_file():
+            return json.loads((out / "result.json").read_text())
+    prepared = Prepared(args)  # all checks before any training
+    torch.set_num_threads(1)
+    out.mkdir(parents=True, exist_ok=True)
+    _atomic_json(out / "config.json", {"version": RESULT_VERSION, "identity": identity, "args": asdict(args)})
+    p = prepared.ppo
+    venv = prepared.make_venv(args.seed)
+    model = PPO("CnnPolicy", venv, learning_rate=p.learning_rate, n_steps=p.n_steps, batch_size=p.batch_size,
+                n_epochs=p.n_epochs, gamma=p.gamma, gae_lambda=p.gae_lambda, clip_range=p.clip_range,
+                ent_coef=p.ent_coef, vf_coef=p.vf_coef, max_grad_norm=p.max_grad_norm, seed=args.seed,
+                tensorboard_log=str(out / "tb"), device="cpu", verbose=0)
+    ckpt = out / "checkpoint"
+    episodes = 0
+    if (ckpt / "state.json").is_file():
+        state = _load_checkpoint(ckpt, model)
+        episodes = state["episodes"]
+        kept = read_episodes(out / "episodes.jsonl", episodes)  # drop episodes after the checkpoint
+        (out / "episodes.jsonl").write_text("".join(json.dumps(e) + "\n" for e in kept))
+        if progress:
+            print(f"resuming {out} at step {model.num_timesteps:,} ({episodes} episodes)")
+    else:
+        (out / "episodes.jsonl").write_text("")
+    start_steps, t0 = model.num_timesteps, time.time()
+    remaining = max(0, args.steps - model.num_timesteps)
+    callback = _make_callback(out, episodes, {}, args.checkpoint_every, lambda m, n: _save_checkpoint(ckpt, m, n))
+    if remaining:
+        model.learn(remaining, callback=callback, reset_num_timesteps=False, tb_log_name="ppo", progress_bar=progress)
+    wall = time.time() - t0
+    venv.close()
+    eps = read_episodes(out / "episodes.jsonl")
+    ev = evaluate(model, prepared, args.eval_steps, args.seed + 1_000_003) if args.eval_steps else None
+    result = {
+        "version": RESULT_VERSION,
+        "identity": identity,
+        "steps": int(model.num_timesteps),
+        "episodes": len(eps),
+        "successes": int(sum(e["success"] for e in eps)),
+        "auc": auc([e["step"] for e in eps], [e["success"] for e in eps], args.steps),
+        "final_successes": ev["successes"] if ev else None,
+        "eval": ev,
+        "instruction_text": prepared.instruction,
+        "train_wall_s": round(wall, 1),
+        "sps": round((model.num_timesteps - start_steps) / wall, 1) if wall > 0 and remaining else None,
+    }
+    _atomic_json(out / "result.json", result)
+    return result
+
+
+def args_from_dict(d: dict) -> TrainArgs:
+    known = {f.name for f in fields(TrainArgs)}
+    unknown = set(d) - known
+    if unknown:
+        raise ExtlearnError(f"unknown run argument(s): {', '.join(sorted(unknown))}")
+    return TrainArgs(**d)

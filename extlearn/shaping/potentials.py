@@ -1,0 +1,167 @@
+"""Potentials phi for language shaping, batched over environments.
+
+Both read a trained alignment run (``extlearn align train``) and a fixed instruction:
+
+* :class:`ExtLearnPotential` — Ext-LEARN on the latest window of 15 model frames, 10 emulator
+  frames apart (the screens :class:`~extlearn.shaping.capture.CaptureClipScreens` hands out).
+  Each captured frame is encoded once into a per-env ring buffer; the model runs only when a
+  new frame enters the window (once per 10 emulator frames), for all changed envs in one batch.
+* :class:`LearnPotential` — LEARN on the action-frequency vector of the episode so far
+  (actions weighted by the emulator frames they were held, as the training clips count them).
+
+``form``: ``"prob"`` gives phi = P(match); ``"learn"`` gives LEARN's phi = p_related -
+p_unrelated = 2 P(match) - 1. The default is chosen by measurement (README, "Language shaping").
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from extlearn.errors import ExtlearnError
+
+FORMS = ("learn", "prob")
+DEFAULT_FORM = "learn"
+
+
+def _to_phi(p: np.ndarray, form: str) -> np.ndarray:
+    return 2.0 * p - 1.0 if form == "learn" else p
+
+
+def _check_form(form: str) -> str:
+    if form not in FORMS:
+        raise ExtlearnError(f"potential form {form!r}: expected one of {', '.join(FORMS)}")
+    return form
+
+
+def _text_encoder(cfg: dict, run_dir):
+    from extlearn.encoders.text import make_text_encoder
+
+    text = make_text_encoder(cfg["train_config"]["text_encoder"], cfg["model_config"].get("max_tokens", 32))
+    if text.name != cfg["encoders"]["text"]:
+        raise ExtlearnError(f"{run_dir}: trained on text encoder {cfg['encoders']['text']!r}, but the installed one is "
+                            f"{text.name!r} (install the weights it was trained with)")
+    return text
+
+
+class LearnPotential:
+    needs_screens = False
+
+    def __init__(self, model, cfg: dict, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM, run_dir="run"):
+        self.model, self.form, self.n_envs = model, _check_form(form), n_envs
+        _, _, pooled = _text_encoder(cfg, run_dir).encode([instruction])
+        self.sentence = torch.from_numpy(pooled)
+        self.counts = np.zeros((n_envs, cfg["model_config"].get("n_actions", 18)), dtype=np.float32)
+        self.phi = np.zeros(n_envs, dtype=np.float32)
+
+    def reset(self, i: int) -> None:
+        self.counts[i] = 0
+        self.phi[i] = 0.0
+
+    @torch.no_grad()
+    def step(self, actions, infos: list[dict]) -> np.ndarray:
+        for i, (a, info) in enumerate(zip(actions, infos)):
+            self.counts[i, int(a)] += info.get("frames", 1)
+        freq = self.counts / np.maximum(self.counts.sum(1, keepdims=True), 1.0)
+        p = torch.sigmoid(self.model(torch.from_numpy(freq), self.sentence.expand(self.n_envs, -1))).numpy()
+        self.phi[:] = _to_phi(p, self.form)
+        return self.phi.copy()
+
+
+class ExtLearnPotential:
+    needs_screens = True
+
+    def __init__(self, model, cfg: dict, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM, run_dir="run",
+                 threads: int = 1):
+        from extlearn.encoders.image import ImageFeatures
+
+        self.model, self.form, self.n_envs = model, _check_form(form), n_envs
+        self.image = ImageFeatures(cfg["train_config"]["image_encoder"], threads)
+        if self.image.name != cfg["encoders"]["image"]:
+            raise ExtlearnError(f"{run_dir}: trained on image features {cfg['encoders']['image']!r}, but the installed "
+                                f"encoders give {self.image.name!r} (install the weights it was trained with)")
+        tokens, mask, _ = _text_encoder(cfg, run_dir).encode([instruction])
+        with torch.no_grad():
+            self.text = model.encode_text(torch.from_numpy(tokens), torch.from_numpy(mask))  # (1, width): once
+        self.window = int(cfg["model_config"]["n_frames"])
+        self.rows = np.zeros((n_envs, self.window, int(cfg["model_config"]["frame_dim"])), dtype=np.float32)
+        self.count = np.zeros(n_envs, dtype=np.int64)
+        self.phi = np.zeros(n_envs, dtype=np.float32)
+        self.encoded = 0  # frames encoded so far (each by every encoder of the feature set)
+        self.model_calls = 0
+
+    def reset(self, i: int) -> None:
+        self.count[i] = 0
+        self.phi[i] = 0.0
+
+    @torch.no_grad()
+    def step(self, actions, infos: list[dict]) -> np.ndarray:
+        owners, pairs = [], []
+        for i, info in enumerate(infos):
+            screens = info.get("clip_screens")
+            if screens is None:
+                raise ExtlearnError("ExtLearnPotential needs info['clip_screens']: wrap each env in CaptureClipScreens")
+            owners += [i] * len(screens)
+            pairs.extend(screens)
+        if not owners:
+            return self.phi.copy()
+        # Rounded as the feature cache stores them, so the model sees what it was trained on.
+        feats = self.image.encode_pairs(np.stack(pairs)).astype(np.float16).astype(np.float32)
+        self.encoded += len(feats)
+        for i, f in zip(owners, feats):
+            self.rows[i, :-1] = self.rows[i, 1:]
+            self.rows[i, -1] = f
+            self.count[i] += 1
+        changed = sorted(set(owners))
+        self.phi[changed] = _to_phi(self._match(changed), self.form)
+        return self.phi.copy()
+
+    def _match(self, envs: list[int]) -> np.ndarray:
+        windows = self.rows[envs].copy()
+        for k, i in enumerate(envs):  # a window not yet full: its oldest frame repeated (the player "waited")
+            n = min(int(self.count[i]), self.window)
+            if n < self.window:
+                windows[k, : self.window - n] = windows[k, self.window - n]
+        self.model_calls += 1
+        v = self.model.encode_frames(torch.from_numpy(windows))
+        return torch.sigmoid(self.model.logit(v, self.text)).numpy()
+
+
+class ZeroPotential:
+    """phi = 0: no language (ExtOnly), through the same wrappers so that records look alike."""
+
+    needs_screens = False
+
+    def __init__(self, n_envs: int = 1):
+        self.n_envs = n_envs
+
+    def reset(self, i: int) -> None:
+        pass
+
+    def step(self, actions, infos: list[dict]) -> np.ndarray:
+        return np.zeros(self.n_envs, dtype=np.float32)
+
+
+POTENTIALS = {"learn": LearnPotential, "ext-learn": ExtLearnPotential}
+REWARD_KINDS = ("none", *POTENTIALS)
+
+
+def load_potential(kind: str, run_dir: str | Path | None, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM,
+                   which: str = "best"):
+    """The potential of reward kind ``kind`` ("none", "learn" or "ext-learn"); the last two
+    read an alignment run of that model."""
+    from extlearn.align.checkpoint import load_model
+
+    if kind not in REWARD_KINDS:
+        raise ExtlearnError(f"reward kind {kind!r}: expected one of {', '.join(REWARD_KINDS)}")
+    _check_form(form)
+    if kind == "none":
+        return ZeroPotential(n_envs)
+    if run_dir is None:
+        raise ExtlearnError(f"--reward {kind} needs --align-model (a run folder from `extlearn align train`)")
+    model, cfg = load_model(run_dir, which)
+    if cfg["model"] != kind:
+        raise ExtlearnError(f"{run_dir}: a {cfg['model']!r} alignment run, but --reward {kind} needs a {kind!r} run")
+    return POTENTIALS[kind](model, cfg, instruction, n_envs, form, run_dir=run_dir)
