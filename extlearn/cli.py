@@ -300,6 +300,55 @@ def cmd_align_score(args) -> int:
     return 0
 
 
+# ---------------------------------------------------------------- rl / shaping
+def _train_args(args):
+    from extlearn.rl.train import TrainArgs
+
+    learn_dir = args.learn_dir or os.environ.get(LEARN_DIR_ENV) or ""
+    return TrainArgs(task=args.task, out=args.out, reward=args.reward, align_model=args.align_model,
+                     instruction=args.instruction, steps=args.steps, seed=args.seed, preset=args.preset,
+                     lam=args.lam, form=args.form, learn_dir=learn_dir, eval_steps=args.eval_steps,
+                     checkpoint_every=args.checkpoint_every)
+
+
+def cmd_rl_train(args) -> int:
+    from extlearn.rl.train import train
+
+    r = train(_train_args(args), progress=not args.json)
+    if args.json:
+        print(json.dumps(r))
+    else:
+        ev = r["eval"] or {}
+        print(f"{args.out}: {r['steps']:,} steps, {r['episodes']} episodes, {r['successes']} successful; "
+              f"AUC {r['auc']:.3f}; final policy: {ev.get('successes', '-')} successes in "
+              f"{ev.get('episodes', '-')} episodes over {ev.get('steps', 0):,} steps")
+    return 0
+
+
+def cmd_shaping_trace(args) -> int:
+    from extlearn.game.tasks import get_task, load_instructions
+    from extlearn.shaping import load_potential
+    from extlearn.shaping.trace import play, plot, rise, solution_trace
+
+    task = get_task(args.task)
+    learn_dir = _learn_dir(args)
+    texts = load_instructions(learn_dir / "test_lang_data.pkl")[task.id]
+    if not 1 <= args.instruction <= len(texts):
+        raise ExtlearnError(f"--instruction {args.instruction}: task {task.id} has instructions 1..{len(texts)}")
+    text = texts[args.instruction - 1]
+    from extlearn.align.checkpoint import read_config
+
+    kind = read_config(args.align_model)["model"]
+    pot = load_potential(kind, args.align_model, text, 1, args.form)
+    ckpt = learn_dir / "game_state_ckpts"
+    sol = solution_trace(task.id, ckpt, pot, lam=args.lam)
+    rnd = play(task.id, ckpt, pot, None, seed=args.seed, max_steps=args.random_steps, lam=args.lam,
+               title=f"task {task.id}: random actions (seed {args.seed})")
+    path = plot([sol, rnd], args.out, heading=f'{kind} potential ({args.form} form) for "{text}"')
+    print(f"{path}: phi rise along the solution {rise(sol.phi):+.3f}, along the random episode {rise(rnd.phi):+.3f}")
+    return 0
+
+
 # ---------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
     from extlearn import __version__
@@ -411,6 +460,38 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--pairs", required=True, help='JSONL: {"start_frame": S, "text": "..."} per line')
     q.add_argument("--json", action="store_true", help="(the last line is always the JSON list)")
     q.set_defaults(func=cmd_align_score)
+    rl = sub.add_parser("rl", help="PPO on a task with language shaping")
+    rsub = rl.add_subparsers(dest="command", required=True)
+    q = rsub.add_parser("train", help="train (or resume) one PPO run; writes episodes.jsonl, tb/, checkpoint/, result.json")
+    q.add_argument("--task", type=int, required=True, help="task id 1..15")
+    q.add_argument("--reward", default="none", help="none (ExtOnly), learn (Ext+Lang) or ext-learn")
+    q.add_argument("--align-model", help="alignment run folder (extlearn align train) for learn / ext-learn")
+    q.add_argument("--instruction", type=int, default=1, help="which of the task's 3 human instructions (1..3)")
+    q.add_argument("--steps", type=int, default=500_000)
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--out", required=True, help="run folder (resumed if it holds this run's checkpoint)")
+    q.add_argument("--preset", default="learn", help="PPO preset: learn (LEARN's settings) or default")
+    q.add_argument("--lam", type=float, default=1.0, help="language reward weight lambda")
+    q.add_argument("--form", default="learn", help="potential: learn (2p-1, LEARN's) or prob (p)")
+    q.add_argument("--eval-steps", type=int, default=10_000, help="final-policy evaluation length")
+    q.add_argument("--checkpoint-every", type=int, default=25_000, help="steps between checkpoints")
+    q.add_argument("--learn-dir", help=f"LEARN's data folder (env {LEARN_DIR_ENV})")
+    q.add_argument("--json", action="store_true", help="no progress bar; print result.json's object")
+    q.set_defaults(func=cmd_rl_train)
+
+    shaping = sub.add_parser("shaping", help="look at a language reward")
+    ssub = shaping.add_subparsers(dest="command", required=True)
+    q = ssub.add_parser("trace", help="plot phi and the language reward along a task's solution and a random episode")
+    q.add_argument("--align-model", required=True)
+    q.add_argument("--task", type=int, required=True)
+    q.add_argument("--instruction", type=int, default=1, help="1..3")
+    q.add_argument("--out", required=True, help="PNG file")
+    q.add_argument("--lam", type=float, default=1.0)
+    q.add_argument("--form", default="learn", help="learn (2p-1) or prob (p)")
+    q.add_argument("--seed", type=int, default=0, help="seed of the random episode")
+    q.add_argument("--random-steps", type=int, default=200)
+    q.add_argument("--learn-dir", help=f"LEARN's data folder (env {LEARN_DIR_ENV})")
+    q.set_defaults(func=cmd_shaping_trace)
     return p
 
 

@@ -271,6 +271,8 @@ def train(args: TrainArgs, progress: bool = True) -> dict:
         "eval": ev,
         "instruction_text": prepared.instruction,
         "train_wall_s": round(wall, 1),
+        # frames encoded by the image features (each by all their encoders) since this process started
+        "image_encodings": int(getattr(prepared.potential, "encoded", 0)),
         "sps": round((model.num_timesteps - start_steps) / wall, 1) if wall > 0 and remaining else None,
     }
     _atomic_json(out / "result.json", result)

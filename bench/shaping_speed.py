@@ -1,0 +1,62 @@
+"""PPO steps/s with no language reward, with LEARN's and with Ext-LEARN's, on the same task and
+seed, in one run; and image encodings per agent step.
+
+    python bench/shaping_speed.py --learn-dir ../shared/data/learn \\
+        --ext-learn-run RUN_DIR --learn-run RUN_DIR [--task 4] [--steps 4096] [--preset default]
+
+Steps/s are training steps over training wall time (model loading and the final evaluation
+excluded). The last line is one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from extlearn.rl.train import TrainArgs, train  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--learn-dir", required=True)
+    ap.add_argument("--ext-learn-run", required=True)
+    ap.add_argument("--learn-run", required=True)
+    ap.add_argument("--task", type=int, default=4)
+    ap.add_argument("--steps", type=int, default=4096)
+    ap.add_argument("--preset", default="default", help="default: frame skip 4, 8 envs; learn: LEARN's (skip 2-4, 1 env)")
+    ap.add_argument("--seed", type=int, default=0)
+    a = ap.parse_args()
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for reward, run in (("none", None), ("learn", a.learn_run), ("ext-learn", a.ext_learn_run)):
+            r = train(TrainArgs(task=a.task, out=f"{tmp}/{reward}", reward=reward, align_model=run, steps=a.steps,
+                                seed=a.seed, preset=a.preset, learn_dir=a.learn_dir, eval_steps=0,
+                                checkpoint_every=10**9), progress=False)
+            results[reward] = r
+            print(f"--reward {reward:<9}  {r['steps']:>6} steps in {r['train_wall_s']:>6.1f} s = {r['sps']:>6.1f} steps/s"
+                  f"  image encodings {r['image_encodings']}", flush=True)
+    ext = results["ext-learn"]
+    out = {
+        "sps_none": results["none"]["sps"],
+        "sps_learn": results["learn"]["sps"],
+        "sps_ext_learn": ext["sps"],
+        "ratio_learn": round(results["learn"]["sps"] / results["none"]["sps"], 3),
+        "ratio_ext_learn": round(ext["sps"] / results["none"]["sps"], 3),
+        # frames encoded per agent step (each by every encoder of the run's feature set)
+        "encodings_per_step": round(ext["image_encodings"] / ext["steps"], 4),
+        "preset": a.preset,
+        "task": a.task,
+        "steps": a.steps,
+    }
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()

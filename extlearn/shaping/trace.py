@@ -1,0 +1,91 @@
+"""What the agent is paid for: phi and the language reward along an episode, as numbers and
+as a picture (curves over a strip of the frames they were computed on)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass
+class Trace:
+    title: str
+    phi: np.ndarray  # after each agent step (0 at a terminal step)
+    lang: np.ndarray  # lambda * (gamma * phi_t - phi_{t-1})
+    frames: list  # RGB screen after each agent step
+    success: bool
+
+
+def play(task_id: int, ckpt_dir, potential, actions=None, frameskip: int = 4, noops: int = 9, seed: int = 0,
+         max_steps: int = 400, lam: float = 1.0, gamma: float = 0.99, title: str = "") -> Trace:
+    """An episode under the deterministic preset: ``actions`` replayed, or uniform random ones."""
+    from extlearn.game.env import get_preset, make_env
+    from extlearn.shaping.shaping import LanguageShaping, ShapingConfig
+
+    preset = replace(get_preset("learn", deterministic=True), frameskip=frameskip, noops=noops)
+    env = LanguageShaping(make_env(task_id, ckpt_dir, preset), potential, ShapingConfig(lam=lam, gamma=gamma))
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    ale = env.unwrapped.ale
+    phi, lang, frames, info = [], [], [], {}
+    for k in range(len(actions) if actions is not None else max_steps):
+        a = int(actions[k]) if actions is not None else int(rng.integers(0, 18))
+        _, _, terminated, truncated, info = env.step(a)
+        phi.append(info["phi"])
+        lang.append(info["lang_reward"])
+        frames.append(ale.getScreenRGB())
+        if terminated or truncated:
+            break
+    env.close()
+    return Trace(title, np.array(phi), np.array(lang), frames, bool(info.get("success", False)))
+
+
+def solution_trace(task_id: int, ckpt_dir, potential, **kw) -> Trace:
+    from extlearn.game.solutions import load_solution
+
+    rec = load_solution(task_id)
+    return play(task_id, ckpt_dir, potential, rec["actions"], rec["frameskip"], rec["noops"],
+                title=f"task {task_id}: stored solution", **kw)
+
+
+def rise(phi: np.ndarray) -> float:
+    """How much phi grows along an episode: mean of its last third minus mean of its first
+    third (the terminal step's phi, set to 0 by the shaping, is left out)."""
+    x = np.asarray(phi[:-1] if len(phi) > 3 else phi, dtype=np.float64)
+    k = max(1, len(x) // 3)
+    return float(x[-k:].mean() - x[:k].mean())
+
+
+def plot(traces: list[Trace], out: str | Path, heading: str = "", strip: int = 6) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(6.5 * len(traces), 6.2))
+    grid = fig.add_gridspec(2, len(traces), height_ratios=[2.2, 1])
+    for c, t in enumerate(traces):
+        ax = fig.add_subplot(grid[0, c])
+        steps = np.arange(1, len(t.phi) + 1)
+        ax.plot(steps, t.phi, label="phi (potential)", color="tab:blue")
+        ax.bar(steps, t.lang, label="language reward", color="tab:orange", alpha=0.6, width=1.0)
+        ax.axhline(0, color="gray", lw=0.5)
+        ax.set_title(f"{t.title} ({'success' if t.success else 'no success'}, {len(t.phi)} steps)", fontsize=10)
+        ax.set_xlabel("agent step")
+        ax.set_xlim(0.5, len(t.phi) + 0.5)
+        ax.legend(fontsize=8, loc="lower left")
+        sub = grid[1, c].subgridspec(1, strip, wspace=0.05)
+        for j, k in enumerate(np.linspace(0, len(t.frames) - 1, strip).round().astype(int)):
+            fa = fig.add_subplot(sub[0, j])
+            fa.imshow(t.frames[k])
+            fa.set_axis_off()
+            fa.set_title(f"step {k + 1}", fontsize=7)
+    if heading:
+        fig.suptitle(heading, fontsize=11)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=90, bbox_inches="tight")
+    plt.close(fig)
+    return out
