@@ -42,3 +42,38 @@ def task_ale(ckpt_dir):
 def step(ale, action: int, n: int = 1, frames: int = 4):
     for _ in range(n * frames):
         ale.act(action)
+
+
+@pytest.fixture(scope="session")
+def tiny_runs(tmp_path_factory):
+    """Alignment run folders, as ``extlearn align train`` writes them, of an untrained tiny
+    Ext-LEARN (on the real default encoders) and an untrained LEARN: the shaping machinery
+    is tested on real encoders and models, not on the quality of their answers."""
+    import json
+
+    import torch
+
+    from extlearn.align.checkpoint import run_config, save_weights
+    from extlearn.align.train import TrainConfig
+    from extlearn.encoders import DEFAULT_IMAGE_FEATURES
+    from extlearn.encoders.image import ImageFeatures
+    from extlearn.encoders.text import make_text_encoder
+    from extlearn.models import MODELS
+
+    torch.manual_seed(0)
+    image = ImageFeatures(DEFAULT_IMAGE_FEATURES)
+    text = make_text_encoder("minilm")
+    root = tmp_path_factory.mktemp("runs")
+    out = {}
+    for kind, cfg_kw in (("ext-learn", {"frame_dim": sum(e.dim for e in image.encoders), "width": 16, "heads": 2}),
+                         ("learn", {"width": 16})):
+        cls, cfg_cls = MODELS[kind]
+        cfg = cfg_cls(**cfg_kw)
+        folder = root / kind
+        folder.mkdir()
+        conf = run_config(kind, cfg, TrainConfig(model=kind), image.name if kind == "ext-learn" else "none", text.name,
+                          {"path": "none"})
+        (folder / "config.json").write_text(json.dumps(conf))
+        save_weights(cls(cfg).eval(), folder / "best.safetensors")
+        out[kind] = folder
+    return out

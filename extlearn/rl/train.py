@@ -43,7 +43,7 @@ class TrainArgs:
     seed: int = 0
     preset: str = "learn"  # PPO preset (extlearn.rl.presets)
     lam: float = 1.0  # language reward weight
-    form: str = "learn"  # potential form: learn (2p - 1) or prob (p)
+    form: str = "prob"  # potential form: prob (p, measured default) or learn (2p - 1)
     learn_dir: str = ""  # LEARN's data folder (game_state_ckpts/, test_lang_data.pkl)
     eval_steps: int = 10_000
     checkpoint_every: int = 25_000

@@ -23,7 +23,7 @@ import torch
 from extlearn.errors import ExtlearnError
 
 FORMS = ("learn", "prob")
-DEFAULT_FORM = "learn"
+DEFAULT_FORM = "prob"  # measured: bench/potential_form.py (LEARN's form pays for losing a life)
 
 
 def _to_phi(p: np.ndarray, form: str) -> np.ndarray:

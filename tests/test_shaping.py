@@ -1,0 +1,163 @@
+"""Language shaping: frame capture, potentials, the three wrappers, bad input."""
+
+import json
+from dataclasses import replace
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from extlearn.data.clip import ClipPlayer
+from extlearn.errors import ExtlearnError
+from extlearn.game.env import get_preset, make_env
+from extlearn.game.tasks import get_task, start_ram
+from extlearn.shaping import (CaptureClipScreens, LanguageShaping, LanguageShapingVector, ShapingConfig,
+                              VecLanguageShaping, load_potential)
+
+TEXT = "climb down the ladder"
+DET = get_preset("learn", deterministic=True)  # frame skip 4, no sticky actions, 9 set-up NOOPs
+
+
+def test_captured_screens_are_the_training_clip_frames(ckpt_dir):
+    """The pairs handed out are the screens a training clip starting at the reset shows at
+    its model frames (after frames 1, 11, ... and 5 later), bit for bit."""
+    env = CaptureClipScreens(make_env(4, ckpt_dir, DET))
+    env.reset(seed=0)
+    rng = np.random.default_rng(1)
+    per_frame, pairs = [0] * (4 * DET.noops), []
+    for _ in range(30):
+        a = int(rng.choice([0, 1, 2]))  # NOOP, jump, up: the player survives 30 steps
+        _, _, term, trunc, info = env.step(a)
+        per_frame += [a] * info["frames"]
+        pairs += info["clip_screens"]
+        assert term is False
+    assert info["emulator_frames"] == len(per_frame) == 4 * 39
+    idx = tuple(range(0, len(per_frame), 10))
+    want = ClipPlayer().play(start_ram(get_task(4), ckpt_dir), per_frame, sorted(set(idx) | {i + 5 for i in idx}))
+    assert len(pairs) == len(idx) == 16
+    for k, pair in enumerate(pairs):
+        np.testing.assert_array_equal(pair[0], want[2 * k])
+        np.testing.assert_array_equal(pair[1], want[2 * k + 1])
+
+
+def test_wrapper_passes_gymnasium_env_checker(tiny_runs, ckpt_dir):
+    from gymnasium.utils.env_checker import check_env
+
+    pot = load_potential("ext-learn", tiny_runs["ext-learn"], TEXT)
+    # (the close check rebuilds the env from its registry spec; these are built by make_env)
+    check_env(LanguageShaping(make_env(4, ckpt_dir, "learn"), pot), skip_render_check=True, skip_close_check=True)
+
+
+def test_sb3_checker_on_learn_shaping(tiny_runs, ckpt_dir):
+    from stable_baselines3.common.env_checker import check_env
+
+    pot = load_potential("learn", tiny_runs["learn"], TEXT)
+    check_env(LanguageShaping(make_env(6, ckpt_dir, "learn"), pot), warn=False)
+
+
+@pytest.mark.parametrize("kind", ["ext-learn", "learn"])
+@pytest.mark.parametrize("zero_at_end", [True, False])
+def test_shaping_telescopes(tiny_runs, ckpt_dir, kind, zero_at_end):
+    """sum_t gamma^(t-1) F_t = lam * (gamma^T phi_T - phi_0), phi_0 = 0, and each step's
+    reward is the env reward plus F_t."""
+    lam, gamma = 0.7, 0.95
+    pot = load_potential(kind, tiny_runs[kind], TEXT)
+    env = LanguageShaping(make_env(4, ckpt_dir, DET), pot, ShapingConfig(lam, gamma, zero_at_end))
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    phis, terms, prev = [], [], 0.0
+    for _ in range(1000):
+        _, r, term, trunc, info = env.step(int(rng.integers(0, 18)))
+        assert r == pytest.approx(info["env_reward"] + info["lang_reward"])
+        assert info["lang_reward"] == pytest.approx(lam * (gamma * info["phi"] - prev))
+        prev = info["phi"]
+        phis.append(info["phi"])
+        terms.append(info["lang_reward"])
+        if term or trunc:
+            break
+    assert term, "a random episode in task 4 ends by losing a life"
+    T = len(terms)
+    assert (phis[-1] == 0.0) == zero_at_end
+    assert len(set(np.round(phis, 6))) > 2, "phi changes along the episode"
+    discounted = sum(gamma**t * f for t, f in enumerate(terms))
+    assert discounted == pytest.approx(lam * gamma**T * phis[-1], abs=1e-9)
+    ep = info["episode_returns"]
+    assert ep["length"] == T and ep["language"] == pytest.approx(sum(terms)) and ep["success"] is False
+
+
+def _play_single(pot, ckpt_dir, actions):
+    env = LanguageShaping(make_env(4, ckpt_dir, DET), pot)
+    env.reset(seed=0)
+    out = []
+    for a in actions:
+        *_, term, trunc, info = env.step(a)
+        out.append(info["phi"])
+        if term or trunc:
+            break
+    return out
+
+
+def test_vector_wrappers_batch_to_the_single_env_values(tiny_runs, ckpt_dir):
+    """Two envs stepped together (SB3 VecEnv and Gymnasium vector) give each the phi the
+    single-env wrapper gives it, and each captured frame is encoded once."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    rng = np.random.default_rng(3)
+    acts = rng.integers(0, 18, size=(2, 40))
+    want = [_play_single(load_potential("ext-learn", tiny_runs["ext-learn"], TEXT), ckpt_dir, a) for a in acts]
+    n = min(len(w) for w in want)
+
+    pot = load_potential("ext-learn", tiny_runs["ext-learn"], TEXT, n_envs=2)
+    venv = VecLanguageShaping(DummyVecEnv([lambda: CaptureClipScreens(make_env(4, ckpt_dir, DET))] * 2), pot)
+    venv.seed(0)
+    venv.reset()
+    got = []
+    for k in range(n):
+        _, _, _, infos = venv.step(acts[:, k])
+        got.append([d["phi"] for d in infos])
+    np.testing.assert_allclose(np.array(got).T, [w[:n] for w in want], atol=1e-5)
+    frames = 4 * (DET.noops + n)
+    assert pot.encoded == 2 * ((frames - 6) // 10 + 1)  # one encoding per 10 emulator frames per env
+    assert pot.model_calls <= n  # the model runs only on steps where a window changed
+
+    pot = load_potential("ext-learn", tiny_runs["ext-learn"], TEXT, n_envs=2)
+    genv = LanguageShapingVector(gym.vector.SyncVectorEnv([lambda: CaptureClipScreens(make_env(4, ckpt_dir, DET))] * 2), pot)
+    genv.reset(seed=0)
+    got = []
+    for k in range(n):
+        *_, infos = genv.step(acts[:, k])
+        got.append(infos["phi"])
+    np.testing.assert_allclose(np.array(got).T, [w[:n] for w in want], atol=1e-5)
+
+
+def test_bad_input_is_a_clear_error(tiny_runs, tmp_path):
+    with pytest.raises(ExtlearnError, match="lam must be a finite number"):
+        ShapingConfig(lam="0.5")
+    with pytest.raises(ExtlearnError, match="lam must be a finite number"):
+        ShapingConfig(lam=float("nan"))
+    with pytest.raises(ExtlearnError, match="needs a 'learn' run"):
+        load_potential("learn", tiny_runs["ext-learn"], TEXT)
+    with pytest.raises(ExtlearnError, match="needs --align-model"):
+        load_potential("ext-learn", None, TEXT)
+    with pytest.raises(ExtlearnError, match="reward kind 'lang'"):
+        load_potential("lang", tiny_runs["ext-learn"], TEXT)
+    other = tmp_path / "other"
+    other.mkdir()
+    cfg = json.loads((tiny_runs["ext-learn"] / "config.json").read_text())
+    cfg["train_config"]["image_encoder"] = "resnet-50"
+    (other / "config.json").write_text(json.dumps(cfg))
+    (other / "best.safetensors").write_bytes((tiny_runs["ext-learn"] / "best.safetensors").read_bytes())
+    with pytest.raises(ExtlearnError, match="image encoder 'resnet-50': unknown"):
+        load_potential("ext-learn", other, TEXT)
+    cfg["train_config"]["image_encoder"] = "efficientnet-lite0-grid"
+    (other / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(ExtlearnError, match="install the weights it was trained with"):
+        load_potential("ext-learn", other, TEXT)
+
+
+def test_potential_forms(tiny_runs, ckpt_dir):
+    acts = [3] * 30
+    p = _play_single(load_potential("ext-learn", tiny_runs["ext-learn"], TEXT, form="prob"), ckpt_dir, acts)
+    q = _play_single(load_potential("ext-learn", tiny_runs["ext-learn"], TEXT, form="learn"), ckpt_dir, acts)
+    np.testing.assert_allclose(2 * np.array(p) - 1, q, atol=1e-6)
+    assert all(0 <= x <= 1 for x in p)
