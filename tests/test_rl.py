@@ -1,0 +1,97 @@
+"""PPO runs: episode records, result, resume after a kill, errors before training; AUC."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from extlearn.errors import ExtlearnError
+from extlearn.rl.metrics import auc, cumulative_successes
+from extlearn.rl.train import TrainArgs, read_episodes, train
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_auc_against_hand_computed_values():
+    # successes at steps 250 and 500 of a 1,000-step budget: area 750 + 500 = 1,250 -> 1.25
+    assert auc([100, 250, 400, 500], [False, True, False, True], 1000) == pytest.approx(1.25)
+    assert auc([], [], 1000) == 0.0
+    assert auc([1000], [True], 1000) == 0.0  # a success at the very end adds no area
+    assert auc([0], [True], 1000) == 1.0
+    assert auc([100, 1200], [True, True], 1000) == pytest.approx(0.9)  # after the budget: ignored
+    assert list(cumulative_successes([100, 250, 500], [True, False, True], [0, 100, 300, 600])) == [0, 1, 1, 2]
+
+
+def test_short_ppo_run_writes_records_and_result(tiny_runs, learn_dir, tmp_path):
+    args = TrainArgs(task=4, out=str(tmp_path / "run"), reward="ext-learn", align_model=str(tiny_runs["ext-learn"]),
+                     steps=320, eval_steps=300, checkpoint_every=128, learn_dir=str(learn_dir))
+    r = train(args, progress=False)
+    out = tmp_path / "run"
+    eps = read_episodes(out / "episodes.jsonl")
+    assert r["steps"] == 320 and r["episodes"] == len(eps) >= 1
+    assert set(eps[0]) == {"step", "success", "length", "env_return", "language_return"}
+    assert all(0 < e["step"] <= 320 for e in eps) and [e["step"] for e in eps] == sorted(e["step"] for e in eps)
+    assert r["eval"]["steps"] == 300 and r["eval"]["episodes"] >= 1 and r["final_successes"] == r["eval"]["successes"]
+    assert r["instruction_text"] and r["image_encodings"] > 0
+    assert (out / "checkpoint" / "policy.safetensors").is_file() and any((out / "tb").rglob("events.*"))
+    t = time.time()
+    assert train(args, progress=False) == r  # a finished run is not run again
+    assert time.time() - t < 2
+
+
+def test_killed_run_resumes_its_step_count(learn_dir, tmp_path):
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "extlearn", "rl", "train", "--task", "6", "--steps", "1280", "--seed", "3",
+           "--out", str(out), "--checkpoint-every", "128", "--eval-steps", "0", "--json", "--learn-dir", str(learn_dir)]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env={**os.environ, "OMP_NUM_THREADS": "1"})
+    state = out / "checkpoint" / "state.json"
+    deadline = time.time() + 240
+    while time.time() < deadline and proc.poll() is None:
+        if state.is_file() and json.loads(state.read_text())["steps"] >= 256:
+            break
+        time.sleep(0.2)
+    assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    saved = json.loads(state.read_text())
+    assert not (out / "result.json").exists() and 256 <= saved["steps"] < 1280
+    r = train(TrainArgs(task=6, out=str(out), steps=1280, seed=3, checkpoint_every=128, eval_steps=0,
+                        learn_dir=str(learn_dir)), progress=False)
+    assert r["steps"] == 1280
+    eps = read_episodes(out / "episodes.jsonl")
+    steps = [e["step"] for e in eps]
+    assert steps == sorted(steps) and len(steps) == r["episodes"]
+    assert r["sps"] is not None  # it trained only the remaining steps: measured on those
+
+
+def test_errors_come_before_training(tiny_runs, learn_dir, tmp_path):
+    base = dict(task=4, reward="ext-learn", align_model=str(tiny_runs["ext-learn"]), steps=64, learn_dir=str(learn_dir))
+    cases = [
+        (dict(instruction=4), "task 4 has instructions 1..3"),
+        (dict(reward="lang"), "expected one of none, learn, ext-learn"),
+        (dict(task=16), "unknown task 16"),
+        (dict(lam=float("inf")), "lam must be a finite number"),
+        (dict(align_model=None), "needs --align-model"),
+        (dict(learn_dir=str(tmp_path / "nowhere")), "LEARN's data folder"),
+    ]
+    for i, (change, message) in enumerate(cases):
+        out = tmp_path / f"r{i}"
+        with pytest.raises(ExtlearnError, match=message):
+            train(TrainArgs(out=str(out), **{**base, **change}), progress=False)
+        assert not out.exists(), "nothing written before the checks pass"
+    train(TrainArgs(out=str(tmp_path / "a"), **{**base, "eval_steps": 0}), progress=False)
+    with pytest.raises(ExtlearnError, match="holds a different run"):
+        train(TrainArgs(out=str(tmp_path / "a"), **{**base, "seed": 1}), progress=False)
+
+
+def test_cli_rejects_a_lambda_that_is_not_a_number(learn_dir):
+    p = subprocess.run([sys.executable, "-m", "extlearn", "rl", "train", "--task", "4", "--out", "/tmp/never",
+                        "--lam", "lots", "--learn-dir", str(learn_dir)], cwd=ROOT, capture_output=True, text=True)
+    assert p.returncode == 2 and "argument --lam: invalid float value: 'lots'" in p.stderr
+    assert not Path("/tmp/never").exists()
