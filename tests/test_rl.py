@@ -25,6 +25,7 @@ def test_auc_against_hand_computed_values():
     assert auc([0], [True], 1000) == 1.0
     assert auc([100, 1200], [True, True], 1000) == pytest.approx(0.9)  # after the budget: ignored
     assert list(cumulative_successes([100, 250, 500], [True, False, True], [0, 100, 300, 600])) == [0, 1, 1, 2]
+    assert list(cumulative_successes([], [], [0, 10])) == [0, 0]
 
 
 def test_short_ppo_run_writes_records_and_result(tiny_runs, learn_dir, tmp_path):

@@ -11,6 +11,8 @@ def cumulative_successes(end_steps, successes, grid) -> np.ndarray:
     steps = np.asarray(end_steps, dtype=np.float64)[order]
     cum = np.cumsum(np.asarray(successes, dtype=np.float64)[order])
     idx = np.searchsorted(steps, np.asarray(grid, dtype=np.float64), side="right")
+    if len(cum) == 0:
+        return np.zeros(len(idx))
     return np.where(idx > 0, cum[np.maximum(idx - 1, 0)], 0.0)
 
 

@@ -1,0 +1,122 @@
+"""Plots (the paper's Fig. 3 over all tasks, Fig. 4-5 per task) and one self-contained HTML
+report with the tables, written into the grid folder from its stored results."""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import os
+from pathlib import Path
+
+from extlearn.experiments.stats import band, curves, load_runs, summarize
+
+LABELS = {"none": "ExtOnly (no language)", "learn": "Ext+Lang (LEARN)", "ext-learn": "Ext-LEARN"}
+COLORS = {"none": "tab:gray", "learn": "tab:blue", "ext-learn": "tab:red"}
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_overall(grid_dir: Path, out: Path) -> Path:
+    plt = _plt()
+    grid, data = curves(grid_dir)
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for kind, per_task in data.items():
+        mean, lo, hi = band(per_task)
+        ax.plot(grid, mean, color=COLORS.get(kind), label=LABELS.get(kind, kind))
+        ax.fill_between(grid, lo, hi, color=COLORS.get(kind), alpha=0.2)
+    ax.set_xlabel("timesteps")
+    ax.set_ylabel("successful episodes (mean over tasks)")
+    ax.set_title(f"All tasks ({len(next(iter(data.values())))}), 95% stratified-bootstrap bands", fontsize=10)
+    ax.legend(fontsize=8)
+    fig.savefig(out, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    return out
+
+
+def plot_per_task(grid_dir: Path, out: Path) -> Path:
+    plt = _plt()
+    grid, data = curves(grid_dir)
+    tasks = sorted({t for d in data.values() for t in d})
+    cols = min(4, len(tasks))
+    rows = (len(tasks) + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 2.8 * rows), squeeze=False)
+    for ax, t in zip(axes.flat, tasks):
+        for kind, per_task in data.items():
+            if t in per_task:
+                mean, lo, hi = band({t: per_task[t]})
+                ax.plot(grid, mean, color=COLORS.get(kind), label=LABELS.get(kind, kind))
+                ax.fill_between(grid, lo, hi, color=COLORS.get(kind), alpha=0.2)
+        ax.set_title(f"task {t}", fontsize=9)
+        ax.tick_params(labelsize=7)
+    for ax in list(axes.flat)[len(tasks):]:
+        ax.set_axis_off()
+    axes.flat[0].legend(fontsize=7)
+    fig.supxlabel("timesteps", fontsize=9)
+    fig.supylabel("successful episodes", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    return out
+
+
+def _fmt(v: dict, digits: int) -> str:
+    return f"{v['mean']:.{digits}f} [{v['ci'][0]:.{digits}f}, {v['ci'][1]:.{digits}f}]"
+
+
+def _table(rows: list[list[str]], head: list[str]) -> str:
+    h = "".join(f"<th>{html.escape(c)}</th>" for c in head)
+    b = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in r) + "</tr>" for r in rows)
+    return f"<table><tr>{h}</tr>{b}</table>"
+
+
+def write_report(grid_dir: str | Path) -> Path:
+    grid_dir = Path(grid_dir)
+    spec, runs = load_runs(grid_dir)
+    s = summarize(grid_dir)
+    fig3 = plot_overall(grid_dir, grid_dir / "fig_overall.png")
+    fig4 = plot_per_task(grid_dir, grid_dir / "fig_per_task.png")
+    (grid_dir / "summary.json").write_text(json.dumps(s, indent=2))
+    kinds = list(s["overall"])
+    overall = [[LABELS.get(k, k), s["runs"][k], _fmt(s["overall"][k]["auc"], 2),
+                _fmt(s["overall"][k]["final_successes"], 1),
+                "" if k == "none" or k not in s["improvement_over_none"] else
+                " / ".join("-" if v is None else f"{100 * v:+.0f}%" for v in s["improvement_over_none"][k].values())]
+               for k in kinds]
+    per_task = [[t] + [(_fmt(d[k]["auc"], 2) + "; " + _fmt(d[k]["final_successes"], 1)) if k in d else "-" for k in kinds]
+                for t, d in s["per_task"].items()]
+    per_run = [[r["task"], r["reward"], r["instruction"] if r["reward"] != "none" else "-", r["seed"], r["steps_done"],
+                f"{r['auc']:.3f}", r["final_successes"]] for r in sorted(runs, key=lambda r: (r["task"], r["reward"], r["seed"]))]
+
+    def img(p: Path) -> str:
+        return f'<img src="data:image/png;base64,{base64.b64encode(p.read_bytes()).decode()}" alt="{p.name}">'
+
+    missing = s["expected_runs"] - sum(s["runs"].values())
+    body = f"""<h1>extlearn grid: {html.escape(str(spec.get('name')))}</h1>
+<p>{len(spec['tasks'])} tasks x {', '.join(spec['rewards'])} x instructions {spec['instructions']} x seeds {spec['seeds']};
+{spec['steps']:,} steps per run, PPO preset <code>{spec['preset']}</code>, final policy evaluated for {spec['eval_steps']:,} steps.
+{sum(s['runs'].values())} of {s['expected_runs']} runs finished{f' (<b>{missing} missing</b>)' if missing else ''}.</p>
+<p>AUC: area under cumulative successful episodes vs. timesteps, divided by the step budget (LEARN's).
+Final successes: successful episodes of the final policy in the evaluation steps.
+Means over tasks of per-task means; [95% stratified-bootstrap CI].</p>
+<h2>Over all tasks</h2>{_table(overall, ['reward', 'runs', 'AUC', 'final successes', 'vs ExtOnly (AUC / final)'])}
+{img(fig3)}
+<h2>Per task (AUC; final successes)</h2>{_table(per_task, ['task'] + [LABELS.get(k, k) for k in kinds])}
+{img(fig4)}
+<h2>Runs</h2>{_table(per_run, ['task', 'reward', 'instruction', 'seed', 'steps', 'AUC', 'final successes'])}"""
+    page = f"""<!doctype html><html><head><meta charset="utf-8"><title>extlearn report</title><style>
+body{{font-family:sans-serif;max-width:1000px;margin:2em auto}} table{{border-collapse:collapse;margin:1em 0}}
+td,th{{border:1px solid #ccc;padding:3px 8px;font-size:13px}} img{{max-width:100%}}</style></head>
+<body>{body}</body></html>"""
+    out = grid_dir / "report.html"
+    tmp = out.with_name(f"report.html.tmp{os.getpid()}")
+    tmp.write_text(page)
+    os.replace(tmp, out)
+    return out

@@ -1,0 +1,145 @@
+"""Run a grid: every run of a spec once, on a local process pool (default) or on Ray.
+
+Grid folder::
+
+    grid.json              the spec and its hash (another grid's folder is refused)
+    runs/<run id>/         one run folder each (extlearn.rl.train); result.json = finished
+    runs/<run id>/error.txt  a run that failed, with its error (retried on the next start)
+
+A killed grid resumes where it was: finished runs are skipped, unfinished ones resume from
+their own checkpoints. A failing run is recorded and does not stop the others.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import traceback
+from dataclasses import asdict, replace
+from pathlib import Path
+
+from extlearn.errors import ExtlearnError
+from extlearn.experiments.spec import GridSpec, run_id
+from extlearn.rl.train import args_from_dict
+
+BACKENDS = ("local", "ray")
+
+
+def run_one(args: dict) -> dict:
+    """Train one run (in a worker); never raises: failures come back as {"error": ...}."""
+    os.environ["OMP_NUM_THREADS"] = "1"
+    import torch
+
+    torch.set_num_threads(1)
+    from extlearn.rl.train import train
+
+    out = Path(args["out"])
+    try:
+        result = train(args_from_dict(args), progress=False)
+        (out / "error.txt").unlink(missing_ok=True)
+        return {"out": str(out), "steps": result["steps"]}
+    except Exception as e:  # recorded, the grid goes on
+        out.mkdir(parents=True, exist_ok=True)
+        msg = str(e) if isinstance(e, ExtlearnError) else traceback.format_exc()
+        (out / "error.txt").write_text(msg)
+        return {"out": str(out), "error": msg.strip().splitlines()[-1]}
+
+
+def prepare_grid(spec: GridSpec, grid_dir: str | Path) -> list[dict]:
+    """Create or check the grid folder; the runs still to do, as argument dicts."""
+    grid_dir = Path(grid_dir)
+    meta = grid_dir / "grid.json"
+    digest = spec.digest()
+    if meta.is_file():
+        try:
+            old = json.loads(meta.read_text())
+        except ValueError:
+            raise ExtlearnError(f"{meta}: not valid JSON") from None
+        if old.get("digest") != digest:
+            raise ExtlearnError(f"{grid_dir}: results of another grid ({old.get('spec', {}).get('name')!r}, hash "
+                                f"{old.get('digest')}); this spec's hash is {digest}: use another folder")
+    else:
+        grid_dir.mkdir(parents=True, exist_ok=True)
+        tmp = meta.with_name(f"grid.json.tmp{os.getpid()}")
+        tmp.write_text(json.dumps({"digest": digest, "spec": asdict(spec)}, indent=2))
+        os.replace(tmp, meta)
+    todo = []
+    for args in spec.runs():
+        out = grid_dir / "runs" / run_id(args)
+        if not (out / "result.json").is_file():
+            todo.append(asdict(replace(args, out=str(out))))
+    return todo
+
+
+def _progress(total: int, already: int):
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=already, unit="run", desc="grid", dynamic_ncols=True)
+
+
+def run_grid(spec: GridSpec, grid_dir: str | Path, backend: str = "local", workers: int | None = None,
+             address: str | None = None, progress: bool = True) -> dict:
+    """Run what is left of the grid; returns counts {"total", "done", "failed", "ran"}."""
+    if backend not in BACKENDS:
+        raise ExtlearnError(f"--backend {backend!r}: expected one of {', '.join(BACKENDS)}")
+    todo = prepare_grid(spec, grid_dir)
+    total = len(spec.runs())
+    bar = _progress(total, total - len(todo)) if progress else None
+    failed = []
+    state = {"running": 0}
+
+    def finished(res: dict):
+        if "error" in res:
+            failed.append(res)
+            if bar is not None:
+                bar.write(f"failed: {Path(res['out']).name}: {res['error']}")
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(running=state["running"], failed=len(failed))
+
+    if todo:
+        runner = _run_ray if backend == "ray" else _run_local
+        runner(todo, workers or os.cpu_count() or 1, address, finished, state)
+    if bar is not None:
+        bar.close()
+    return {"total": total, "done": total - len(todo) + len(todo) - len(failed), "failed": len(failed), "ran": len(todo)}
+
+
+def _run_local(todo, workers, address, finished, state):
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    if address:
+        raise ExtlearnError("--address is for --backend ray")
+    with ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=mp.get_context("spawn")) as pool:
+        pending = {pool.submit(run_one, a) for a in todo}
+        while pending:
+            state["running"] = min(workers, len(pending))
+            done, pending = wait(pending, timeout=5, return_when=FIRST_COMPLETED)
+            for f in done:
+                finished(f.result())
+
+
+def _run_ray(todo, workers, address, finished, state):
+    try:
+        import ray
+    except ImportError:
+        raise ExtlearnError("--backend ray needs Ray: pip install 'extlearn[ray]'") from None
+    try:
+        if address:
+            ray.init(address=address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=workers, log_to_driver=False, include_dashboard=False)
+    except (ConnectionError, RuntimeError, ValueError) as e:
+        raise ExtlearnError(f"--address {address}: cannot connect to a Ray cluster ({str(e).splitlines()[0]})") from None
+    try:
+        remote = ray.remote(num_cpus=1)(run_one)
+        pending = [remote.remote(a) for a in todo]
+        while pending:
+            state["running"] = min(len(pending), int(ray.cluster_resources().get("CPU", 1)))
+            done, pending = ray.wait(pending, num_returns=1, timeout=5)
+            for ref in done:
+                finished(ray.get(ref))
+    finally:
+        ray.shutdown()

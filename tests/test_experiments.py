@@ -1,0 +1,91 @@
+"""Grids: spec checks, kill and resume (every run done exactly once), report from stored results."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from extlearn.errors import ExtlearnError
+from extlearn.experiments.runner import prepare_grid, run_grid
+from extlearn.experiments.spec import load_spec
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _spec(tmp_path, tiny_runs, learn_dir, **change) -> Path:
+    body = {
+        "name": '"tiny"', "tasks": "[4, 6]", "rewards": '["none", "learn"]', "seeds": "[0, 1]", "steps": "128",
+        "preset": '"learn"', "eval_steps": "64", "learn_dir": f'"{learn_dir}"',
+    }
+    body.update({k: v for k, v in change.items()})
+    text = "\n".join(f"{k} = {v}" for k, v in body.items())
+    text += f'\n[align_models]\nlearn = "{tiny_runs["learn"]}"\n'
+    path = tmp_path / "grid.toml"
+    path.write_text(text)
+    return path
+
+
+def test_spec_errors(tmp_path, tiny_runs, learn_dir):
+    with pytest.raises(ExtlearnError, match="unknown task 99"):
+        load_spec(_spec(tmp_path, tiny_runs, learn_dir, tasks="[4, 99]"))
+    with pytest.raises(ExtlearnError, match="unknown reward kind 'language'"):
+        load_spec(_spec(tmp_path, tiny_runs, learn_dir, rewards='["none", "language"]'))
+    with pytest.raises(ExtlearnError, match="needs align_models.ext-learn"):
+        load_spec(_spec(tmp_path, tiny_runs, learn_dir, rewards='["ext-learn"]'))
+    with pytest.raises(ExtlearnError, match="unknown key"):
+        load_spec(_spec(tmp_path, tiny_runs, learn_dir, budget="5"))
+    with pytest.raises(ExtlearnError, match="no such grid spec"):
+        load_spec(tmp_path / "nope.toml")
+
+
+def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny_runs, learn_dir, monkeypatch):
+    spec_path = _spec(tmp_path, tiny_runs, learn_dir)
+    grid = tmp_path / "grid"
+    proc = subprocess.Popen([sys.executable, "-m", "extlearn", "experiments", "run", str(spec_path), "--out", str(grid),
+                             "--workers", "1", "--no-report"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env={**os.environ, "OMP_NUM_THREADS": "1"}, start_new_session=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None and not list(grid.glob("runs/*/result.json")):
+        time.sleep(0.2)
+    assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+    os.killpg(proc.pid, signal.SIGKILL)  # the pool's worker too
+    proc.wait()
+    first = {p: p.stat().st_mtime_ns for p in grid.glob("runs/*/result.json")}
+    assert 1 <= len(first) < 8
+    spec = load_spec(spec_path)
+    counts = run_grid(spec, grid, workers=2, progress=False)
+    assert counts == {"total": 8, "done": 8, "failed": 0, "ran": 8 - len(first)}
+    results = sorted(grid.glob("runs/*/result.json"))
+    assert len(results) == 8
+    assert all(p.stat().st_mtime_ns == t for p, t in first.items()), "finished runs are not run again"
+    assert all(json.loads(p.read_text())["steps"] == 128 for p in results)
+    assert prepare_grid(spec, grid) == []
+
+    import extlearn.rl.train as train_module
+
+    def no_training(*a, **k):
+        raise AssertionError("the report must not train")
+
+    monkeypatch.setattr(train_module, "train", no_training)
+    from extlearn.experiments.report import write_report
+    from extlearn.experiments.stats import summarize
+
+    page = write_report(grid).read_text()
+    assert "Ext+Lang (LEARN)" in page and "data:image/png;base64" in page
+    s = summarize(grid)
+    assert set(s["overall"]) == {"none", "learn"} and set(s["per_task"]) == {"4", "6"}
+    for kind in ("none", "learn"):
+        for metric in ("auc", "final_successes"):
+            v = s["overall"][kind][metric]
+            assert v["ci"][0] <= v["mean"] <= v["ci"][1]
+
+    other = load_spec(_spec(tmp_path, tiny_runs, learn_dir, seeds="[5]"))
+    with pytest.raises(ExtlearnError, match="results of another grid"):
+        run_grid(other, grid, progress=False)
+    with pytest.raises(ExtlearnError, match="expected one of local, ray"):
+        run_grid(spec, grid, backend="slurm", progress=False)
