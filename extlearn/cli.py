@@ -377,6 +377,19 @@ def cmd_experiments_report(args) -> int:
     return 0
 
 
+# ---------------------------------------------------------------- demo
+def cmd_demo(args) -> int:
+    from extlearn.demo import DemoConfig, run_demo
+
+    _threads()
+    cfg = DemoConfig(steps=args.steps, workers=args.workers)
+    run_demo(args.demo, _learn_dir(args), args.out, cfg, log=lambda m: print(m, file=sys.stderr, flush=True))
+    from extlearn.experiments.stats import summarize
+
+    print(json.dumps(summarize(Path(args.out) / "grid")))
+    return 0
+
+
 # ---------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
     from extlearn import __version__
@@ -534,6 +547,13 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("out", help="grid folder")
     q.add_argument("--json", action="store_true", help="print the summary as one JSON object (last line)")
     q.set_defaults(func=cmd_experiments_report)
+    q = sub.add_parser("demo", help="the whole pipeline, small: data set, alignment models, a PPO grid, the report")
+    q.add_argument("--demo", required=True, help="the atari-demo MontezumaRevenge.demo file")
+    q.add_argument("--learn-dir", help=f"LEARN's data folder (env {LEARN_DIR_ENV})")
+    q.add_argument("--out", required=True, help="output folder (resumed if interrupted)")
+    q.add_argument("--steps", type=int, default=20_000, help="PPO steps per run (default 20,000)")
+    q.add_argument("--workers", type=int, help="parallel PPO runs (default: all cores)")
+    q.set_defaults(func=cmd_demo)
     return p
 
 

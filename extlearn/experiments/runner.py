@@ -83,6 +83,8 @@ def run_grid(spec: GridSpec, grid_dir: str | Path, backend: str = "local", worke
     """Run what is left of the grid; returns counts {"total", "done", "failed", "ran"}."""
     if backend not in BACKENDS:
         raise ExtlearnError(f"--backend {backend!r}: expected one of {', '.join(BACKENDS)}")
+    if backend == "ray" and address and address != "auto":
+        _check_reachable(address)  # before anything is written or started
     todo = prepare_grid(spec, grid_dir)
     total = len(spec.runs())
     bar = _progress(total, total - len(todo)) if progress else None
@@ -119,6 +121,20 @@ def _run_local(todo, workers, address, finished, state):
             done, pending = wait(pending, timeout=5, return_when=FIRST_COMPLETED)
             for f in done:
                 finished(f.result())
+
+
+def _check_reachable(address: str, timeout: float = 5.0) -> None:
+    """Fail in seconds, not after Ray's minutes of retries, when nothing listens there."""
+    import socket
+
+    hostport = address.removeprefix("ray://")
+    host, _, port = hostport.rpartition(":")
+    if not host or not port.isdigit():
+        raise ExtlearnError(f"--address {address!r}: expected HOST:PORT, ray://HOST:PORT or auto")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except OSError as e:
+        raise ExtlearnError(f"--address {address}: no Ray cluster reachable there ({e.strerror or e})") from None
 
 
 def _run_ray(todo, workers, address, finished, state):

@@ -1,0 +1,89 @@
+"""``extlearn demo``: the whole pipeline, small, on a fresh machine.
+
+1. a data set from the human demo (+ a few exploration clips)     -> OUT/data
+2. a small Ext-LEARN and a LEARN alignment model                  -> OUT/align/{ext-learn,learn}
+3. a small grid: a few tasks x the three reward kinds, short PPO  -> OUT/grid
+4. the report (tables, Fig. 3-style curves)                        -> OUT/grid/report.html
+
+Every stage is resumable: run the same command again after an interruption and finished
+stages are skipped (the data set, finished alignment runs, finished PPO runs).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from extlearn.errors import ExtlearnError
+
+
+@dataclass
+class DemoConfig:
+    explore: int = 300  # exploration clips beside the 1,059 human ones
+    epochs: int = 4  # Ext-LEARN epochs of pairs_per_epoch pairs
+    pairs_per_epoch: int = 20_000
+    tasks: tuple[int, ...] = (4, 6)
+    seeds: tuple[int, ...] = (0,)
+    steps: int = 20_000
+    preset: str = "default"
+    eval_steps: int = 2_000
+    workers: int | None = None
+
+
+def _stage(log, n: int, text: str):
+    log(f"[demo {n}/4] {text}")
+
+
+def run_demo(demo_path: str | Path, learn_dir: str | Path, out: str | Path, cfg: DemoConfig = DemoConfig(),
+             log=print) -> Path:
+    from extlearn.align.train import TrainConfig
+    from extlearn.align.train import train as train_alignment
+    from extlearn.data.build import BuildConfig, build
+    from extlearn.experiments.report import write_report
+    from extlearn.experiments.runner import run_grid
+    from extlearn.experiments.spec import load_spec
+
+    demo_path, learn_dir, out = Path(demo_path), Path(learn_dir), Path(out)
+    if not demo_path.is_file():
+        raise ExtlearnError(f"--demo {demo_path}: no such file (the atari-demo MontezumaRevenge.demo)")
+    if not (learn_dir / "game_state_ckpts").is_dir() or not (learn_dir / "test_lang_data.pkl").is_file():
+        raise ExtlearnError(f"--learn-dir {learn_dir}: expected LEARN's game_state_ckpts/ and test_lang_data.pkl")
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
+    data = out / "data"
+    _stage(log, 1, f"data set -> {data}")
+    if not (data / "dataset.json").is_file():
+        build(demo_path, data, BuildConfig(explore=cfg.explore), log=log)
+    runs = {}
+    for kind, epochs in (("ext-learn", cfg.epochs), ("learn", 3 * cfg.epochs)):
+        runs[kind] = out / "align" / kind
+        _stage(log, 2, f"{kind} alignment model -> {runs[kind]} (frame features are computed once and cached)")
+        state = train_alignment(data, runs[kind], TrainConfig(model=kind, epochs=epochs, pairs_per_epoch=cfg.pairs_per_epoch,
+                                                              val_pairs=10_000), log=log)
+        log(f"  best held-out pair accuracy {state['best_val_accuracy']:.3f}")
+    spec_path = out / "grid.toml"
+    spec_path.write_text("\n".join([
+        'name = "demo"',
+        f"tasks = {list(cfg.tasks)}",
+        'rewards = ["none", "learn", "ext-learn"]',
+        "instructions = [1]",
+        f"seeds = {list(cfg.seeds)}",
+        f"steps = {cfg.steps}",
+        f'preset = "{cfg.preset}"',
+        f"eval_steps = {cfg.eval_steps}",
+        f"learn_dir = {json.dumps(str(learn_dir.resolve()))}",
+        "[align_models]",
+        f"learn = {json.dumps(str(runs['learn'].resolve()))}",
+        f"ext-learn = {json.dumps(str(runs['ext-learn'].resolve()))}",
+    ]) + "\n")
+    spec = load_spec(spec_path)
+    _stage(log, 3, f"grid of {len(spec.runs())} PPO runs ({cfg.steps:,} steps each) -> {out / 'grid'}")
+    counts = run_grid(spec, out / "grid", workers=cfg.workers)
+    if counts["failed"]:
+        log(f"  {counts['failed']} run(s) failed: see {out / 'grid' / 'runs'}/*/error.txt")
+    _stage(log, 4, "report")
+    report = write_report(out / "grid")
+    log(f"done in {(time.monotonic() - t0) / 60:.1f} min: {report}")
+    return report
