@@ -89,3 +89,20 @@ def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny
         run_grid(other, grid, progress=False)
     with pytest.raises(ExtlearnError, match="expected one of local, ray"):
         run_grid(spec, grid, backend="slurm", progress=False)
+
+
+def test_ray_backend_gives_the_local_results(tmp_path, tiny_runs, learn_dir):
+    """The same grid on a local Ray instance: same runs, same step counts, same format."""
+    pytest.importorskip("ray", reason="Ray is in the test extra: pip install -e '.[test]'")
+    spec = load_spec(_spec(tmp_path, tiny_runs, learn_dir, tasks="[4]", seeds="[0]"))
+    assert run_grid(spec, tmp_path / "local", workers=1, progress=False)["done"] == 2
+    assert run_grid(spec, tmp_path / "ray", backend="ray", workers=1, progress=False)["done"] == 2
+    local = {p.parent.name: json.loads(p.read_text()) for p in (tmp_path / "local").glob("runs/*/result.json")}
+    ray = {p.parent.name: json.loads(p.read_text()) for p in (tmp_path / "ray").glob("runs/*/result.json")}
+    assert local.keys() == ray.keys() and len(local) == 2
+    for k in local:
+        assert local[k].keys() == ray[k].keys()
+        assert local[k]["steps"] == ray[k]["steps"] == 128
+    with pytest.raises(ExtlearnError, match="no Ray cluster reachable"):
+        run_grid(spec, tmp_path / "bad", backend="ray", address="127.0.0.1:1", progress=False)
+    assert not (tmp_path / "bad").exists()
