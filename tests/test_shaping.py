@@ -1,7 +1,6 @@
 """Language shaping: frame capture, potentials, the three wrappers, bad input."""
 
 import json
-from dataclasses import replace
 
 import gymnasium as gym
 import numpy as np
@@ -11,8 +10,14 @@ from extlearn.data.clip import ClipPlayer
 from extlearn.errors import ExtlearnError
 from extlearn.game.env import get_preset, make_env
 from extlearn.game.tasks import get_task, start_ram
-from extlearn.shaping import (CaptureClipScreens, LanguageShaping, LanguageShapingVector, ShapingConfig,
-                              VecLanguageShaping, load_potential)
+from extlearn.shaping import (
+    CaptureClipScreens,
+    LanguageShaping,
+    LanguageShapingVector,
+    ShapingConfig,
+    VecLanguageShaping,
+    load_potential,
+)
 
 TEXT = "climb down the ladder"
 DET = get_preset("learn", deterministic=True)  # frame skip 4, no sticky actions, 9 set-up NOOPs

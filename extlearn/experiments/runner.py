@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import json
 import os
-import time
 import traceback
 from dataclasses import asdict, replace
 from pathlib import Path
@@ -105,7 +104,7 @@ def run_grid(spec: GridSpec, grid_dir: str | Path, backend: str = "local", worke
         runner(todo, workers or os.cpu_count() or 1, address, finished, state)
     if bar is not None:
         bar.close()
-    return {"total": total, "done": total - len(todo) + len(todo) - len(failed), "failed": len(failed), "ran": len(todo)}
+    return {"total": total, "done": total - len(failed), "failed": len(failed), "ran": len(todo)}
 
 
 def _run_local(todo, workers, address, finished, state):

@@ -24,7 +24,6 @@ import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from extlearn.errors import ExtlearnError
@@ -124,7 +123,7 @@ class Prepared:
         return VecLanguageShaping(venv, self.potential, self.shaping)
 
 
-def _make_callback(out: Path, n_done_episodes: int, state: dict, every: int, save):
+def _make_callback(out: Path, n_done_episodes: int, every: int, save):
     from stable_baselines3.common.callbacks import BaseCallback
 
     class RecordAndCheckpoint(BaseCallback):
@@ -134,7 +133,6 @@ def _make_callback(out: Path, n_done_episodes: int, state: dict, every: int, sav
         def _on_training_start(self):
             self.file = open(out / "episodes.jsonl", "a")
             self.episodes = n_done_episodes
-            self.successes = 0
             self.last_ckpt = self.num_timesteps
 
         def _on_step(self) -> bool:
@@ -146,7 +144,6 @@ def _make_callback(out: Path, n_done_episodes: int, state: dict, every: int, sav
                        "env_return": ep["env"], "language_return": round(ep["language"], 6)}
                 self.file.write(json.dumps(rec) + "\n")
                 self.episodes += 1
-                self.successes += rec["success"]
                 self.logger.record_mean("extlearn/success", float(rec["success"]))
                 self.logger.record_mean("extlearn/language_return", rec["language_return"])
                 self.logger.record_mean("extlearn/episode_length", rec["length"])
@@ -253,7 +250,7 @@ def train(args: TrainArgs, progress: bool = True) -> dict:
         (out / "episodes.jsonl").write_text("")
     start_steps, t0 = model.num_timesteps, time.time()
     remaining = max(0, args.steps - model.num_timesteps)
-    callback = _make_callback(out, episodes, {}, args.checkpoint_every, lambda m, n: _save_checkpoint(ckpt, m, n))
+    callback = _make_callback(out, episodes, args.checkpoint_every, lambda m, n: _save_checkpoint(ckpt, m, n))
     if remaining:
         model.learn(remaining, callback=callback, reset_num_timesteps=False, tb_log_name="ppo", progress_bar=progress)
     wall = time.time() - t0
