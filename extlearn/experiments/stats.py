@@ -95,7 +95,7 @@ def curves(grid_dir: str | Path, points: int = 50):
         eps = read_episodes(Path(r["folder"]) / "episodes.jsonl")
         c = cumulative_successes([e["step"] for e in eps], [e["success"] for e in eps], grid)
         out.setdefault(r["reward"], {}).setdefault(r["task"], []).append(c)
-    return grid, {k: {t: np.array(v) for t, v in d.items()} for k, d in out.items()}
+    return grid, {k: {t: np.array(v) for t, v in sorted(out[k].items())} for k in KIND_ORDER if k in out}
 
 
 def band(per_task: dict[int, np.ndarray], seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
