@@ -67,7 +67,9 @@ def plot_per_task(grid_dir: Path, out: Path) -> Path:
     return out
 
 
-def _fmt(v: dict, digits: int) -> str:
+def _fmt(v: dict, digits: int, single: bool = False) -> str:
+    if single:  # one run per task: resampling it gives no interval
+        return f"{v['mean']:.{digits}f} [no CI: 1 run per task]"
     return f"{v['mean']:.{digits}f} [{v['ci'][0]:.{digits}f}, {v['ci'][1]:.{digits}f}]"
 
 
@@ -85,12 +87,14 @@ def write_report(grid_dir: str | Path) -> Path:
     fig4 = plot_per_task(grid_dir, grid_dir / "fig_per_task.png")
     (grid_dir / "summary.json").write_text(json.dumps(s, indent=2))
     kinds = list(s["overall"])
-    overall = [[LABELS.get(k, k), s["runs"][k], _fmt(s["overall"][k]["auc"], 2),
-                _fmt(s["overall"][k]["final_successes"], 1),
+    one = {k: s["runs_per_task"][k] < 2 for k in kinds}
+    overall = [[LABELS.get(k, k), s["runs"][k], _fmt(s["overall"][k]["auc"], 2, one[k]),
+                _fmt(s["overall"][k]["final_successes"], 1, one[k]),
                 "" if k == "none" or k not in s["improvement_over_none"] else
                 " / ".join("-" if v is None else f"{100 * v:+.0f}%" for v in s["improvement_over_none"][k].values())]
                for k in kinds]
-    per_task = [[t] + [(_fmt(d[k]["auc"], 2) + "; " + _fmt(d[k]["final_successes"], 1)) if k in d else "-" for k in kinds]
+    per_task = [[t] + [(_fmt(d[k]["auc"], 2, one[k]) + "; " + _fmt(d[k]["final_successes"], 1, one[k])) if k in d else "-"
+                       for k in kinds]
                 for t, d in s["per_task"].items()]
     per_run = [[r["task"], r["reward"], r["instruction"] if r["reward"] != "none" else "-", r["seed"], r["steps_done"],
                 f"{r['auc']:.3f}", r["final_successes"]] for r in sorted(runs, key=lambda r: (r["task"], r["reward"], r["seed"]))]

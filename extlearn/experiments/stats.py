@@ -63,11 +63,13 @@ def summarize(grid_dir: str | Path) -> dict:
     if not runs:
         raise ExtlearnError(f"{grid_dir}: no finished runs yet")
     tasks = sorted({r["task"] for r in runs})
-    out = {"overall": {}, "per_task": {str(t): {} for t in tasks}, "improvement_over_none": {}, "runs": {}}
+    out = {"overall": {}, "per_task": {str(t): {} for t in tasks}, "improvement_over_none": {}, "runs": {},
+           "runs_per_task": {}}
     for kind in _kinds(runs):
         mine = [r for r in runs if r["reward"] == kind and r["final_successes"] is not None]
         out["runs"][kind] = len(mine)
         by_task = {t: {m: [r[m] for r in mine if r["task"] == t] for m in METRICS} for t in tasks}
+        out["runs_per_task"][kind] = min(len(by_task[t]["auc"]) for t in tasks)  # 1: no interval to speak of
         out["overall"][kind] = {m: _interval([by_task[t][m] for t in tasks]) for m in METRICS}
         for t in tasks:
             if by_task[t]["auc"]:
