@@ -326,16 +326,13 @@ def cmd_rl_train(args) -> int:
 
 
 def cmd_shaping_trace(args) -> int:
-    from extlearn.game.tasks import get_task, load_instructions
+    from extlearn.game.tasks import get_task, task_instruction
     from extlearn.shaping import load_potential
     from extlearn.shaping.trace import play, plot, rise, solution_trace
 
     task = get_task(args.task)
     learn_dir = _learn_dir(args)
-    texts = load_instructions(learn_dir / "test_lang_data.pkl")[task.id]
-    if not 1 <= args.instruction <= len(texts):
-        raise ExtlearnError(f"--instruction {args.instruction}: task {task.id} has instructions 1..{len(texts)}")
-    text = texts[args.instruction - 1]
+    text = task_instruction(learn_dir / "test_lang_data.pkl", task, args.instruction)
     from extlearn.align.checkpoint import read_config
 
     kind = read_config(args.align_model)["model"]

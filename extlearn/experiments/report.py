@@ -6,7 +6,6 @@ from __future__ import annotations
 import base64
 import html
 import json
-import os
 from pathlib import Path
 
 from extlearn.experiments.stats import band, curves, load_runs, summarize
@@ -119,8 +118,8 @@ Means over tasks of per-task means; [95% stratified-bootstrap CI].</p>
 body{{font-family:sans-serif;max-width:1000px;margin:2em auto}} table{{border-collapse:collapse;margin:1em 0}}
 td,th{{border:1px solid #ccc;padding:3px 8px;font-size:13px}} img{{max-width:100%}}</style></head>
 <body>{body}</body></html>"""
+    from extlearn.align.checkpoint import atomic_write_text
+
     out = grid_dir / "report.html"
-    tmp = out.with_name(f"report.html.tmp{os.getpid()}")
-    tmp.write_text(page)
-    os.replace(tmp, out)
+    atomic_write_text(out, page)
     return out

@@ -59,10 +59,10 @@ def prepare_grid(spec: GridSpec, grid_dir: str | Path) -> list[dict]:
             raise ExtlearnError(f"{grid_dir}: results of another grid ({old.get('spec', {}).get('name')!r}, hash "
                                 f"{old.get('digest')}); this spec's hash is {digest}: use another folder")
     else:
+        from extlearn.align.checkpoint import atomic_write_text
+
         grid_dir.mkdir(parents=True, exist_ok=True)
-        tmp = meta.with_name(f"grid.json.tmp{os.getpid()}")
-        tmp.write_text(json.dumps({"digest": digest, "spec": asdict(spec)}, indent=2))
-        os.replace(tmp, meta)
+        atomic_write_text(meta, json.dumps({"digest": digest, "spec": asdict(spec)}, indent=2))
     todo = []
     for args in spec.runs():
         out = grid_dir / "runs" / run_id(args)

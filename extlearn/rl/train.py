@@ -58,9 +58,9 @@ class TrainArgs:
 
 
 def _atomic_json(path: Path, obj) -> None:
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(obj, indent=2))
-    os.replace(tmp, path)
+    from extlearn.align.checkpoint import atomic_write_text
+
+    atomic_write_text(path, json.dumps(obj, indent=2))
 
 
 def read_episodes(path: Path, limit: int | None = None) -> list[dict]:
@@ -80,7 +80,7 @@ class Prepared:
     """Everything checked and loaded before the first env step."""
 
     def __init__(self, args: TrainArgs):
-        from extlearn.game.tasks import get_task, load_instructions
+        from extlearn.game.tasks import get_task, task_instruction
         from extlearn.rl.presets import get_ppo_preset
         from extlearn.shaping import REWARD_KINDS, ShapingConfig, load_potential
 
@@ -102,10 +102,7 @@ class Prepared:
         start_ram(self.task, self.ckpt_dir)  # the start state exists and is the task's
         self.instruction = None
         if args.reward != "none":
-            texts = load_instructions(learn_dir / "test_lang_data.pkl")[self.task.id]
-            if not 1 <= int(args.instruction) <= len(texts):
-                raise ExtlearnError(f"--instruction {args.instruction}: task {self.task.id} has instructions 1..{len(texts)}")
-            self.instruction = texts[int(args.instruction) - 1]
+            self.instruction = task_instruction(learn_dir / "test_lang_data.pkl", self.task, args.instruction)
         self.potential = load_potential(args.reward, args.align_model, self.instruction or "", self.ppo.n_envs, args.form)
 
     def make_venv(self, seed: int):

@@ -18,13 +18,15 @@ from extlearn.encoders.image import FRAME_SHAPE, MOTION_GAP
 from extlearn.game.wrappers import FrameSkip
 
 
-def find_wrapper(env: gym.Env, cls: type):
+def find_wrapper(env: gym.Env, cls: type, required: bool = True):
     e = env
     while isinstance(e, gym.Wrapper):
         if isinstance(e, cls):
             return e
         e = e.env
-    raise ValueError(f"no {cls.__name__} inside {env}: make the env with extlearn.game.env.make_env")
+    if required:
+        raise ValueError(f"no {cls.__name__} inside {env}: make the env with extlearn.game.env.make_env")
+    return None
 
 
 class CaptureClipScreens(gym.Wrapper):

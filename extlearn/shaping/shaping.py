@@ -24,7 +24,7 @@ import gymnasium as gym
 import numpy as np
 
 from extlearn.errors import ExtlearnError
-from extlearn.shaping.capture import CaptureClipScreens
+from extlearn.shaping.capture import CaptureClipScreens, find_wrapper
 
 
 @dataclass(frozen=True)
@@ -84,7 +84,7 @@ class LanguageShaping(gym.Wrapper):
     def __init__(self, env: gym.Env, potential, config: ShapingConfig = ShapingConfig()):
         if potential.n_envs != 1:
             raise ValueError("LanguageShaping wraps one env: build the potential with n_envs=1")
-        if potential.needs_screens and not _has(env, CaptureClipScreens):
+        if potential.needs_screens and find_wrapper(env, CaptureClipScreens, required=False) is None:
             env = CaptureClipScreens(env)
         super().__init__(env)
         self.shaper = _Shaper(potential, config)
@@ -97,14 +97,6 @@ class LanguageShaping(gym.Wrapper):
         obs, reward, terminated, truncated, info = self.env.step(action)
         shaped = self.shaper.step([reward], [terminated], [truncated], [action], [info])
         return obs, float(shaped[0]), terminated, truncated, info
-
-
-def _has(env, cls) -> bool:
-    while isinstance(env, gym.Wrapper):
-        if isinstance(env, cls):
-            return True
-        env = env.env
-    return False
 
 
 class LanguageShapingVector(gym.vector.VectorWrapper):
