@@ -180,9 +180,9 @@ def cmd_data_build(args) -> int:
         raise ExtlearnError(f"--explore {args.explore}: expected a number of clips >= 0")
     if args.demo_frames is not None and args.demo_frames < 200:
         raise ExtlearnError(f"--demo-frames {args.demo_frames}: expected at least 200 (two demo segments)")
-    cfg = BuildConfig(explore=args.explore, human_descriptions=args.human_descriptions,
-                      explore_descriptions=args.explore_descriptions, seed=args.seed,
-                      demo_frames=args.demo_frames)
+    given = {"human_descriptions": args.human_descriptions, "explore_descriptions": args.explore_descriptions}
+    cfg = BuildConfig(explore=args.explore, seed=args.seed, demo_frames=args.demo_frames,
+                      **{k: v for k, v in given.items() if v is not None})
     card = build(args.demo, args.out, cfg, force=args.force, log=lambda m: print(m, file=sys.stderr))
     c = card["counts"]
     print(f"wrote {args.out}: {c['clips']} clips ({c['human_clips']} human, {c['explore_clips']} exploration), "
@@ -191,20 +191,29 @@ def cmd_data_build(args) -> int:
 
 
 def cmd_data_stats(args) -> int:
+    from extlearn.data.build import clip_splits
     from extlearn.data.store import load_dataset
 
     ds = load_dataset(args.dir)
     c = ds.card["counts"]
+    split = ds.card["split"]
+    crossing = sum(s is None or s != ds.split[i] for i, s in enumerate(clip_splits(ds.ram_trace)))  # recomputed, not read
     stats = {
         "clips": c["clips"],
         "human_clips": c["human_clips"],
         "explore_clips": c["explore_clips"],
         "descriptions": c["descriptions"],
         "rooms": c["rooms"],
-        "train_rooms": ds.card["split"]["train_rooms"],
-        "val_rooms": ds.card["split"]["val_rooms"],
+        "train_rooms": split["train_rooms"],
+        "select_rooms": split["select_rooms"],
+        "test_rooms": split["test_rooms"],
+        "val_rooms": split["val_rooms"],
         "train_clips": c["train_clips"],
-        "val_clips": c["val_clips"],
+        "select_clips": c["select_clips"],
+        "test_clips": c["test_clips"],
+        "val_clips": c["select_clips"] + c["test_clips"],
+        "clips_crossing_split": crossing,
+        "dropped_crossing_split": split["dropped_crossing"],
         "vocabulary": c["vocabulary"],
         "narrator_version": ds.card["narrator_version"],
         "demo_segments_exact": f"{ds.card['demo_check']['exact']}/{ds.card['demo_check']['segments'] - 1}",
@@ -271,7 +280,8 @@ def cmd_align_train(args) -> int:
         except ValueError:
             overrides[key] = value  # a plain string such as concat
     state = train(args.data, args.out, cfg, overrides, log=lambda m: print(m, file=sys.stderr))
-    print(json.dumps({"best_val_accuracy": state["best_val_accuracy"], "best_epoch": state["best_epoch"], "epochs": state["epoch"]}))
+    print(json.dumps({"best_select_accuracy": state["best_select_accuracy"], "best_epoch": state["best_epoch"],
+                      "epochs": state["epoch"]}))
     return 0
 
 
@@ -443,8 +453,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--demo", required=True, help="MontezumaRevenge.demo (openai/atari-reset)")
     q.add_argument("--out", required=True, help="data-set folder to create")
     q.add_argument("--explore", type=int, default=3000, help="exploration clips (default 3000; 0 for the human part only)")
-    q.add_argument("--human-descriptions", type=int, default=7, help="descriptions per human clip (default 7)")
-    q.add_argument("--explore-descriptions", type=int, default=2, help="descriptions per exploration clip (default 2)")
+    q.add_argument("--human-descriptions", type=int, help="descriptions per human clip (default 8)")
+    q.add_argument("--explore-descriptions", type=int, help="descriptions per exploration clip (default 2)")
     q.add_argument("--demo-frames", type=int, help="use only the demo's first N frames (quick builds)")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--force", action="store_true", help="replace an existing folder")
@@ -479,14 +489,15 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--batch", type=int, default=256)
     q.add_argument("--lr", type=float, default=1e-3)
     q.add_argument("--patience", type=int, default=4)
-    q.add_argument("--scheme", default="trajectory", help="negatives: trajectory (the paper's) or learn")
+    q.add_argument("--scheme", default="same-room", choices=["same-room", "trajectory", "learn"],
+                   help="training negatives: same-room (default), trajectory (the paper's) or learn")
     q.add_argument("--shuffle-frames", action="store_true", help="ablation: frames in random order")
     q.add_argument("--set", nargs="*", metavar="KEY=VALUE", help="model config fields, e.g. width=256 temporal=false")
     q.add_argument("--image-encoder", default=DEFAULT_IMAGE_FEATURES)
     q.add_argument("--text-encoder", default="minilm")
     q.add_argument("--seed", type=int, default=0)
     q.set_defaults(func=cmd_align_train)
-    q = asub.add_parser("eval", help="held-out pair accuracy/AUROC and task retrieval from the 45 human instructions")
+    q = asub.add_parser("eval", help="test- and select-room pair accuracy/AUROC, text-prior control, task retrieval and phi rise")
     q.add_argument("run")
     q.add_argument("--data", help="the data set (default: the one the run was trained on)")
     q.add_argument("--learn-dir", help=f"LEARN's files, for task retrieval (env {LEARN_DIR_ENV})")

@@ -61,8 +61,8 @@ def run_demo(demo_path: str | Path, learn_dir: str | Path, out: str | Path, cfg:
         runs[kind] = out / "align" / kind
         _stage(log, 2, f"{kind} alignment model -> {runs[kind]} (frame features are computed once and cached)")
         state = train_alignment(data, runs[kind], TrainConfig(model=kind, epochs=epochs, pairs_per_epoch=cfg.pairs_per_epoch,
-                                                              val_pairs=10_000), log=log)
-        log(f"  best held-out pair accuracy {state['best_val_accuracy']:.3f}")
+                                                              eval_pairs=10_000), log=log)
+        log(f"  best select-room pair accuracy (same-room negatives) {state['best_select_accuracy']:.3f}")
     spec_path = out / "grid.toml"
     spec_path.write_text("\n".join([
         'name = "demo"',

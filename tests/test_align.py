@@ -8,7 +8,7 @@ import torch
 from conftest import SHARED
 from safetensors.torch import load_file, save_file
 
-from extlearn.align import train as train_mod
+from extlearn.align import metrics as metrics_mod
 from extlearn.align.checkpoint import load_model
 from extlearn.align.evaluate import evaluate
 from extlearn.align.features import Inputs, batch_inputs
@@ -29,14 +29,14 @@ torch.set_num_threads(1)
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     root = tmp_path_factory.mktemp("align")
-    build(DEMO, root / "ds", BuildConfig(explore=30, demo_frames=1500))
+    build(DEMO, root / "ds", BuildConfig(explore=30, demo_frames=11_500, stride=150))  # train, select and test rooms
     ds = load_dataset(root / "ds")
     inp = Inputs.load(ds, "efficientnet-lite0", "minilm")
     return root, ds, inp
 
 
 def quick_cfg(**kw):
-    base = dict(epochs=2, pairs_per_epoch=512, val_pairs=256, batch=64, lr=1e-3, patience=5, image_encoder="efficientnet-lite0")
+    base = dict(epochs=2, pairs_per_epoch=512, eval_pairs=256, batch=64, lr=1e-3, patience=5, image_encoder="efficientnet-lite0")
     base.update(kw)
     return TrainConfig(**base)
 
@@ -102,27 +102,27 @@ def test_mask_ignores_padding(tiny):
 def test_train_save_load_identical_and_resume(tiny, tmp_path, monkeypatch):
     root, ds, inp = tiny
     cfg = quick_cfg(epochs=3)
-    real = train_mod.score_pairs
+    real = metrics_mod.score_pairs
     calls = {"n": 0}
 
     def killed_in_epoch_2(*a, **k):
         calls["n"] += 1
-        if calls["n"] == 2:
+        if calls["n"] == 3:  # epoch 2's first judged draw (each epoch judges two)
             raise KeyboardInterrupt
         return real(*a, **k)
 
-    monkeypatch.setattr(train_mod, "score_pairs", killed_in_epoch_2)
+    monkeypatch.setattr(metrics_mod, "score_pairs", killed_in_epoch_2)
     with pytest.raises(KeyboardInterrupt):
         train(ds.path, tmp_path / "run", cfg, TINY, log=lambda m: None)
     assert json.loads((tmp_path / "run" / "state.json").read_text())["epoch"] == 1
-    monkeypatch.setattr(train_mod, "score_pairs", real)
+    monkeypatch.setattr(metrics_mod, "score_pairs", real)
     state = train(ds.path, tmp_path / "run", cfg, TINY, log=lambda m: None)
     assert [h["epoch"] for h in state["history"]] == [1, 2, 3] and state["done"]
     assert any((tmp_path / "run" / "tb").iterdir())
 
     model, rcfg = load_model(tmp_path / "run", "last")
     again, _ = load_model(tmp_path / "run", "last")
-    pairs = PairSampler(ds, "val").sample(32, seed=3)
+    pairs = PairSampler(ds, "test").sample(32, seed=3)
     args = batch_inputs("ext-learn", inp, pairs, np.arange(32), np.random.default_rng(0))
     with torch.no_grad():
         assert torch.equal(model(*args), again(*args))
@@ -135,29 +135,40 @@ def test_shuffled_labels_give_chance(tiny, monkeypatch):
 
     def shuffled(self, n, seed=0):
         p = real_sample(self, n, seed)
-        if n != 256:  # training pairs only; validation keeps its true labels
+        if n != 256:  # training pairs only; the judged select pairs keep their true labels
             p.label = np.random.default_rng(seed).permutation(p.label)
         return p
 
     monkeypatch.setattr(PairSampler, "sample", shuffled)
     state = train(ds.path, ds.path.parent / "shuffled", quick_cfg(epochs=3, pairs_per_epoch=2048), TINY, log=lambda m: None)
-    accs = [h["val_accuracy"] for h in state["history"]]
+    accs = [h["select_accuracy_same_room"] for h in state["history"]] + [h["select_accuracy"] for h in state["history"]]
     assert all(abs(a - 0.5) < 0.12 for a in accs), accs
 
 
 def test_learn_baseline_trains(tiny, tmp_path):
     _, ds, _ = tiny
     state = train(ds.path, tmp_path / "learn", quick_cfg(model="learn"), {"width": 32}, log=lambda m: None)
-    assert state["epoch"] == 2 and 0 <= state["best_val_accuracy"] <= 1
+    assert state["epoch"] == 2 and 0 <= state["best_select_accuracy"] <= 1
 
 
 def test_eval_and_score_commands(tiny, learn_dir, tmp_path, capsys):
     _, ds, _ = tiny
     train(ds.path, tmp_path / "run", quick_cfg(epochs=1), TINY, log=lambda m: None)
-    result = evaluate(tmp_path / "run", learn_dir)
-    for key in ("val_accuracy", "val_auroc", "task_retrieval_top1", "task_retrieval_top3"):
+    assert main(["align", "eval", str(tmp_path / "run"), "--learn-dir", str(learn_dir), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["split"]["test_rooms"] == [0, 3, 4, 8, 9, 10] and len(result["split"]["train_rooms"]) == 14
+    for split in ("test", "select"):
+        for key in ("accuracy", "accuracy_same_room", "auroc", "auroc_same_room", "text_prior_accuracy"):
+            assert 0 <= result[split][key] <= 1, (split, key)
+        assert result[split]["pairs"] == 256
+    for key in ("task_retrieval_top1", "task_retrieval_top3"):
         assert 0 <= result[key] <= 1
     assert result["instructions"] == 45
+    rise = result["phi_rise"]
+    assert rise["tasks"] == 15 and 0 <= rise["own_above_others"] <= 15 and 0 <= rise["own_above_random"] <= 15
+    assert [t["task"] for t in rise["per_task"]] == list(range(1, 16))
+    again = evaluate(tmp_path / "run", learn_dir)  # the same fixed draws and episodes: the same numbers
+    assert again["test"] == result["test"] and again["phi_rise"] == rise
     pairs = tmp_path / "pairs.jsonl"
     pairs.write_text('{"start_frame": 0, "text": "climb down the ladder"}\n{"start_frame": 400, "text": "jump over the skull"}\n')
     assert main(["align", "score", str(tmp_path / "run"), "--demo", str(DEMO), "--pairs", str(pairs), "--json"]) == 0

@@ -102,9 +102,13 @@ def test_data_build_stats_sheet(tmp_path, capsys):
     capsys.readouterr()
     assert main(["data", "stats", str(out), "--json"]) == 0
     stats = json.loads(capsys.readouterr().out)
-    for key in ("clips", "human_clips", "descriptions", "rooms", "train_rooms", "val_rooms", "vocabulary"):
+    for key in ("clips", "human_clips", "descriptions", "rooms", "train_rooms", "select_rooms", "test_rooms",
+                "val_rooms", "vocabulary"):
         assert key in stats
-    assert stats["human_clips"] == 14 and stats["clips"] == 34 and len(stats["val_rooms"]) == 10
+    dropped = stats["dropped_crossing_split"]
+    assert stats["human_clips"] + dropped["human"] == 14 and stats["clips"] + sum(dropped.values()) == 34
+    assert stats["clips_crossing_split"] == 0 and len(stats["val_rooms"]) == 10
+    assert sorted(stats["select_rooms"] + stats["test_rooms"]) == stats["val_rooms"]
     assert main(["data", "sheet", str(out), "--out", str(tmp_path / "s.png"), "-n", "3"]) == 0
     assert Image.open(tmp_path / "s.png").width == 15 * 80
 

@@ -15,9 +15,10 @@ from extlearn.data.clip import FRAME_INDICES, ClipPlayer
 from extlearn.data.demo import load_demo, replay_demo
 from extlearn.data.learn_format import action_frequencies, load_annotations, read_action_labels
 from extlearn.data.pairs import PairSampler
-from extlearn.data.splits import TASK_ROOMS, TRAIN_ROOMS, VAL_ROOMS
+from extlearn.data.splits import SELECT_ROOMS, SPLITS, TEST_ROOMS, TRAIN_ROOMS, split_of
 from extlearn.data.store import load_dataset
 from extlearn.errors import ExtlearnError
+from extlearn.game import ram as R
 from extlearn.game.emulator import make_ale, write_ram
 from extlearn.game.solutions import load_solution
 from extlearn.game.tasks import TASKS, start_ram
@@ -31,10 +32,13 @@ def demo_slice():
     return demo, replay_demo(demo)
 
 
+SMALL = BuildConfig(explore=40, demo_frames=11_500, stride=150)  # reaches room 12, the first select room
+
+
 @pytest.fixture(scope="module")
 def small_ds(tmp_path_factory):
     out = tmp_path_factory.mktemp("ds") / "small"
-    build(DEMO, out, BuildConfig(explore=40, demo_frames=1500))
+    build(DEMO, out, SMALL)
     return load_dataset(out)
 
 
@@ -123,43 +127,77 @@ def test_descriptions_vary_and_are_reproducible():
         assert low.find("left") > max(low.find("ladder"), low.find("stairs"), low.find("lader"))
 
 
-def test_split_rule():
-    assert len(TRAIN_ROOMS) == 14 and len(VAL_ROOMS) == 10 and set(TASK_ROOMS) <= set(VAL_ROOMS)
-    assert not set(TRAIN_ROOMS) & set(VAL_ROOMS)
+def test_every_frame_of_a_clip_is_in_its_split(small_ds):
+    """Judged by the room of every frame (not the first): the demo walks from training rooms
+    into task rooms, and those clips are dropped, not kept on either side."""
+    ds = small_ds
+    for i in range(len(ds)):
+        rooms = set(np.unique(ds.ram_trace[i][:, R.ROOM]).tolist())
+        assert {split_of(r) for r in rooms} == {ds.split[i]}, (i, rooms, ds.split[i])
+    dropped = ds.card["split"]["dropped_crossing"]
+    assert dropped["human"] > 0 and ds.card["counts"]["human_clips"] + dropped["human"] == (11_500 - 150) // 150 + 1
+    assert {"train", "select", "test"} == set(ds.split)
+    assert not (set(TRAIN_ROOMS) & set(SELECT_ROOMS)) and not (set(SELECT_ROOMS) & set(TEST_ROOMS))
+    assert set(TEST_ROOMS) == {t.start_room for t in TASKS.values()} and len(TRAIN_ROOMS) == 14
 
 
 def test_small_build_loads_and_pairs(small_ds):
     ds = small_ds
     c = ds.card["counts"]
-    assert c["human_clips"] == (1500 - 150) // 50 + 1 and c["explore_clips"] == 40
-    assert c["descriptions"] == 7 * c["human_clips"] + 2 * 40
-    assert set(ds.clips["room"][ds.split == "val"]) <= set(VAL_ROOMS)
+    assert c["explore_clips"] + ds.card["split"]["dropped_crossing"]["explore"] == 40
+    assert c["descriptions"] == 8 * c["human_clips"] + 2 * c["explore_clips"]
     # stored traces regenerate from start RAM + actions
     i = int(np.nonzero(ds.clips["source"] == "explore")[0][3])
     _, rams = ClipPlayer().play(ds.start_ram[i], ds.actions[i], trace=True)
     np.testing.assert_array_equal(rams, ds.ram_trace[i])
-    for split in ("train", "val"):
-        sampler = PairSampler(ds, split)
-        p = sampler.sample(2000, seed=1)
-        assert abs(p.label.mean() - 0.5) < 0.05
-        assert (ds.split[p.clip] == split).all() and (ds.split[ds.desc_clip[p.desc]] == split).all()
-        pos, neg = p.label == 1, p.label == 0
-        assert (ds.desc_clip[p.desc[pos]] == p.clip[pos]).all()
-        other = ds.desc_clip[p.desc[neg]]
-        same_traj = ds.clips["trajectory"][other] == ds.clips["trajectory"][p.clip[neg]]
-        gap = np.abs(ds.clips["start_frame"][other] - ds.clips["start_frame"][p.clip[neg]])
-        assert same_traj.mean() > 0.6 and (gap[same_traj] >= 150).all()  # never an overlapping section
-        room_or_traj = same_traj | (ds.clips["room"][other] == ds.clips["room"][p.clip[neg]])
-        assert room_or_traj.mean() > 0.98
+    for split in SPLITS:
+        for scheme in ("same-room", "trajectory"):
+            p = PairSampler(ds, split, scheme).sample(2000, seed=1)
+            assert abs(p.label.mean() - 0.5) < 0.05
+            assert (ds.split[p.clip] == split).all() and (ds.split[ds.desc_clip[p.desc]] == split).all()
+            pos, neg = p.label == 1, p.label == 0
+            assert (ds.desc_clip[p.desc[pos]] == p.clip[pos]).all()
+            anchor = ds.desc_clip[p.desc[neg]]
+            same_traj = ds.clips["trajectory"][anchor] == ds.clips["trajectory"][p.clip[neg]]
+            gap = np.abs(ds.clips["start_frame"][anchor] - ds.clips["start_frame"][p.clip[neg]])
+            assert (gap[same_traj] >= 150).all() and (anchor != p.clip[neg]).all()  # never an overlapping section
+            same_room = ds.clips["room"][anchor] == ds.clips["room"][p.clip[neg]]
+            assert (same_traj | same_room).all()
+            if scheme == "same-room":
+                assert same_room.all()
     lp = PairSampler(ds, "train", scheme="learn").sample(2000, seed=2)
     assert 0.15 < lp.random_actions.mean() < 0.35 and not lp.random_actions[lp.label == 1].any()
 
 
+@pytest.mark.parametrize("scheme", ["same-room", "trajectory"])
+def test_labels_cannot_be_read_from_the_text_or_the_clip_alone(small_ds, scheme):
+    """Each description is a positive as often as a negative, and so is each clip: label
+    rates learnt per description string and per event signature on one draw predict a fresh
+    draw at chance (the old sampler gave 0.575 on the full data set)."""
+    from extlearn.align.metrics import TextPrior, event_signatures
+
+    ds = small_ds
+    sampler = PairSampler(ds, "train", scheme)
+    prior = TextPrior(ds, sampler.sample(100_000, seed=1), event_signatures(ds))
+    fresh = sampler.sample(100_000, seed=2)
+    assert abs(prior.accuracy(fresh) - 0.5) < 0.01
+    rate = np.bincount(fresh.desc, weights=fresh.label, minlength=len(ds.desc_text))
+    seen = np.bincount(fresh.desc, minlength=len(ds.desc_text))
+    assert abs(rate.sum() / seen.sum() - 0.5) < 0.01
+    many = seen >= 200  # per description: a positive half the time, within sampling noise
+    assert many.sum() > 10 and np.abs(rate[many] / seen[many] - 0.5).max() < 0.15
+    # per clip shown: as a negative about as often as a positive (exactly, where balance exists)
+    assert np.median(np.abs(sampler.negative_rate() - 0.5)) < 0.02
+
+
 def test_full_human_part(tmp_path):
-    """The whole demo: at least 1,000 human clips and 6,870 descriptions, the split as specified."""
+    """The whole demo: 1,059 clips, of which those that cross the split are dropped; still at
+    least the paper's 6,870 human descriptions, every room."""
     build(DEMO, tmp_path / "full", BuildConfig(explore=300))
-    c = load_dataset(tmp_path / "full").card["counts"]
-    assert c["human_clips"] >= 1000 and c["descriptions"] >= 6870 and c["rooms"] == 24
+    card = load_dataset(tmp_path / "full").card
+    c = card["counts"]
+    assert c["human_clips"] + card["split"]["dropped_crossing"]["human"] == 1059
+    assert c["human_clips"] >= 800 and 8 * c["human_clips"] >= 6870 and c["rooms"] == 24
 
 
 def test_learn_formats(learn_dir, tmp_path):
@@ -233,3 +271,12 @@ def test_interrupted_build_leaves_nothing_that_loads(tmp_path, monkeypatch):
 def test_existing_output_is_not_overwritten(small_ds):
     with pytest.raises(ExtlearnError, match="already exists"):
         build(DEMO, small_ds.path, BuildConfig(explore=0, demo_frames=300))
+
+
+def test_version_1_data_sets_are_refused_with_the_command_that_rebuilds(small_ds, tmp_path):
+    d = _copy(small_ds, tmp_path)
+    card = json.loads((d / "dataset.json").read_text())
+    card["version"] = 1  # split by the first frame's room only: leaks across the split
+    (d / "dataset.json").write_text(json.dumps(card))
+    with pytest.raises(ExtlearnError, match="version 1 .*extlearn data build"):
+        load_dataset(d)

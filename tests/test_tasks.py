@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import step
 
 from extlearn.errors import ExtlearnError
 from extlearn.game import ram as R
@@ -74,6 +75,34 @@ def test_lost_life_ends_episode_without_reward(ckpt_dir):
         if terminated or truncated:
             break
     assert terminated and not truncated and info["lost_life"] and reward == 0.0 and not info["success"]
+
+
+# Task 14 (deterministic preset, 9 set-up NOOPs): climb, then leap for the key from the rope
+# top; the player falls through the goal box (77, 155) and dies on the floor below.
+LETHAL_14 = [0] * 15 + [2] * 5 + [10] * 3 + [7] * 3 + [6] * 5 + [15] * 6
+
+
+def test_lethal_touch_of_the_goal_is_no_success(ckpt_dir, task_ale):
+    """LEARN's predicate holds on the touch frame (so the old rule paid +1 and ended the
+    episode); the survival rule pays nothing, and the episode ends when the life is lost."""
+    env = make_env(14, ckpt_dir, deterministic=True)
+    env.reset(seed=0)
+    ale = env.unwrapped.ale
+    for a in LETHAL_14:
+        obs, reward, terminated, truncated, info = env.step(a)
+        assert not terminated and not truncated
+    assert TASKS[14].reached(ale.getRAM()) and info["lethal_touch"]
+    assert reward == 0.0 and not info["success"]
+    raw = task_ale(14)  # the same frames on a bare emulator: the check left this one as it was
+    for a in LETHAL_14:
+        step(raw, a)
+    np.testing.assert_array_equal(raw.getRAM(), ale.getRAM())
+    np.testing.assert_array_equal(raw.getScreenRGB(), ale.getScreenRGB())
+    for _ in range(20):
+        _, reward, terminated, truncated, info = env.step(0)
+        if terminated or truncated:
+            break
+    assert terminated and info["lost_life"] and not info["success"] and reward == 0.0
 
 
 def test_step_cap_counts_setup_noops(ckpt_dir):

@@ -1,14 +1,24 @@
-"""``extlearn align eval``: held-out-room pair accuracy and AUROC, and retrieval of LEARN's 15
-tasks from their 45 human instructions.
+"""``extlearn align eval``: how a trained run does under the evaluation protocol.
 
-Task retrieval: each task's stored solution is replayed frame by frame (set-up NOOPs
-included) and every 10th frame encoded once; a window is 15 consecutive such frames (150
-emulator frames, as in training), one every 10 frames along the trajectory (a trajectory
-shorter than a window is padded at its start with its first frame). An instruction's score
-for a task is the **maximum over windows** of the model's match probability: "this happens
-somewhere in the episode". The instruction retrieves its own task if that task scores
-highest (top-1) or among the three highest (top-3); chance is 1/15 and 3/15. The 45
-sentences are a test set: nothing trains or selects models on them.
+- **Pairs** (:mod:`extlearn.align.metrics`): on the test rooms (the task rooms, reported) and
+  the select rooms (where every choice is made), each with same-room and any-section
+  negatives, and the text-prior control.
+- **Task retrieval** on LEARN's 45 human instructions: each task's stored solution is replayed
+  (set-up NOOPs included) and every 10th frame encoded once; the window ending at each such
+  frame holds it and the 14 before (a window not yet full repeats its oldest frame, as the
+  shaping potential does). An instruction's score for a task is the **maximum over the full
+  windows** (all of them where the solution is shorter than one window): "this happens
+  somewhere in the episode". Top-1 / top-3: its own task ranks first / in the top three
+  (chance 1/15 and 3/15).
+- **φ rise**: along each task's stored solution, φ = P(match) at every window; its rise is the
+  mean of the last third minus the mean of the first third. ``own_above_others`` counts the
+  tasks whose own three instructions rise more (on average) than the other 42;
+  ``own_above_random`` the tasks whose own instructions rise more along the solution than
+  along random episodes of the task (uniform random actions, as long as the solution or
+  until the episode ends). This is what shaping needs: φ that grows as the agent does what it
+  was told.
+
+The 45 sentences are a test set: nothing trains or selects models on them.
 """
 
 from __future__ import annotations
@@ -20,10 +30,11 @@ import torch
 
 from extlearn.align.checkpoint import load_model
 from extlearn.align.features import Inputs
-from extlearn.align.train import TrainConfig, pair_metrics, score_pairs
+from extlearn.align.metrics import judge, judged_draws, text_prior
+from extlearn.align.train import TrainConfig
 from extlearn.data.clip import SAMPLE_EVERY
 from extlearn.data.learn_format import action_frequencies
-from extlearn.data.pairs import PairSampler
+from extlearn.data.splits import SELECT_ROOMS, TEST_ROOMS, TRAIN_ROOMS
 from extlearn.data.store import load_dataset
 from extlearn.errors import ExtlearnError
 from extlearn.game.emulator import make_ale, write_ram
@@ -31,14 +42,38 @@ from extlearn.game.solutions import load_solution
 from extlearn.game.tasks import TASKS, load_instructions, start_ram
 
 WINDOW = 15
+RANDOM_EPISODES = 3  # per task, for phi rise
 
 
-def solution_frames(task_id: int, ckpt_dir: str | Path) -> tuple[np.ndarray, np.ndarray]:
-    """Every screen of the task's stored solution (frame i = after action i) and all
-    per-frame actions, NOOP set-up included."""
+def solution_actions(task_id: int) -> np.ndarray:
+    """The stored solution as one action per emulator frame, set-up NOOPs included."""
     rec = load_solution(task_id)
-    actions = np.concatenate([np.zeros(rec["noops"] * rec["frameskip"], np.uint8),
-                              np.repeat(np.array(rec["actions"], np.uint8), rec["frameskip"])])
+    return np.concatenate([np.zeros(rec["noops"] * rec["frameskip"], np.uint8),
+                           np.repeat(np.array(rec["actions"], np.uint8), rec["frameskip"])])
+
+
+def random_actions(task_id: int, ckpt_dir: str | Path, seed: int, max_steps: int) -> np.ndarray:
+    """A uniformly random episode of the task in the deterministic preset, up to ``max_steps``
+    agent steps, as one action per emulator frame (set-up NOOPs included)."""
+    from extlearn.game.env import get_preset, make_env
+
+    preset = get_preset("learn", deterministic=True)
+    env = make_env(task_id, ckpt_dir, preset)
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    actions = [np.zeros(preset.noops * preset.frameskip, np.uint8)]
+    for _ in range(max_steps):
+        a = int(rng.integers(18))
+        _, _, terminated, truncated, info = env.step(a)
+        actions.append(np.full(info["frames"], a, np.uint8))
+        if terminated or truncated:
+            break
+    env.close()
+    return np.concatenate(actions)
+
+
+def episode_frames(task_id: int, ckpt_dir: str | Path, actions: np.ndarray) -> np.ndarray:
+    """Every screen of an episode from the task's start (frame i = after action i)."""
     ale = make_ale()
     ale.reset_game()
     write_ram(ale, start_ram(TASKS[task_id], ckpt_dir))
@@ -46,67 +81,109 @@ def solution_frames(task_id: int, ckpt_dir: str | Path) -> tuple[np.ndarray, np.
     for a in actions:
         ale.act(int(a))
         frames.append(ale.getScreenRGB())
-    return np.stack(frames), actions
+    return np.stack(frames)
 
 
 def windows(feats: np.ndarray) -> np.ndarray:
-    """(T, F) sampled-frame features -> (W, 15, F) windows, one per sampled frame."""
-    if len(feats) < WINDOW:
-        feats = np.concatenate([np.repeat(feats[:1], WINDOW - len(feats), 0), feats])
-    return np.stack([feats[k : k + WINDOW] for k in range(len(feats) - WINDOW + 1)])
+    """(T, F) sampled-frame features -> (T, 15, F): the window ending at each sampled frame."""
+    padded = np.concatenate([np.repeat(feats[:1], WINDOW - 1, 0), feats])
+    return np.stack([padded[k : k + WINDOW] for k in range(len(feats))])
 
 
-@torch.no_grad()
-def task_scores(model, cfg: dict, instructions: list[str], ckpt_dir: str | Path) -> np.ndarray:
-    """(instructions, 15 tasks) match scores, aggregated as documented above."""
-    from extlearn.encoders.image import ImageFeatures
-    from extlearn.encoders.text import make_text_encoder
+class WindowScorer:
+    """A run's match probability for fixed instructions at every window of an episode."""
 
-    text = make_text_encoder(cfg["train_config"]["text_encoder"], cfg["model_config"].get("max_tokens", 32))
-    if text.name != cfg["encoders"]["text"]:
-        raise ExtlearnError(f"text encoder is now {text.name}, the run was trained on {cfg['encoders']['text']}")
-    tokens, mask, pooled = text.encode(instructions)
-    image = ImageFeatures(cfg["train_config"]["image_encoder"]) if cfg["model"] == "ext-learn" else None
-    if image is not None and image.name != cfg["encoders"]["image"]:
-        raise ExtlearnError(f"image encoder is now {image.name}, the run was trained on {cfg['encoders']['image']}")
-    out = np.zeros((len(instructions), len(TASKS)), dtype=np.float32)
-    for j, tid in enumerate(TASKS):
-        frames, actions = solution_frames(tid, ckpt_dir)
-        if image is not None:
-            w = torch.from_numpy(windows(image.encode_at(frames, range(0, len(frames), SAMPLE_EVERY))))
-            for i in range(len(instructions)):
-                t = torch.from_numpy(tokens[i : i + 1]).expand(len(w), -1, -1)
-                m = torch.from_numpy(mask[i : i + 1]).expand(len(w), -1)
-                out[i, j] = torch.sigmoid(model(w, t, m)).max().item()
+    def __init__(self, model, cfg: dict, instructions: list[str]):
+        from extlearn.encoders.image import ImageFeatures
+        from extlearn.encoders.text import make_text_encoder
+
+        text = make_text_encoder(cfg["train_config"]["text_encoder"], cfg["model_config"].get("max_tokens", 32))
+        if text.name != cfg["encoders"]["text"]:
+            raise ExtlearnError(f"text encoder is now {text.name}, the run was trained on {cfg['encoders']['text']}")
+        self.tokens, self.mask, self.pooled = (torch.from_numpy(np.asarray(x)) for x in text.encode(instructions))
+        self.image = ImageFeatures(cfg["train_config"]["image_encoder"]) if cfg["model"] == "ext-learn" else None
+        if self.image is not None and self.image.name != cfg["encoders"]["image"]:
+            raise ExtlearnError(f"image encoder is now {self.image.name}, the run was trained on {cfg['encoders']['image']}")
+        self.model = model
+
+    @torch.no_grad()
+    def probs(self, task_id: int, ckpt_dir, actions: np.ndarray) -> np.ndarray:
+        """(instructions, sampled frames) probabilities along the episode of ``actions``."""
+        n = len(self.tokens)
+        if self.image is not None:
+            frames = episode_frames(task_id, ckpt_dir, actions)
+            w = torch.from_numpy(windows(self.image.encode_at(frames, range(0, len(frames), SAMPLE_EVERY))))
+            out = [torch.sigmoid(self.model(w, self.tokens[i : i + 1].expand(len(w), -1, -1),
+                                            self.mask[i : i + 1].expand(len(w), -1))) for i in range(n)]
         else:  # LEARN: action frequencies of the episode so far, as its potential reads them
-            prefixes = [actions[: e + 1] for e in range(SAMPLE_EVERY * WINDOW - 1, len(actions), SAMPLE_EVERY)] or [actions]
-            af = torch.from_numpy(np.concatenate([action_frequencies(p) for p in prefixes]))
-            for i in range(len(instructions)):
-                s = torch.from_numpy(pooled[i : i + 1]).expand(len(af), -1)
-                out[i, j] = torch.sigmoid(model(af, s)).max().item()
-    return out
+            ends = range(0, len(actions), SAMPLE_EVERY)
+            af = torch.from_numpy(np.concatenate([action_frequencies(actions[: e + 1]) for e in ends]))
+            out = [torch.sigmoid(self.model(af, self.pooled[i : i + 1].expand(len(af), -1))) for i in range(n)]
+        return torch.stack(out).numpy()
 
 
-def evaluate(run_dir: str | Path, learn_dir: str | Path | None = None, data: str | Path | None = None, which: str = "best") -> dict:
+def rise(phi: np.ndarray) -> float:
+    """Mean of the last third minus mean of the first third."""
+    x = np.asarray(phi, dtype=np.float64)
+    k = max(1, len(x) // 3)
+    return float(x[-k:].mean() - x[:k].mean())
+
+
+def task_measures(model, cfg: dict, learn_dir: str | Path, random_episodes: int = RANDOM_EPISODES) -> dict:
+    """Task retrieval and phi rise on the 45 human instructions."""
+    learn_dir = Path(learn_dir)
+    ckpt_dir = learn_dir / "game_state_ckpts"
+    instr = load_instructions(learn_dir / "test_lang_data.pkl")
+    sentences = [s for t in TASKS for s in instr[t]]
+    own = np.array([t for t in TASKS for _ in instr[t]])
+    scorer = WindowScorer(model, cfg, sentences)
+    best = np.zeros((len(sentences), len(TASKS)))
+    per_task = []
+    for j, tid in enumerate(TASKS):
+        sol = solution_actions(tid)
+        p = scorer.probs(tid, ckpt_dir, sol)
+        best[:, j] = (p[:, WINDOW - 1 :] if p.shape[1] >= WINDOW else p[:, -1:]).max(1)
+        mine = own == tid
+        r_sol = np.array([rise(x) for x in p])
+        steps = len(load_solution(tid)["actions"])
+        r_rand = [np.mean([rise(x) for x in scorer.probs(tid, ckpt_dir, random_actions(tid, ckpt_dir, s, steps))[mine]])
+                  for s in range(random_episodes)]
+        per_task.append({"task": tid, "own": float(r_sol[mine].mean()), "others": float(r_sol[~mine].mean()),
+                         "random": float(np.mean(r_rand))})
+    rank = (best > best[np.arange(len(own)), own - 1][:, None]).sum(1)  # tasks scoring strictly higher
+    return {
+        "task_retrieval_top1": float((rank == 0).mean()),
+        "task_retrieval_top3": float((rank < 3).mean()),
+        "task_retrieval_mean_rank": float(rank.mean() + 1),
+        "instructions": len(sentences),
+        "phi_rise": {
+            "tasks": len(TASKS),
+            "own_above_others": sum(t["own"] > t["others"] for t in per_task),
+            "own_above_random": sum(t["own"] > t["random"] for t in per_task),
+            "mean_margin_others": float(np.mean([t["own"] - t["others"] for t in per_task])),
+            "random_episodes": random_episodes,
+            "per_task": [{k: round(v, 4) if isinstance(v, float) else v for k, v in t.items()} for t in per_task],
+        },
+    }
+
+
+def evaluate(run_dir: str | Path, learn_dir: str | Path | None = None, data: str | Path | None = None,
+             which: str = "best") -> dict:
     model, cfg = load_model(run_dir, which)
     tc = TrainConfig(**cfg["train_config"])
     ds = load_dataset(data or cfg["data"]["path"])
     if ds.card["created"] != cfg["data"]["created"]:
         raise ExtlearnError(f"{ds.path}: not the data set {run_dir} was trained on (rebuilt since?)")
     inp = Inputs.load(ds, tc.image_encoder, tc.text_encoder, need_frames=cfg["model"] == "ext-learn", build=False)
-    val_pairs = PairSampler(ds, "val", "trajectory").sample(tc.val_pairs, seed=10_000 + tc.seed)
-    val = pair_metrics(score_pairs(model, cfg["model"], inp, val_pairs, shuffle_frames=tc.shuffle_frames), val_pairs.label)
-    result = {"model": cfg["model"], "val_accuracy": val["accuracy"], "val_auroc": val["auroc"], "val_pairs": len(val_pairs)}
+    prior = text_prior(ds, tc.scheme, seed=tc.seed)
+    result = {"model": cfg["model"], "train_scheme": tc.scheme,
+              "split": {"train_rooms": list(TRAIN_ROOMS), "select_rooms": list(SELECT_ROOMS), "test_rooms": list(TEST_ROOMS)}}
+    for split in ("test", "select"):
+        draws = judged_draws(ds, split, tc.eval_pairs)
+        m = judge(model, cfg["model"], inp, draws, shuffle_frames=tc.shuffle_frames)
+        m["text_prior_accuracy"] = prior.accuracy(draws["trajectory"])
+        m["text_prior_accuracy_same_room"] = prior.accuracy(draws["same-room"])
+        result[split] = m
     if learn_dir is not None:
-        instr = load_instructions(Path(learn_dir) / "test_lang_data.pkl")
-        sentences = [s for t in TASKS for s in instr[t]]
-        own = np.array([t for t in TASKS for _ in instr[t]]) - 1
-        scores = task_scores(model, cfg, sentences, Path(learn_dir) / "game_state_ckpts")
-        rank = (scores > scores[np.arange(len(own)), own][:, None]).sum(1)  # tasks scoring strictly higher
-        result.update({
-            "task_retrieval_top1": float((rank == 0).mean()),
-            "task_retrieval_top3": float((rank < 3).mean()),
-            "task_retrieval_mean_rank": float(rank.mean() + 1),
-            "instructions": len(sentences),
-        })
+        result.update(task_measures(model, cfg, learn_dir))
     return result

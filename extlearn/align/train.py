@@ -1,5 +1,6 @@
-"""``extlearn align train``: AdamW on sampled pairs, validation each epoch, best checkpoint
-kept, early stopping, TensorBoard logs, resumable after a kill."""
+"""``extlearn align train``: AdamW on sampled training-room pairs, judged each epoch on the
+select rooms (never the test rooms), best checkpoint kept by select-room same-room accuracy,
+early stopping, TensorBoard logs, resumable after a kill."""
 
 from __future__ import annotations
 
@@ -15,7 +16,8 @@ from tqdm import tqdm
 
 from extlearn.align.checkpoint import atomic_write_text, build_model, read_config, run_config, save_weights
 from extlearn.align.features import Inputs, batch_inputs
-from extlearn.data.pairs import PairSampler, Pairs
+from extlearn.align.metrics import judge, judged_draws
+from extlearn.data.pairs import PairSampler
 from extlearn.data.store import load_dataset
 from extlearn.errors import ExtlearnError
 from extlearn.encoders import DEFAULT_IMAGE_FEATURES
@@ -27,54 +29,16 @@ class TrainConfig:
     model: str = "ext-learn"
     epochs: int = 30
     pairs_per_epoch: int = 40_000
-    val_pairs: int = 40_000
+    eval_pairs: int = 40_000  # per judged draw (select rooms during training)
     batch: int = 256
     lr: float = 1e-3
     weight_decay: float = 0.01
-    patience: int = 4  # epochs without a better validation accuracy before stopping
-    scheme: str = "trajectory"
+    patience: int = 4  # epochs without a better select-room accuracy before stopping
+    scheme: str = "same-room"  # training negatives (extlearn.data.pairs.SCHEMES)
     shuffle_frames: bool = False
     seed: int = 0
     image_encoder: str = DEFAULT_IMAGE_FEATURES
     text_encoder: str = "minilm"
-
-
-def auroc(scores: np.ndarray, labels: np.ndarray) -> float:
-    labels = labels.astype(bool)
-    n_pos, n_neg = labels.sum(), (~labels).sum()
-    if n_pos == 0 or n_neg == 0:
-        return float("nan")
-    order = np.argsort(scores, kind="mergesort")
-    ranks = np.empty(len(scores))
-    ranks[order] = np.arange(1, len(scores) + 1)
-    # average ranks over ties
-    s = scores[order]
-    i = 0
-    while i < len(s):
-        j = i
-        while j + 1 < len(s) and s[j + 1] == s[i]:
-            j += 1
-        if j > i:
-            ranks[order[i : j + 1]] = (i + j + 2) / 2
-        i = j + 1
-    return float((ranks[labels].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
-
-
-@torch.no_grad()
-def score_pairs(model, model_name: str, inp: Inputs, pairs: Pairs, batch: int = 1024, shuffle_frames: bool = False, seed: int = 0) -> np.ndarray:
-    model.eval()
-    rng = np.random.default_rng(seed)
-    out = np.zeros(len(pairs), dtype=np.float32)
-    for s in range(0, len(pairs), batch):
-        idx = np.arange(s, min(s + batch, len(pairs)))
-        out[idx] = torch.sigmoid(model(*batch_inputs(model_name, inp, pairs, idx, rng, shuffle_frames))).numpy()
-    return out
-
-
-def pair_metrics(probs: np.ndarray, labels: np.ndarray) -> dict:
-    eps = 1e-7
-    loss = -np.mean(labels * np.log(probs + eps) + (1 - labels) * np.log(1 - probs + eps))
-    return {"accuracy": float(((probs > 0.5) == labels).mean()), "auroc": auroc(probs, labels), "loss": float(loss)}
 
 
 def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: dict | None = None, log=print) -> dict:
@@ -99,7 +63,7 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: 
     state_path = out / "state.json"
     model = build_model(config)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-    state = {"epoch": 0, "best_val_accuracy": -1.0, "best_epoch": 0, "history": [], "done": False}
+    state = {"epoch": 0, "best_select_accuracy": -1.0, "best_epoch": 0, "history": [], "done": False}
     if state_path.is_file():
         old = read_config(out)
         if old["train_config"] != config["train_config"] or old["model_config"] != config["model_config"] or old["data"] != config["data"]:
@@ -113,14 +77,14 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: 
     else:
         atomic_write_text(out / "config.json", json.dumps(config, indent=2) + "\n")
     if state["done"]:
-        log(f"{out}: already finished (best val accuracy {state['best_val_accuracy']:.4f} at epoch {state['best_epoch']})")
+        log(f"{out}: already finished (best select accuracy {state['best_select_accuracy']:.4f} at epoch {state['best_epoch']})")
         return state
 
     from torch.utils.tensorboard import SummaryWriter
 
     writer = SummaryWriter(str(out / "tb"))
     train_sampler = PairSampler(ds, "train", cfg.scheme)
-    val_pairs = PairSampler(ds, "val", "trajectory").sample(cfg.val_pairs, seed=10_000 + cfg.seed)
+    select_draws = judged_draws(ds, "select", cfg.eval_pairs)
     for epoch in range(state["epoch"] + 1, cfg.epochs + 1):
         t0 = time.monotonic()
         rng = np.random.default_rng(cfg.seed * 1000 + epoch)
@@ -140,16 +104,18 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: 
                 total += float(loss.detach()) * len(idx)
                 n += len(idx)
         train_seconds = time.monotonic() - t0
-        val = pair_metrics(score_pairs(model, cfg.model, inp, val_pairs, shuffle_frames=cfg.shuffle_frames), val_pairs.label)
-        rec = {"epoch": epoch, "train_loss": total / n, "val_accuracy": val["accuracy"], "val_auroc": val["auroc"],
-               "val_loss": val["loss"], "train_seconds": round(train_seconds, 1), "pairs_per_second": round(n / train_seconds)}
+        sel = judge(model, cfg.model, inp, select_draws, shuffle_frames=cfg.shuffle_frames)
+        if not np.isfinite(total):
+            raise ExtlearnError(f"{out}: training loss is not finite at epoch {epoch} (learning rate {cfg.lr} too large?)")
+        rec = {"epoch": epoch, "train_loss": total / n, **{f"select_{k}": v for k, v in sel.items() if k != "pairs"},
+               "train_seconds": round(train_seconds, 1), "pairs_per_second": round(n / train_seconds)}
         for k, v in rec.items():
             if k != "epoch":
                 writer.add_scalar(k, v, epoch)
         writer.flush()
         state["history"].append(rec)
-        if val["accuracy"] > state["best_val_accuracy"]:
-            state["best_val_accuracy"], state["best_epoch"] = val["accuracy"], epoch
+        if sel["accuracy_same_room"] > state["best_select_accuracy"]:
+            state["best_select_accuracy"], state["best_epoch"] = sel["accuracy_same_room"], epoch
             save_weights(model, out / "best.safetensors")
         save_weights(model, out / "last.safetensors")
         torch.save(opt.state_dict(), out / "last_optim.pt.tmp")
@@ -158,10 +124,11 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: 
         stop = epoch - state["best_epoch"] >= cfg.patience
         state["done"] = stop or epoch == cfg.epochs
         atomic_write_text(state_path, json.dumps(state, indent=2) + "\n")  # last: the epoch counts once this is written
-        log(f"epoch {epoch}: train loss {rec['train_loss']:.4f}  val acc {val['accuracy']:.4f}  auroc {val['auroc']:.4f}  "
+        log(f"epoch {epoch}: train loss {rec['train_loss']:.4f}  select acc same-room {sel['accuracy_same_room']:.4f}  "
+            f"any-section {sel['accuracy']:.4f}  auroc {sel['auroc_same_room']:.4f}  "
             f"({rec['pairs_per_second']} pairs/s)")
         if stop:
-            log(f"early stop: no better validation accuracy for {cfg.patience} epochs")
+            log(f"early stop: no better select-room accuracy for {cfg.patience} epochs")
             break
     writer.close()
     return state

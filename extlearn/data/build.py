@@ -16,7 +16,7 @@ from extlearn.data import narrator
 from extlearn.data.clip import CLIP_FRAMES, FRAME_INDICES
 from extlearn.data.demo import DEMO_SOURCE, load_demo, replay_demo
 from extlearn.data.sources import STRIDE, ClipBatch, exploration_clips, human_clips
-from extlearn.data.splits import TRAIN_ROOMS, VAL_ROOMS, split_of
+from extlearn.data.splits import SELECT_ROOMS, SPLITS, TEST_ROOMS, TRAIN_ROOMS, VAL_ROOMS, clip_split
 from extlearn.data.store import FORMAT, VERSION, write_dataset
 from extlearn.game import ram as R
 
@@ -24,14 +24,24 @@ from extlearn.game import ram as R
 @dataclass
 class BuildConfig:
     explore: int = 3000  # exploration clips
-    human_descriptions: int = 7  # per human clip: 7,413 on the full demo, above the paper's 6,870
+    human_descriptions: int = 8  # per human clip: 6,880 on the full demo (860 clips after the split), the paper had 6,870
     explore_descriptions: int = 2  # per exploration clip
     seed: int = 0
     demo_frames: int | None = None  # only the start of the demo (tests, quick builds)
+    stride: int = STRIDE  # frames between human clip starts (LEARN's 50; larger for quick builds)
 
 
 def vocabulary(texts) -> set[str]:
     return {w for t in texts for w in re.findall(r"[a-z']+", t.lower())}
+
+
+def _take(c: ClipBatch, keep: np.ndarray) -> ClipBatch:
+    return ClipBatch([c.source[i] for i in keep], [c.trajectory[i] for i in keep], c.start_frame[keep], c.actions[keep], c.rams[keep])
+
+
+def clip_splits(rams: np.ndarray) -> list[str | None]:
+    """Each clip's split from the room of every one of its frames (None: it crosses splits)."""
+    return [clip_split(r[:, R.ROOM]) for r in rams]
 
 
 def _concat(a: ClipBatch, b: ClipBatch) -> ClipBatch:
@@ -49,11 +59,18 @@ def build(demo_path: str | Path, out: str | Path, cfg: BuildConfig = BuildConfig
     if replay.mismatches:
         log(f"warning: {len(replay.mismatches)} demo segments did not land on the next checkpoint: {replay.mismatches[:3]}")
     t_replay = time.monotonic() - t0
-    clips = human_clips(demo.actions, replay.rams)
-    n_human = len(clips)
+    clips = human_clips(demo.actions, replay.rams, cfg.stride)
     if cfg.explore:
         with tqdm(total=cfg.explore, desc="explore", unit="clip", disable=None) as bar:
             clips = _concat(clips, exploration_clips(replay.rams, cfg.explore, cfg.seed, progress=bar.update))
+    # A clip that walks from a training room into a held-out one would show the model frames of
+    # the rooms it is judged on: it is dropped (every frame's room counts, not the first).
+    splits = clip_splits(clips.rams)
+    crossing = [i for i, sp in enumerate(splits) if sp is None]
+    dropped = {src: sum(clips.source[i] == src for i in crossing) for src in ("human", "explore")}
+    keep = np.array([i for i, sp in enumerate(splits) if sp is not None], dtype=np.int64)
+    clips, splits = _take(clips, keep), [splits[i] for i in keep]
+    n_human = sum(s == "human" for s in clips.source)
     desc_clip, desc_text = [], []
     for i in tqdm(range(len(clips)), desc="narrate", unit="clip", disable=None):
         evs = narrator.events(clips.rams[i], clips.actions[i])
@@ -69,7 +86,7 @@ def build(demo_path: str | Path, out: str | Path, cfg: BuildConfig = BuildConfig
         "start_frame": clips.start_frame.astype(np.int64),
         "room": rooms,
         "level": clips.rams[:, 0, R.LEVEL].astype(np.int64),
-        "split": [split_of(r) for r in rooms],
+        "split": splits,
     }
     split = np.array(table["split"])
     counts = {
@@ -78,8 +95,7 @@ def build(demo_path: str | Path, out: str | Path, cfg: BuildConfig = BuildConfig
         "explore_clips": len(clips) - n_human,
         "descriptions": len(desc_text),
         "rooms": int(len(np.unique(rooms))),
-        "train_clips": int((split == "train").sum()),
-        "val_clips": int((split == "val").sum()),
+        **{f"{name}_clips": int((split == name).sum()) for name in SPLITS},
         "vocabulary": len(vocabulary(desc_text)),
     }
     card = {
@@ -88,9 +104,10 @@ def build(demo_path: str | Path, out: str | Path, cfg: BuildConfig = BuildConfig
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "sources": [{"name": Path(demo_path).name, "sha256": demo.sha256, "public": DEMO_SOURCE, "frames": demo.frames}],
         "emulator": f"ale-py {ale_py.__version__}",
-        "clip": {"frames": CLIP_FRAMES, "stride": STRIDE, "frame_indices": list(FRAME_INDICES)},
+        "clip": {"frames": CLIP_FRAMES, "stride": cfg.stride, "frame_indices": list(FRAME_INDICES)},
         "narrator_version": narrator.NARRATOR_VERSION,
-        "split": {"by": "room", "train_rooms": list(TRAIN_ROOMS), "val_rooms": list(VAL_ROOMS)},
+        "split": {"by": "room of every frame", "train_rooms": list(TRAIN_ROOMS), "select_rooms": list(SELECT_ROOMS),
+                  "test_rooms": list(TEST_ROOMS), "val_rooms": list(VAL_ROOMS), "dropped_crossing": dropped},
         "build": {"explore": cfg.explore, "human_descriptions": cfg.human_descriptions,
                   "explore_descriptions": cfg.explore_descriptions, "seed": cfg.seed,
                   "demo_frames": demo.frames},

@@ -1,13 +1,24 @@
-"""Positive and negative (clip, description) pairs for training an alignment model.
+"""Positive and negative (clip, description) pairs for training and judging an alignment model.
 
-``trajectory`` (the paper's scheme, the default): a positive is one of the clip's own
-descriptions; a negative is a description of a non-overlapping section of the same
-trajectory (the demo, or one exploration rollout), so the text is about the same game and
-often the same room, and only the clip can tell them apart; a rollout too short to have
-another section takes a clip of the same room from another trajectory. ``learn`` (LEARN's scheme): a
-negative is a description of any other clip of the split, or (flag ``random_actions``) the
-clip's own description with a random action-frequency vector standing in for the clip.
-Both draw 50/50 and in the clip's own split only.
+Every pair starts from an **anchor**: a clip of the split drawn uniformly and one of its own
+descriptions. A fair coin then makes it a positive (the anchor's clip) or a negative (another
+clip, the *partner*, with the anchor's description). The label is therefore independent of
+the description: every description is a positive as often as a negative in expectation, so
+no reading of the text alone (its words, its events, whether it narrates a death) can beat
+chance. Partners are drawn so that every clip is also shown as a negative about as often as
+it is shown as a positive (see :func:`_balance`), so the frames alone carry no label either.
+
+Which clips may be partners (the negative scheme):
+
+- ``same-room`` (the primary measure): a non-overlapping section of the same trajectory that
+  starts in the same room; where a trajectory has none, a clip of the same room from another
+  trajectory. Room look and room-typical words cannot tell these apart: only what the player
+  does can.
+- ``trajectory`` (the paper's scheme): any non-overlapping section of the same trajectory (the
+  demo, or one exploration rollout); where there is none, the same room elsewhere. In the
+  demo most such sections are in another room.
+- ``learn`` (LEARN's scheme): any other clip of the split, or (flag ``random_actions``) the
+  anchor's own clip with a random action-frequency vector standing in for its actions.
 """
 
 from __future__ import annotations
@@ -15,12 +26,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import sparse
 
 from extlearn.data.clip import CLIP_FRAMES
+from extlearn.data.splits import SPLITS
 from extlearn.data.store import Dataset
 from extlearn.errors import ExtlearnError
 
-SCHEMES = ("trajectory", "learn")
+SCHEMES = ("same-room", "trajectory", "learn")
 
 
 @dataclass
@@ -34,61 +47,109 @@ class Pairs:
         return len(self.label)
 
 
+def _candidates(ds: Dataset, clips: np.ndarray, scheme: str) -> sparse.csr_matrix:
+    """Symmetric 0/1 matrix over all clips: which clip may be a negative partner of which."""
+    n = len(ds)
+    traj, start, room = ds.clips["trajectory"], ds.clips["start_frame"].astype(np.int64), ds.clips["room"]
+    rows, cols = [], []
+    by_group: dict[tuple, list[int]] = {}
+    for c in clips:
+        by_group.setdefault((traj[c],) if scheme == "trajectory" else (traj[c], room[c]), []).append(int(c))
+    linked = np.zeros(n, dtype=bool)
+    for members in by_group.values():
+        m = np.array(members)
+        far = np.abs(start[m][:, None] - start[m][None, :]) >= CLIP_FRAMES  # never an overlapping section
+        i, j = np.nonzero(far)
+        rows.append(m[i])
+        cols.append(m[j])
+        linked[m[i]] = True
+    # A section with no other section of its kind in its trajectory (a rollout cut short by a
+    # death) takes the same room from other trajectories; the link goes both ways.
+    lonely = clips[~linked[clips]]
+    for c in lonely:
+        other = clips[(room[clips] == room[c]) & (traj[clips] != traj[c])]
+        rows += [np.full(len(other), c), other]
+        cols += [other, np.full(len(other), c)]
+    r, c = (np.concatenate(rows), np.concatenate(cols)) if rows else (np.zeros(0, int), np.zeros(0, int))
+    m = sparse.csr_matrix((np.ones(len(r), np.float64), (r, c)), shape=(n, n))
+    m.data[:] = 1.0  # duplicates summed: a link is a link
+    return m
+
+
+def _balance(a: sparse.csr_matrix, iters: int = 200) -> sparse.csr_matrix:
+    """Symmetric Sinkhorn scaling W = D A D with rows (and so columns) summing to about 1.
+
+    Drawing the anchor uniformly and its partner from row W[anchor] then shows every clip as a
+    negative about as often as it is drawn as an anchor. Some candidate graphs admit no exact
+    balance (a clip that is the only partner of several others); scaling gets as near as it can.
+    """
+    d = np.ones(a.shape[0])
+    active = np.asarray(a.sum(1)).ravel() > 0
+    for _ in range(iters):
+        s = a @ d
+        d[active] = np.sqrt(d[active] / s[active])
+    w = sparse.diags(d) @ a @ sparse.diags(d)
+    return w.tocsr()
+
+
 class PairSampler:
-    def __init__(self, ds: Dataset, split: str, scheme: str = "trajectory"):
+    def __init__(self, ds: Dataset, split: str, scheme: str = "same-room"):
         if scheme not in SCHEMES:
-            raise ExtlearnError(f"--scheme {scheme!r}: expected one of {', '.join(SCHEMES)}")
-        if split not in ("train", "val"):
-            raise ExtlearnError(f"split {split!r}: expected train or val")
+            raise ExtlearnError(f"negative scheme {scheme!r}: expected one of {', '.join(SCHEMES)}")
+        if split not in SPLITS:
+            raise ExtlearnError(f"split {split!r}: expected one of {', '.join(SPLITS)}")
         self.scheme = scheme
-        in_split = ds.split == split
-        self.clips = np.nonzero(in_split)[0]
-        if len(self.clips) == 0:
-            raise ExtlearnError(f"{ds.path}: no {split} clips")
+        clips = np.nonzero(ds.split == split)[0]
         # descriptions of each clip, as ranges into an index sorted by clip
         order = np.argsort(ds.desc_clip, kind="stable")
         self._desc_sorted = order
         clip_sorted = ds.desc_clip[order]
         self._first = np.searchsorted(clip_sorted, np.arange(len(ds)), "left")
         self._count = np.searchsorted(clip_sorted, np.arange(len(ds)), "right") - self._first
-        self.clips = self.clips[self._count[self.clips] > 0]
-        # non-overlapping candidates of the same trajectory, per clip
-        traj = ds.clips["trajectory"]
-        start = ds.clips["start_frame"]
-        self._candidates: dict[int, np.ndarray] = {}
-        by_traj: dict[str, list[int]] = {}
-        for c in self.clips:
-            by_traj.setdefault(traj[c], []).append(int(c))
-        room = ds.clips["room"]
-        for members in by_traj.values():
-            m = np.array(members)
-            for c in members:
-                far = m[np.abs(start[m] - start[c]) >= CLIP_FRAMES]
-                if len(far) == 0:
-                    # A rollout cut short by a death has no other section: an overlapping clip
-                    # would share events (a false negative), so take the same room elsewhere.
-                    far = self.clips[(room[self.clips] == room[c]) & (traj[self.clips] != traj[c])]
-                self._candidates[c] = far
+        clips = clips[self._count[clips] > 0]
+        if scheme == "learn":  # any other clip of the split, uniformly: balanced as it is
+            self.clips, self._w = clips, None
+        else:
+            w = _balance(_candidates(ds, clips, scheme))
+            # Only clips that can be both a positive and a negative are anchors (else their
+            # descriptions would be positives only).
+            self.clips = clips[np.diff(w.indptr)[clips] > 0]
+            self._w, self._cum, self._row_sum = w, np.cumsum(w.data), np.asarray(w.sum(1)).ravel()
+        if len(self.clips) < 2:
+            raise ExtlearnError(f"{ds.path}: fewer than two {split} clips with a {scheme} negative")
 
-    def _a_description(self, clips: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        pick = (rng.random(len(clips)) * self._count[clips]).astype(np.int64)
-        return self._desc_sorted[self._first[clips] + pick]
+    def _partners(self, anchors: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        if self._w is None:
+            k = rng.integers(0, len(self.clips) - 1, len(anchors))
+            k += k >= np.searchsorted(self.clips, anchors)  # skip the anchor itself
+            return self.clips[k]
+        w = self._w
+        before = np.where(w.indptr[anchors] > 0, self._cum[np.maximum(w.indptr[anchors] - 1, 0)], 0.0)
+        target = before + rng.random(len(anchors)) * self._row_sum[anchors]
+        k = np.searchsorted(self._cum, target, side="right")
+        k = np.clip(k, w.indptr[anchors], w.indptr[anchors + 1] - 1)  # float round-off at a row's end
+        return w.indices[k]
+
+    def negative_rate(self) -> np.ndarray:
+        """Expected share of negatives among the pairs that show each anchor clip (0.5 = balanced)."""
+        if self._w is None:  # any other clip, uniformly: balanced by symmetry
+            return np.full(len(self.clips), 0.5)
+        w = self._w[self.clips][:, self.clips]
+        as_negative = np.asarray((sparse.diags(1.0 / self._row_sum[self.clips]) @ w).sum(0)).ravel()
+        return as_negative / (as_negative + 1.0)
 
     def sample(self, n: int, seed: int = 0) -> Pairs:
         rng = np.random.default_rng(seed)
-        clips = rng.choice(self.clips, size=n)
+        anchors = rng.choice(self.clips, size=n)
+        pick = (rng.random(n) * self._count[anchors]).astype(np.int64)
+        desc = self._desc_sorted[self._first[anchors] + pick]
         label = (rng.random(n) < 0.5).astype(np.int8)
+        clip = anchors.copy()
         random_actions = np.zeros(n, dtype=bool)
-        other = clips.copy()
         neg = np.nonzero(label == 0)[0]
-        if self.scheme == "trajectory":
-            for i in neg:
-                cand = self._candidates[int(clips[i])]
-                other[i] = cand[rng.integers(len(cand))] if len(cand) else rng.choice(self.clips)
-        else:
-            swap = rng.random(len(neg)) < 0.5
-            other[neg[swap]] = rng.choice(self.clips, size=int(swap.sum()))
-            same = other[neg[swap]] == clips[neg[swap]]
-            other[neg[swap][same]] = rng.choice(self.clips, size=int(same.sum()))  # rarely the same clip again
-            random_actions[neg[~swap]] = True
-        return Pairs(clips, self._a_description(other, rng), label, random_actions)
+        if self.scheme == "learn":
+            own = rng.random(len(neg)) < 0.5
+            random_actions[neg[own]] = True  # LEARN: the anchor's clip, its actions replaced
+            neg = neg[~own]
+        clip[neg] = self._partners(anchors[neg], rng)
+        return Pairs(clip, desc, label, random_actions)

@@ -27,7 +27,7 @@ import pyarrow.parquet as pq
 from extlearn.errors import ExtlearnError
 
 FORMAT = "extlearn-dataset"
-VERSION = 1
+VERSION = 2  # 2: three-way split by the room of every frame, crossing clips dropped
 CARD = "dataset.json"
 ARRAYS = {"start_ram": (128,), "actions": (150,), "ram_trace": (151, 128)}
 
@@ -96,7 +96,7 @@ def load_dataset(path: str | Path) -> Dataset:
     if not isinstance(card, dict) or card.get("format") != FORMAT:
         raise ExtlearnError(f"{card_path}: not an extlearn data-set card")
     if card.get("version") != VERSION:
-        raise ExtlearnError(f"{card_path}: data-set version {card.get('version')!r} is not supported (this extlearn reads version {VERSION})")
+        raise ExtlearnError(f"{card_path}: data-set version {card.get('version')!r} is not supported (this extlearn reads version {VERSION}: rebuild it with `extlearn data build`)")
     try:
         clips = pq.read_table(path / "clips.parquet").to_pydict()
         descs = pq.read_table(path / "descriptions.parquet").to_pydict()

@@ -33,7 +33,7 @@ def plot_overall(grid_dir: Path, out: Path) -> Path:
         ax.fill_between(grid, lo, hi, color=COLORS.get(kind), alpha=0.2)
     ax.set_xlabel("timesteps")
     ax.set_ylabel("successful episodes (mean over tasks)")
-    ax.set_title(f"All tasks ({len(next(iter(data.values())))}), 95% stratified-bootstrap bands", fontsize=10)
+    ax.set_title(f"All tasks ({len(next(iter(data.values())))}), 95% t bands", fontsize=10)
     ax.legend(fontsize=8)
     fig.savefig(out, dpi=100, bbox_inches="tight")
     plt.close(fig)
@@ -66,10 +66,20 @@ def plot_per_task(grid_dir: Path, out: Path) -> Path:
     return out
 
 
-def _fmt(v: dict, digits: int, single: bool = False) -> str:
-    if single:  # one run per task: resampling it gives no interval
+def _fmt(v: dict, digits: int) -> str:
+    if v.get("mean") is None:
+        return "-"
+    if v["ci"] is None:  # one run per task: no interval to speak of
         return f"{v['mean']:.{digits}f} [no CI: 1 run per task]"
     return f"{v['mean']:.{digits}f} [{v['ci'][0]:.{digits}f}, {v['ci'][1]:.{digits}f}]"
+
+
+def _ratio(p: dict, metric: str) -> str:
+    r = p.get("auc_ratio" if metric == "auc" else f"{metric}_ratio")
+    ci = p.get("ci" if metric == "auc" else f"{metric}_ci")
+    if r is None:
+        return "-"
+    return f"{r:.2f}x" + ("" if ci is None else f" [{ci[0]:.2f}, {ci[1]:.2f}]")
 
 
 def _table(rows: list[list[str]], head: list[str]) -> str:
@@ -86,13 +96,13 @@ def write_report(grid_dir: str | Path) -> Path:
     fig4 = plot_per_task(grid_dir, grid_dir / "fig_per_task.png")
     (grid_dir / "summary.json").write_text(json.dumps(s, indent=2))
     kinds = list(s["overall"])
-    one = {k: s["runs_per_task"][k] < 2 for k in kinds}
-    overall = [[LABELS.get(k, k), s["runs"][k], _fmt(s["overall"][k]["auc"], 2, one[k]),
-                _fmt(s["overall"][k]["final_successes"], 1, one[k]),
-                "" if k == "none" or k not in s["improvement_over_none"] else
-                " / ".join("-" if v is None else f"{100 * v:+.0f}%" for v in s["improvement_over_none"][k].values())]
+    overall = [[LABELS.get(k, k), s["runs"][k], _fmt(s["overall"][k]["auc"], 2),
+                _fmt(s["overall"][k]["final_successes"], 1)]
+               + (["", "", ""] if f"{k}_vs_none" not in s["paired"] else
+                  [s["paired"][f"{k}_vs_none"]["pairs"], _ratio(s["paired"][f"{k}_vs_none"], "auc"),
+                   _ratio(s["paired"][f"{k}_vs_none"], "final_successes")])
                for k in kinds]
-    per_task = [[t] + [(_fmt(d[k]["auc"], 2, one[k]) + "; " + _fmt(d[k]["final_successes"], 1, one[k])) if k in d else "-"
+    per_task = [[t] + [(_fmt(d[k]["auc"], 2) + "; " + _fmt(d[k]["final_successes"], 1)) if k in d else "-"
                        for k in kinds]
                 for t, d in s["per_task"].items()]
     per_run = [[r["task"], r["reward"], r["instruction"] if r["reward"] != "none" else "-", r["seed"], r["steps_done"],
@@ -108,8 +118,10 @@ def write_report(grid_dir: str | Path) -> Path:
 {sum(s['runs'].values())} of {s['expected_runs']} runs finished{f' (<b>{missing} missing</b>)' if missing else ''}.</p>
 <p>AUC: area under cumulative successful episodes vs. timesteps, divided by the step budget (LEARN's).
 Final successes: successful episodes of the final policy in the evaluation steps.
-Means over tasks of per-task means; [95% stratified-bootstrap CI].</p>
-<h2>Over all tasks</h2>{_table(overall, ['reward', 'runs', 'AUC', 'final successes', 'vs ExtOnly (AUC / final)'])}
+Means over tasks of per-task means; [95% t interval, Welch-Satterthwaite]. Paired: the kind's mean over
+ExtOnly's on the same tasks and seeds, [95% interval].</p>
+<h2>Over all tasks</h2>{_table(overall, ['reward', 'runs', 'AUC', 'final successes', 'pairs with ExtOnly',
+                                         'AUC / ExtOnly', 'final successes / ExtOnly'])}
 {img(fig3)}
 <h2>Per task (AUC; final successes)</h2>{_table(per_task, ['task'] + [LABELS.get(k, k) for k in kinds])}
 {img(fig4)}

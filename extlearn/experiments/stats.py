@@ -1,8 +1,18 @@
 """Statistics of a grid's stored results: per run, AUC (LEARN's) and the final policy's
-successes; per task and over all tasks, means with 95% stratified-bootstrap confidence
-intervals (scipy.stats.bootstrap over the runs of each task independently, percentile
-intervals, as rliable's stratified bootstrap); relative improvement over ExtOnly ("none").
-Nothing here runs a model."""
+successes; per task and over all tasks, means with 95% confidence intervals; and, for each
+language reward kind, its change against ExtOnly ("none") paired by task and seed, with an
+interval. Nothing here runs a model.
+
+Intervals. The overall figure is the mean over tasks of each task's mean over its runs. Its
+standard error adds the tasks' variances of the mean (s_t^2 / n_t); the interval is Student's t
+with Welch-Satterthwaite degrees of freedom. A task with a single run borrows the pooled
+within-task variance of the tasks that have several (with their degrees of freedom); with one
+run per task everywhere there is no interval (``ci`` is null). A paired ratio A/B (a kind's
+mean over ExtOnly's on the same task and seed) is linearised (z = a - R b per pair, the
+ratio estimator's delta method) and gets the same interval. The percentile bootstrap used
+before covered about 75% at two runs per task; these cover 93-97% in simulation
+(``tests/test_stats.py``) at 2 to 10 runs per task.
+"""
 
 from __future__ import annotations
 
@@ -17,7 +27,6 @@ from extlearn.rl.train import read_episodes
 
 METRICS = ("auc", "final_successes")
 KIND_ORDER = ("none", "learn", "ext-learn")
-REPS = 2000
 
 
 def load_runs(grid_dir: str | Path) -> tuple[dict, list[dict]]:
@@ -35,21 +44,74 @@ def load_runs(grid_dir: str | Path) -> tuple[dict, list[dict]]:
     return spec, runs
 
 
-def _interval(samples: list[np.ndarray], seed: int = 0) -> dict:
-    """Mean over tasks of per-task means, with a 95% CI resampling runs within each task."""
-    from scipy.stats import bootstrap
+def mean_interval(samples: list, level: float = 0.95) -> dict:
+    """{"mean", "ci"}: the mean over groups of each group's mean, with a t interval (above)."""
+    from scipy.stats import t as student_t
 
-    samples = [np.asarray(s, dtype=np.float64) for s in samples if len(s)]
-    mean = float(np.mean([s.mean() for s in samples]))
-    if all(len(s) < 2 for s in samples) or all(np.ptp(s) == 0 for s in samples):
+    samples = [np.asarray(x, dtype=np.float64) for x in samples if len(x)]
+    if not samples:
+        return {"mean": None, "ci": None}
+    n = np.array([len(x) for x in samples])
+    mean = float(np.mean([x.mean() for x in samples]))
+    multi = n >= 2
+    if not multi.any():
+        return {"mean": mean, "ci": None}
+    var = np.array([x.var(ddof=1) if len(x) > 1 else 0.0 for x in samples])
+    dof = np.where(multi, n - 1, 0).astype(np.float64)
+    if not multi.all():  # single runs borrow the pooled within-task variance
+        pooled_dof = float((n[multi] - 1).sum())
+        var[~multi] = float(((n[multi] - 1) * var[multi]).sum() / pooled_dof)
+        dof[~multi] = pooled_dof
+    v = var / n / len(samples) ** 2
+    se = float(np.sqrt(v.sum()))
+    if se == 0.0:
         return {"mean": mean, "ci": [mean, mean]}
+    df = v.sum() ** 2 / np.sum(v[v > 0] ** 2 / dof[v > 0])
+    half = float(student_t.ppf(0.5 + level / 2, df)) * se
+    return {"mean": mean, "ci": [mean - half, mean + half]}
 
-    def stat(*xs, axis=-1):
-        return np.mean([x.mean(axis=axis) for x in xs], axis=0)
 
-    res = bootstrap(samples, stat, n_resamples=REPS, confidence_level=0.95, method="percentile",
-                    vectorized=True, random_state=np.random.default_rng(seed))
-    return {"mean": mean, "ci": [float(res.confidence_interval.low), float(res.confidence_interval.high)]}
+def ratio_interval(a: list, b: list, level: float = 0.95) -> dict:
+    """{"ratio", "ci"} of mean(a)/mean(b) (means over groups of group means) for paired
+    samples: a[g][i] and b[g][i] come from the same task and seed."""
+    a = [np.asarray(x, dtype=np.float64) for x in a]
+    b = [np.asarray(x, dtype=np.float64) for x in b]
+    num, den = np.mean([x.mean() for x in a]), np.mean([x.mean() for x in b])
+    if den == 0:
+        return {"ratio": None, "ci": None}
+    r = float(num / den)
+    z = mean_interval([x - r * y for x, y in zip(a, b)], level)
+    ci = None if z["ci"] is None else [r + z["ci"][0] / den, r + z["ci"][1] / den]
+    return {"ratio": r, "ci": ci}
+
+
+def paired(runs: list[dict], kind: str, base: str = "none") -> dict:
+    """``kind`` against ``base`` on the same task and seed: ratio and difference of means,
+    with intervals, for each metric. A run without a partner is left out; ``pairs`` counts the
+    (task, seed) pairs (a seed's runs with several instructions are averaged first)."""
+    partner = {(r["task"], r["seed"]): r for r in runs if r["reward"] == base and r["final_successes"] is not None}
+    mine: dict[tuple, list[dict]] = {}  # a kind's runs of one task and seed (one per instruction)
+    for r in runs:
+        if r["reward"] == kind and r["final_successes"] is not None and (r["task"], r["seed"]) in partner:
+            mine.setdefault((r["task"], r["seed"]), []).append(r)
+    by_task: dict[int, list[tuple[dict, dict]]] = {}
+    for (task, seed), rs in sorted(mine.items()):
+        # instructions of one seed share its ExtOnly partner: average them into one pair
+        a = {m: float(np.mean([r[m] for r in rs])) for m in METRICS}
+        by_task.setdefault(task, []).append((a, partner[(task, seed)]))
+    out: dict = {"pairs": sum(len(v) for v in by_task.values()), "tasks": len(by_task)}
+    if not by_task:
+        return out
+    for m in METRICS:
+        a = [[x[m] for x, _ in v] for v in by_task.values()]
+        b = [[y[m] for _, y in v] for v in by_task.values()]
+        ri = ratio_interval(a, b)
+        if m == "auc":
+            out["auc_ratio"], out["ci"] = ri["ratio"], ri["ci"]
+        else:
+            out[f"{m}_ratio"], out[f"{m}_ci"] = ri["ratio"], ri["ci"]
+        out[f"{m}_diff"] = mean_interval([np.subtract(x, y) for x, y in zip(a, b)])
+    return out
 
 
 def _kinds(runs) -> list[str]:
@@ -58,27 +120,24 @@ def _kinds(runs) -> list[str]:
 
 
 def summarize(grid_dir: str | Path) -> dict:
-    """{"overall": {kind: {metric: {"mean", "ci"}}}, "per_task": {"4": {kind: ...}}, ...}."""
+    """{"overall": {kind: {metric: {"mean", "ci"}}}, "per_task": {"4": {kind: ...}},
+    "paired": {"<kind>_vs_none": {...}}, "runs", "runs_per_task", "expected_runs"}."""
     spec, runs = load_runs(grid_dir)
     if not runs:
         raise ExtlearnError(f"{grid_dir}: no finished runs yet")
     tasks = sorted({r["task"] for r in runs})
-    out = {"overall": {}, "per_task": {str(t): {} for t in tasks}, "improvement_over_none": {}, "runs": {},
-           "runs_per_task": {}}
+    out = {"overall": {}, "per_task": {str(t): {} for t in tasks}, "paired": {}, "runs": {}, "runs_per_task": {}}
     for kind in _kinds(runs):
         mine = [r for r in runs if r["reward"] == kind and r["final_successes"] is not None]
         out["runs"][kind] = len(mine)
         by_task = {t: {m: [r[m] for r in mine if r["task"] == t] for m in METRICS} for t in tasks}
         out["runs_per_task"][kind] = min(len(by_task[t]["auc"]) for t in tasks)  # 1: no interval to speak of
-        out["overall"][kind] = {m: _interval([by_task[t][m] for t in tasks]) for m in METRICS}
+        out["overall"][kind] = {m: mean_interval([by_task[t][m] for t in tasks]) for m in METRICS}
         for t in tasks:
             if by_task[t]["auc"]:
-                out["per_task"][str(t)][kind] = {m: _interval([by_task[t][m]]) for m in METRICS}
-    base = out["overall"].get("none")
-    for kind, v in out["overall"].items():
-        if kind != "none" and base:
-            out["improvement_over_none"][kind] = {
-                m: (v[m]["mean"] - base[m]["mean"]) / base[m]["mean"] if base[m]["mean"] else None for m in METRICS}
+                out["per_task"][str(t)][kind] = {m: mean_interval([by_task[t][m]]) for m in METRICS}
+        if kind != "none" and "none" in out["overall"]:
+            out["paired"][f"{kind}_vs_none"] = paired(runs, kind)
     out["expected_runs"] = _expected(spec)
     return out
 
@@ -100,11 +159,13 @@ def curves(grid_dir: str | Path, points: int = 50):
     return grid, {k: {t: np.array(v) for t, v in sorted(out[k].items())} for k in KIND_ORDER if k in out}
 
 
-def band(per_task: dict[int, np.ndarray], seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Mean over tasks (of per-task mean over runs) at every step point, with 95% bands."""
+def band(per_task: dict[int, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean over tasks (of per-task mean over runs) at every step point, with 95% bands
+    (the band is the mean itself where there is no interval: one run per task)."""
     n = next(iter(per_task.values())).shape[1]
     mean, lo, hi = np.zeros(n), np.zeros(n), np.zeros(n)
     for j in range(n):
-        iv = _interval([v[:, j] for v in per_task.values()], seed)
-        mean[j], (lo[j], hi[j]) = iv["mean"], iv["ci"]
+        iv = mean_interval([v[:, j] for v in per_task.values()])
+        mean[j] = iv["mean"]
+        lo[j], hi[j] = iv["ci"] or (iv["mean"], iv["mean"])
     return mean, lo, hi

@@ -45,3 +45,20 @@ def write_ram(ale: ALEInterface, ram: np.ndarray) -> None:
         ale.reset_game()
     for i, v in enumerate(np.asarray(ram, dtype=np.uint8)):
         ale.setRAM(i, int(v))
+
+
+SURVIVE_FRAMES = 32  # a goal counts only if this many NOOP frames after it lose no life
+
+
+def survives(ale: ALEInterface, lives: int, scratch: ALEInterface, frames: int = SURVIVE_FRAMES) -> bool:
+    """Whether the player in ``ale``'s current state is still alive ``frames`` NOOP frames on.
+
+    Played on ``scratch`` (a second emulator, sticky actions 0) from a copy of the state, so
+    ``ale`` itself is untouched: not its state, its random generator or its screen. Falling
+    through a goal reaches it an instant before the death animation takes the life; this
+    tells such a lethal touch from a real arrival (ALE's state copy and 32 frames: ~2 ms).
+    """
+    scratch.restoreState(ale.cloneState())
+    for _ in range(frames):
+        scratch.act(0)
+    return scratch.lives() >= lives and not scratch.game_over()

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from extlearn.game import ram as R
-from extlearn.game.emulator import N_ACTIONS, make_ale, write_ram
+from extlearn.game.emulator import N_ACTIONS, SURVIVE_FRAMES, make_ale, survives, write_ram
 from extlearn.game.env import Preset
 from extlearn.game.tasks import Task
 
@@ -31,7 +31,7 @@ class SolverConfig:
     cell_x: int = 8  # bucket sizes for x and y in RAM units
     cell_y: int = 8
     seed: int = 0
-    survive_frames: int = 32  # a goal only counts if NOOPs this long afterwards lose no life
+    survive_frames: int = SURVIVE_FRAMES  # a goal only counts if NOOPs this long afterwards lose no life
     polish_seconds: float = 30.0  # after the first solution, keep searching this long for a shorter one
     stay_in_room: bool = True
 
@@ -84,20 +84,6 @@ def _cell(ram: np.ndarray, prev_y: int, cfg: SolverConfig) -> tuple:
     )
 
 
-def _survives(ale, frames: int, lives: int) -> bool:
-    """Whether the player is still alive ``frames`` NOOP frames on (the emulator is restored).
-
-    Falling too far reaches a goal cell an instant before the death animation takes the life;
-    LEARN's predicate counts that, but a stored solution should be a clean demonstration.
-    """
-    state = ale.cloneState()
-    for _ in range(frames):
-        ale.act(0)
-    alive = ale.lives() >= lives and not ale.game_over()
-    ale.restoreState(state)
-    return alive
-
-
 def solve(
     task: Task,
     start_ram: np.ndarray,
@@ -116,6 +102,7 @@ def solve(
     skip, budget = preset.frameskip, max_steps - preset.noops
     rng = np.random.default_rng(cfg.seed)
     ale = make_ale(sticky=0.0, seed=cfg.seed)
+    scratch = make_ale()
     ale.reset_game()
     write_ram(ale, start_ram)
     for _ in range(preset.noops * skip):
@@ -153,7 +140,7 @@ def solve(
             ram = ale.getRAM()
             if cfg.stay_in_room and int(ram[R.ROOM]) != task.goal_room:
                 break  # LEARN's tasks live in one room; leaving it only finds detours (and glitches)
-            if task.reached(ram) and _survives(ale, cfg.survive_frames, lives):
+            if task.reached(ram) and survives(ale, lives, scratch, cfg.survive_frames):
                 if best is None:
                     deadline = min(deadline, time.monotonic() + cfg.polish_seconds)
                 if best is None or len(actions) < len(best):

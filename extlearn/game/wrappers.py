@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 
 from extlearn.game import ram as R
-from extlearn.game.emulator import write_ram
+from extlearn.game.emulator import make_ale, survives, write_ram
 from extlearn.game.tasks import MAX_EPISODE_STEPS, Task
 
 FrameHook = Callable[[Any], None]  # called with the ALE interface after every emulated frame
@@ -53,10 +53,15 @@ class TaskEpisode(gym.Wrapper):
     """Turn the game into one of LEARN's tasks.
 
     Reset writes the task's start RAM, then plays ``noops`` + U{0..random_noops} NOOP steps
-    (they count towards ``max_steps``, as in LEARN). Reward is +1 when the goal is reached and
-    0 otherwise; reaching the goal ends the episode, and so does losing a life (no reward);
-    ``max_steps`` agent steps truncate it. ``info`` carries ``success``, ``game_reward`` (the
-    game's own score change) and the player's room and position.
+    (they count towards ``max_steps``, as in LEARN). Reward is +1 when the goal is reached by a
+    player who survives it and 0 otherwise; reaching the goal ends the episode, and so does
+    losing a life (no reward); ``max_steps`` agent steps truncate it. ``info`` carries
+    ``success``, ``lethal_touch`` (the goal touched by a player already falling to his death:
+    no reward, the episode goes on until the life is lost), ``game_reward`` (the game's own
+    score change) and the player's room and position.
+
+    The survival rule is a correction to LEARN, whose predicate counts the frame a falling
+    player passes through the goal box: see :func:`extlearn.game.emulator.survives`.
     """
 
     def __init__(
@@ -76,6 +81,7 @@ class TaskEpisode(gym.Wrapper):
         self.noops, self.random_noops, self.max_steps = noops, random_noops, max_steps
         self.steps = 0
         self._lives = 0
+        self._scratch = make_ale()  # the survival check's own emulator
 
     def reset(self, *, seed=None, options=None):
         obs, info = self.env.reset(seed=seed, options=options)
@@ -86,18 +92,22 @@ class TaskEpisode(gym.Wrapper):
             obs, *_ = self.env.step(0)
         self.steps = n
         self._lives = ale.lives()
-        return obs, self._info(ale, success=False, game_reward=0.0)
+        info = self._info(ale, success=False, game_reward=0.0)
+        info["lost_life"] = info["lethal_touch"] = False
+        return obs, info
 
     def step(self, action):
         obs, game_reward, terminated, truncated, info = self.env.step(action)
         self.steps += 1
         ale = self.unwrapped.ale
         lost_life = ale.lives() < self._lives
-        success = (not lost_life) and self.task.reached(ale.getRAM())
+        touched = (not lost_life) and self.task.reached(ale.getRAM())
+        success = touched and survives(ale, self._lives, self._scratch)
         terminated = terminated or lost_life or success
         truncated = (truncated or self.steps >= self.max_steps) and not terminated
         out = self._info(ale, success=success, game_reward=float(game_reward))
         out["lost_life"] = lost_life
+        out["lethal_touch"] = touched and not success
         out["frames"] = info.get("frames", 1)
         return obs, float(success), terminated, truncated, out
 

@@ -1,0 +1,115 @@
+"""How an alignment model is judged on pairs: fixed draws per split, accuracy and AUROC under
+both negative schemes, and the text-prior control.
+
+Every model is judged on the same pairs: each split and negative scheme has one fixed draw
+(seeded by the scheme, not by the run), so two runs' numbers are paired.
+
+- ``accuracy_same_room`` / ``auroc_same_room``: negatives from another section of the same
+  trajectory in the same room (the primary measure: room look cannot answer it).
+- ``accuracy`` / ``auroc``: the paper's negatives, any other section of the same trajectory.
+- ``text_prior_accuracy``: a control that never sees a clip. It learns, from a draw of
+  training pairs, the label rate of each description string and of each event signature
+  (what the narrator read from the description's clip), and predicts a judged pair from the
+  description's rate (its string if seen in training, else its signature, else a coin: half a
+  point). Pairs whose label can be told from the text alone would lift it above 0.5.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from extlearn.align.features import Inputs, batch_inputs
+from extlearn.data import narrator
+from extlearn.data.pairs import PairSampler, Pairs
+from extlearn.data.store import Dataset
+
+JUDGED = {"same-room": "_same_room", "trajectory": ""}  # scheme -> metric suffix
+DRAW_SEED = {"same-room": 20_001, "trajectory": 20_002}
+PRIOR_TRAIN_PAIRS = 200_000
+
+
+def auroc(scores: np.ndarray, labels: np.ndarray) -> float:
+    """Probability that a random positive outscores a random negative (ties count half)."""
+    from scipy.stats import rankdata
+
+    labels = labels.astype(bool)
+    n_pos, n_neg = int(labels.sum()), int((~labels).sum())
+    if n_pos == 0 or n_neg == 0:
+        return float("nan")
+    ranks = rankdata(scores)
+    return float((ranks[labels].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
+
+
+@torch.no_grad()
+def score_pairs(model, model_name: str, inp: Inputs, pairs: Pairs, batch: int = 1024, shuffle_frames: bool = False,
+                seed: int = 0) -> np.ndarray:
+    model.eval()
+    rng = np.random.default_rng(seed)
+    out = np.zeros(len(pairs), dtype=np.float32)
+    for s in range(0, len(pairs), batch):
+        idx = np.arange(s, min(s + batch, len(pairs)))
+        out[idx] = torch.sigmoid(model(*batch_inputs(model_name, inp, pairs, idx, rng, shuffle_frames))).numpy()
+    return out
+
+
+def pair_metrics(probs: np.ndarray, labels: np.ndarray) -> dict:
+    eps = 1e-7
+    loss = -np.mean(labels * np.log(probs + eps) + (1 - labels) * np.log(1 - probs + eps))
+    return {"accuracy": float(((probs > 0.5) == labels).mean()), "auroc": auroc(probs, labels), "loss": float(loss)}
+
+
+def judged_draws(ds: Dataset, split: str, n: int) -> dict[str, Pairs]:
+    """The fixed pairs a split is judged on, one draw per negative scheme."""
+    return {scheme: PairSampler(ds, split, scheme).sample(n, seed=DRAW_SEED[scheme]) for scheme in JUDGED}
+
+
+def judge(model, model_name: str, inp: Inputs, draws: dict[str, Pairs], shuffle_frames: bool = False) -> dict:
+    """{"accuracy", "auroc", "loss", "accuracy_same_room", "auroc_same_room", "loss_same_room", "pairs"}."""
+    out = {}
+    for scheme, pairs in draws.items():
+        m = pair_metrics(score_pairs(model, model_name, inp, pairs, shuffle_frames=shuffle_frames), pairs.label)
+        out.update({f"{k}{JUDGED[scheme]}": v for k, v in m.items()})
+    out["pairs"] = len(next(iter(draws.values())))
+    return out
+
+
+def event_signatures(ds: Dataset) -> list[tuple]:
+    """Per clip, the narrator's events (kind, direction, object) in order: what its
+    descriptions say, without their wording."""
+    rams, acts = ds.ram_trace, ds.actions
+    return [tuple(e.key() for e in narrator.events(np.asarray(rams[i]), np.asarray(acts[i]))) for i in range(len(ds))]
+
+
+class TextPrior:
+    """Label rates per description string and per event signature, from training pairs."""
+
+    def __init__(self, ds: Dataset, train_pairs: Pairs, signatures: list[tuple]):
+        self.ds, self.signatures = ds, signatures
+        self.by_text: dict[str, list[int]] = {}
+        self.by_sig: dict[tuple, list[int]] = {}
+        for d, y in zip(train_pairs.desc, train_pairs.label):
+            for table, key in ((self.by_text, ds.desc_text[d]), (self.by_sig, signatures[ds.desc_clip[d]])):
+                c = table.setdefault(key, [0, 0])
+                c[0] += int(y)
+                c[1] += 1
+
+    def predict(self, pairs: Pairs) -> np.ndarray:
+        """1 / 0 where the rate says positive / negative, 0.5 where it says nothing."""
+        out = np.full(len(pairs), 0.5)
+        for i, d in enumerate(pairs.desc):
+            c = self.by_text.get(self.ds.desc_text[d]) or self.by_sig.get(self.signatures[self.ds.desc_clip[d]])
+            if c:
+                rate = c[0] / c[1]
+                out[i] = 1.0 if rate > 0.5 else 0.0 if rate < 0.5 else 0.5
+        return out
+
+    def accuracy(self, pairs: Pairs) -> float:
+        p = self.predict(pairs)
+        return float(np.where(p == 0.5, 0.5, p == pairs.label).mean())
+
+
+def text_prior(ds: Dataset, scheme: str, seed: int = 0) -> TextPrior:
+    """The control as a run trained with ``scheme`` negatives would have learnt it."""
+    pairs = PairSampler(ds, "train", scheme).sample(PRIOR_TRAIN_PAIRS, seed=seed)
+    return TextPrior(ds, pairs, event_signatures(ds))

@@ -1,0 +1,67 @@
+"""The grid statistics: intervals that cover what they claim, uneven run counts, pairing.
+
+Pure logic (no emulator, no encoders): seconds."""
+
+import numpy as np
+import pytest
+
+from extlearn.experiments.stats import mean_interval, paired, ratio_interval
+
+MU_NONE = np.array([20.0, 5.0, 10.0, 40.0])  # four tasks' true mean AUC without language
+EFFECT = np.array([1.5, 1.0, 2.0, 1.2])  # and what a language reward multiplies them by
+
+
+def _grid(rng, n, shape):
+    """Skewed, positive per-run values like AUCs; a seed's luck is shared by its two runs."""
+    luck = rng.gamma(shape, 1 / shape, size=(len(MU_NONE), n))
+    base = [0.5 * rng.gamma(shape, m / shape, n) + 0.5 * m * luck[t] for t, m in enumerate(MU_NONE)]
+    lang = [0.5 * rng.gamma(shape, m / shape, n) + 0.5 * m * luck[t] for t, m in enumerate(MU_NONE * EFFECT)]
+    return lang, base
+
+
+@pytest.mark.parametrize("n", [2, 3, 5, 10])
+def test_intervals_cover_the_truth_at_the_nominal_rate(n):
+    """Simulated grids with a known truth: the 95% intervals of the mean over tasks and of the
+    paired ratio cover it 95% of the time, within a few points, at 2 to 10 runs per task.
+    (The percentile bootstrap used before covered ~75% at 2 runs per task.)"""
+    rng = np.random.default_rng(n)
+    truth_mean, truth_ratio = MU_NONE.mean(), (MU_NONE * EFFECT).mean() / MU_NONE.mean()
+    sims, cover_mean, cover_ratio = 1500, 0, 0
+    for _ in range(sims):
+        lang, base = _grid(rng, n, shape=3.0)
+        lo, hi = mean_interval(base)["ci"]
+        cover_mean += lo <= truth_mean <= hi
+        lo, hi = ratio_interval(lang, base)["ci"]
+        cover_ratio += lo <= truth_ratio <= hi
+    assert 0.915 <= cover_mean / sims <= 0.985, cover_mean / sims
+    assert 0.915 <= cover_ratio / sims <= 0.985, cover_ratio / sims
+
+
+def test_uneven_and_single_run_counts():
+    # one task with one run beside tasks with two: it borrows the pooled variance
+    iv = mean_interval([[1.0, 3.0], [2.0], [5.0, 7.0]])
+    assert iv["mean"] == pytest.approx((2 + 2 + 6) / 3) and iv["ci"][0] < iv["mean"] < iv["ci"][1]
+    assert mean_interval([[1.0], [2.0]]) == {"mean": 1.5, "ci": None}  # no interval to speak of
+    assert mean_interval([[0.0, 0.0], [2.0, 2.0]])["ci"] == [1.0, 1.0]
+    assert mean_interval([[], [4.0, 6.0]])["mean"] == 5.0  # a task with no finished run yet
+    assert ratio_interval([[1.0, 2.0]], [[0.0, 0.0]]) == {"ratio": None, "ci": None}
+
+
+def _run(task, reward, seed, auc, final, instruction=1):
+    return {"task": task, "reward": reward, "seed": seed, "instruction": instruction, "auc": auc, "final_successes": final}
+
+
+def test_paired_by_task_and_seed():
+    runs = [_run(4, "none", 0, 2.0, 10), _run(4, "none", 1, 4.0, 20), _run(6, "none", 0, 1.0, 0),
+            _run(4, "learn", 0, 3.0, 10), _run(4, "learn", 1, 6.0, 40), _run(6, "learn", 0, 1.0, 2),
+            _run(6, "learn", 0, 3.0, 4, instruction=2),  # two instructions on one seed: averaged
+            _run(6, "learn", 5, 9.0, 9)]  # no ExtOnly run with seed 5: left out
+    p = paired(runs, "learn")
+    assert p["pairs"] == 3 and p["tasks"] == 2
+    # task 4: (3 + 6) / 2 = 4.5 vs 3; task 6: 2 vs 1 -> (4.5 + 2) / (3 + 1)
+    assert p["auc_ratio"] == pytest.approx(6.5 / 4)
+    assert p["ci"] is not None and p["ci"][0] < p["auc_ratio"] < p["ci"][1]
+    assert p["auc_diff"]["mean"] == pytest.approx(((1 + 2) / 2 + 1) / 2)
+    assert p["final_successes_ratio"] == pytest.approx(((10 + 40) / 2 + 3) / ((10 + 20) / 2 + 0))
+    assert p["final_successes_diff"]["mean"] == pytest.approx(((0 + 20) / 2 + 3) / 2)
+    assert paired([_run(4, "none", 0, 0.0, 0), _run(4, "learn", 0, 1.0, 1)], "learn")["auc_ratio"] is None
