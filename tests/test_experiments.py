@@ -83,6 +83,10 @@ def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny
         for metric in ("auc", "final_successes"):
             v = s["overall"][kind][metric]
             assert v["ci"][0] <= v["mean"] <= v["ci"][1]
+    p = s["paired"]["learn_vs_none"]  # every learn run has its ExtOnly partner (same task, seed)
+    assert p["pairs"] == s["runs"]["none"] and p["tasks"] == 2
+    assert {"auc_ratio", "ci", "auc_diff", "final_successes_ratio", "final_successes_ci"} <= set(p)
+    assert "AUC / ExtOnly" in page
 
     other = load_spec(_spec(tmp_path, tiny_runs, learn_dir, seeds="[5]"))
     with pytest.raises(ExtlearnError, match="results of another grid"):

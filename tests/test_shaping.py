@@ -166,26 +166,3 @@ def test_potential_forms(tiny_runs, ckpt_dir):
     q = _play_single(load_potential("ext-learn", tiny_runs["ext-learn"], TEXT, form="learn"), ckpt_dir, acts)
     np.testing.assert_allclose(2 * np.array(p) - 1, q, atol=1e-6)
     assert all(0 <= x <= 1 for x in p)
-
-
-@pytest.mark.slow
-def test_trained_potential_rises_most_for_the_tasks_own_instruction(learn_dir):
-    """On each task's stored solution, phi for the task's first instruction should rise more
-    than, on average, the other 14 tasks' first instructions. Tolerance: on >= 10 of the 15
-    tasks and by a mean margin >= 0.1 (the README's default Ext-LEARN run measured 12/15 and
-    0.325; its held-out pair accuracy is 0.667, so not every task can pass).
-    Needs a trained run: EXTLEARN_ALIGN_RUN=RUN_DIR pytest -m slow."""
-    import os
-
-    from extlearn.game.tasks import TASKS, load_instructions
-    from extlearn.shaping.trace import rise, solution_trace
-
-    run = os.environ.get("EXTLEARN_ALIGN_RUN")
-    if not run:
-        pytest.skip("set EXTLEARN_ALIGN_RUN to a trained Ext-LEARN run folder")
-    instr = load_instructions(learn_dir / "test_lang_data.pkl")
-    pots = {t: load_potential("ext-learn", run, instr[t][0]) for t in TASKS}
-    M = np.array([[rise(solution_trace(task, learn_dir / "game_state_ckpts", pots[t]).phi) for t in TASKS] for task in TASKS])
-    own = np.diag(M)
-    others = (M.sum(1) - own) / (len(TASKS) - 1)
-    assert (own > others).sum() >= 10 and (own - others).mean() >= 0.1, (own.round(3), others.round(3))

@@ -40,6 +40,7 @@ from extlearn.errors import ExtlearnError
 from extlearn.game.emulator import make_ale, write_ram
 from extlearn.game.solutions import load_solution
 from extlearn.game.tasks import TASKS, load_instructions, start_ram
+from extlearn.shaping.trace import rise
 
 WINDOW = 15
 RANDOM_EPISODES = 3  # per task, for phi rise
@@ -122,13 +123,6 @@ class WindowScorer:
         return torch.stack(out).numpy()
 
 
-def rise(phi: np.ndarray) -> float:
-    """Mean of the last third minus mean of the first third."""
-    x = np.asarray(phi, dtype=np.float64)
-    k = max(1, len(x) // 3)
-    return float(x[-k:].mean() - x[:k].mean())
-
-
 def task_measures(model, cfg: dict, learn_dir: str | Path, random_episodes: int = RANDOM_EPISODES) -> dict:
     """Task retrieval and phi rise on the 45 human instructions."""
     learn_dir = Path(learn_dir)
@@ -144,9 +138,9 @@ def task_measures(model, cfg: dict, learn_dir: str | Path, random_episodes: int 
         p = scorer.probs(tid, ckpt_dir, sol)
         best[:, j] = (p[:, WINDOW - 1 :] if p.shape[1] >= WINDOW else p[:, -1:]).max(1)
         mine = own == tid
-        r_sol = np.array([rise(x) for x in p])
+        r_sol = np.array([rise(x, terminal=False) for x in p])
         steps = len(load_solution(tid)["actions"])
-        r_rand = [np.mean([rise(x) for x in scorer.probs(tid, ckpt_dir, random_actions(tid, ckpt_dir, s, steps))[mine]])
+        r_rand = [np.mean([rise(x, terminal=False) for x in scorer.probs(tid, ckpt_dir, random_actions(tid, ckpt_dir, s, steps))[mine]])
                   for s in range(random_episodes)]
         per_task.append({"task": tid, "own": float(r_sol[mine].mean()), "others": float(r_sol[~mine].mean()),
                          "random": float(np.mean(r_rand))})

@@ -50,10 +50,10 @@ def solution_trace(task_id: int, ckpt_dir, potential, **kw) -> Trace:
                 title=f"task {task_id}: stored solution", **kw)
 
 
-def rise(phi: np.ndarray) -> float:
+def rise(phi: np.ndarray, terminal: bool = True) -> float:
     """How much phi grows along an episode: mean of its last third minus mean of its first
-    third (the terminal step's phi, set to 0 by the shaping, is left out)."""
-    x = np.asarray(phi[:-1] if len(phi) > 3 else phi, dtype=np.float64)
+    third (with ``terminal``, the last step's phi, set to 0 by the shaping, is left out)."""
+    x = np.asarray(phi[:-1] if terminal and len(phi) > 3 else phi, dtype=np.float64)
     k = max(1, len(x) // 3)
     return float(x[-k:].mean() - x[:k].mean())
 
