@@ -30,7 +30,7 @@ GRID_BLOCK = 10  # last block of the stride-16 stage (112 channels; a 13 x 10 ma
 GRID_GROUPS = 8  # its channels averaged in 8 fixed groups of 14: 8 x 13 x 10 = 1,040 values
 
 
-def _export_lite0(weights: Path, out: Path, grid: bool) -> None:
+def _export_lite0(weights: Path, out: Path, grid: bool, shape: tuple[int, int, int] = FRAME_SHAPE) -> None:
     import torch
     from efficientnet_lite_pytorch import EfficientNet
 
@@ -64,7 +64,7 @@ def _export_lite0(weights: Path, out: Path, grid: bool) -> None:
 
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(f".tmp{os.getpid()}")
-    dummy = torch.zeros((2, *FRAME_SHAPE), dtype=torch.uint8)
+    dummy = torch.zeros((2, *shape), dtype=torch.uint8)
     torch.onnx.export(Features().eval(), (dummy,), str(tmp), input_names=["frames"], output_names=["features"],
                       dynamic_axes={"frames": {0: "n"}, "features": {0: "n"}}, opset_version=17, dynamo=False)
     os.replace(tmp, out)  # atomic: a half-written export is never picked up
@@ -74,18 +74,23 @@ class OnnxLite0:
     """EfficientNet-Lite0 features through onnxruntime, one thread by default.
 
     ``grid=False``: the pooled 1280-d vector. ``grid=True``: that plus a 1,040-d coarse spatial
-    map (2,320-d in all)."""
+    map (2,320-d in all; full screens only). ``size=(h, w)``: images of that size instead of
+    whole screens (the agent-centric crops)."""
 
-    def __init__(self, threads: int = 1, batch: int = 32, grid: bool = False):
+    def __init__(self, threads: int = 1, batch: int = 32, grid: bool = False, size: tuple[int, int] | None = None):
         import onnxruntime as ort
 
         weights = _lite0_weights()
         digest = hashlib.sha256(weights.read_bytes()).hexdigest()[:12]
-        self.name = f"image-efficientnet-lite0{'-grid' if grid else ''}-{digest}"
+        shape = FRAME_SHAPE if size is None else (*size, 3)
+        if grid and size is not None:
+            raise ValueError("the grid map is defined on whole screens only")
+        tag = "" if size is None else f"-{size[0]}x{size[1]}"
+        self.name = f"image-efficientnet-lite0{'-grid' if grid else ''}{tag}-{digest}"
         self.dim = 1280 + (GRID_GROUPS * 13 * 10 if grid else 0)
         self.onnx_path = cache_dir() / "onnx" / f"{self.name}.onnx"
         if not self.onnx_path.is_file():
-            _export_lite0(weights, self.onnx_path, grid)
+            _export_lite0(weights, self.onnx_path, grid, shape)
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = threads
         opts.inter_op_num_threads = 1
@@ -129,10 +134,15 @@ class MotionLite0:
         return self.base.encode(self.difference(frames[:, 0], frames[:, 1]))
 
 
-IMAGE_ENCODERS = (DEFAULT_IMAGE, "efficientnet-lite0-grid", "efficientnet-lite0-motion")
+IMAGE_ENCODERS = (DEFAULT_IMAGE, "efficientnet-lite0-grid", "efficientnet-lite0-motion",
+                  "agent", "agent-crop", "agent-crop-motion", "agent-track")
 
 
 def make_image_encoder(name: str = DEFAULT_IMAGE, threads: int = 1):
+    from extlearn.encoders.agent import AGENT_ENCODERS
+
+    if name in AGENT_ENCODERS:
+        return AGENT_ENCODERS[name](threads)
     if name == "efficientnet-lite0-motion":
         return MotionLite0(threads)
     if name in IMAGE_ENCODERS:
