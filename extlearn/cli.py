@@ -489,8 +489,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--batch", type=int, default=256)
     q.add_argument("--lr", type=float, default=1e-3)
     q.add_argument("--patience", type=int, default=4)
-    q.add_argument("--scheme", default="same-room", choices=["same-room", "trajectory", "learn"],
-                   help="training negatives: same-room (default), trajectory (the paper's) or learn")
+    q.add_argument("--scheme", default="trajectory", choices=["same-room", "trajectory", "learn"],
+                   help="training negatives: trajectory (the paper's, default), same-room or learn")
     q.add_argument("--shuffle-frames", action="store_true", help="ablation: frames in random order")
     q.add_argument("--set", nargs="*", metavar="KEY=VALUE", help="model config fields, e.g. width=256 temporal=false")
     q.add_argument("--image-encoder", default=DEFAULT_IMAGE_FEATURES)

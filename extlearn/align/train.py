@@ -34,7 +34,10 @@ class TrainConfig:
     lr: float = 1e-3
     weight_decay: float = 0.01
     patience: int = 4  # epochs without a better select-room accuracy before stopping
-    scheme: str = "same-room"  # training negatives (extlearn.data.pairs.SCHEMES)
+    # Training negatives (extlearn.data.pairs.SCHEMES). Chosen on the select rooms: the
+    # paper's any-section negatives gave the default Ext-LEARN 0.623 select accuracy vs
+    # 0.603 with same-room negatives (README, "Alignment results").
+    scheme: str = "trajectory"
     shuffle_frames: bool = False
     seed: int = 0
     image_encoder: str = DEFAULT_IMAGE_FEATURES

@@ -31,10 +31,15 @@ GRID_GROUPS = 8  # its channels averaged in 8 fixed groups of 14: 8 x 13 x 10 = 
 
 
 def _export_lite0(weights: Path, out: Path, grid: bool, shape: tuple[int, int, int] = FRAME_SHAPE) -> None:
+    import contextlib
+    import io
+    import warnings
+
     import torch
     from efficientnet_lite_pytorch import EfficientNet
 
-    net = EfficientNet.from_pretrained("efficientnet-lite0", weights_path=str(weights)).eval()  # ReLU6: no set_swish
+    with contextlib.redirect_stdout(io.StringIO()):  # the package prints a line on every load
+        net = EfficientNet.from_pretrained("efficientnet-lite0", weights_path=str(weights)).eval()  # ReLU6: no set_swish
 
     class Features(torch.nn.Module):
         """uint8 NHWC screens -> ImageNet-normalised NCHW -> globally pooled 1280-d features
@@ -65,8 +70,10 @@ def _export_lite0(weights: Path, out: Path, grid: bool, shape: tuple[int, int, i
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(f".tmp{os.getpid()}")
     dummy = torch.zeros((2, *shape), dtype=torch.uint8)
-    torch.onnx.export(Features().eval(), (dummy,), str(tmp), input_names=["frames"], output_names=["features"],
-                      dynamic_axes={"frames": {0: "n"}, "features": {0: "n"}}, opset_version=17, dynamo=False)
+    with warnings.catch_warnings():  # the exporter's notes on constant folding are not the user's business
+        warnings.simplefilter("ignore")
+        torch.onnx.export(Features().eval(), (dummy,), str(tmp), input_names=["frames"], output_names=["features"],
+                          dynamic_axes={"frames": {0: "n"}, "features": {0: "n"}}, opset_version=17, dynamo=False)
     os.replace(tmp, out)  # atomic: a half-written export is never picked up
 
 
