@@ -1,7 +1,7 @@
 """Per-frame cost of each image encoder, side by side in one run, on the same real screens.
 
-What shaping pays for every captured frame: the full-screen default (EfficientNet-Lite0 on
-the screen and on its motion image) against the agent-centric encoder (locator + two 64 x 64
+What shaping pays for every captured frame: the full-screen features (EfficientNet-Lite0 on
+the screen and on its motion image, the previous default) against the agent-centric default (locator + two 64 x 64
 crops through the same network + track). One thread.
 
     python bench/encoder_speed.py --learn-dir ../shared/data/learn [--frames 300]
@@ -21,12 +21,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
-from extlearn.encoders import DEFAULT_IMAGE_FEATURES  # noqa: E402
 from extlearn.encoders.image import ImageFeatures  # noqa: E402
 from extlearn.game.emulator import make_ale, write_ram  # noqa: E402
 from extlearn.game.tasks import TASKS, start_ram  # noqa: E402
 
-SPECS = (DEFAULT_IMAGE_FEATURES, "efficientnet-lite0", "agent")
+FULL_SCREEN = "efficientnet-lite0-grid,efficientnet-lite0-motion"  # the previous default
+SPECS = (FULL_SCREEN, "efficientnet-lite0", "agent")
 
 
 def main() -> None:
@@ -56,7 +56,7 @@ def main() -> None:
             enc.encode_at(screens, idx)
             best[spec] = min(best[spec], (time.perf_counter() - t) / len(idx) * 1e3)
     out = {"frames": len(idx), "ms_per_frame": {s: round(v, 2) for s, v in best.items()},
-           "speedup_agent_vs_default": round(best[DEFAULT_IMAGE_FEATURES] / best["agent"], 2)}
+           "speedup_agent_vs_full_screen": round(best[FULL_SCREEN] / best["agent"], 2)}
     print(json.dumps(out))
 
 

@@ -1,5 +1,7 @@
 """Frozen pretrained encoders (text and image) and the per-data-set feature cache."""
 
-# Appearance (pooled + coarse grid) and motion (difference images): the best measured input
-# for Ext-LEARN (README, "Alignment results").
-DEFAULT_IMAGE_FEATURES = "efficientnet-lite0-grid,efficientnet-lite0-motion"
+# Agent-centric crops, crop motion and track (encoders/agent.py): chosen on the select rooms
+# (0.648 same-room accuracy vs 0.623 for full-screen grid + motion features) and about 8x
+# cheaper per frame (README, "Alignment results"). The full-screen pair stays available:
+# "efficientnet-lite0-grid,efficientnet-lite0-motion".
+DEFAULT_IMAGE_FEATURES = "agent"

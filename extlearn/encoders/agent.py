@@ -25,7 +25,7 @@ import numpy as np
 from extlearn.encoders.locator import SCREEN_H, SCREEN_W, locate
 
 CROP = 64
-TRACK_VERSION = 1
+AGENT_VERSION = 1  # the locator, the crops and the track together: a change makes old runs refuse to load
 
 
 def crops(screens: np.ndarray, centres: np.ndarray, size: int = CROP) -> np.ndarray:
@@ -78,7 +78,7 @@ def track(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 class AgentTrack:
     pairs = True
     dim = 6
-    name = f"agent-track-v{TRACK_VERSION}"
+    name = f"agent-track-v{AGENT_VERSION}"
 
     def __init__(self, threads: int = 1):
         pass
@@ -93,7 +93,7 @@ class Agent(AgentCrop):
 
     def __init__(self, threads: int = 1):
         super().__init__(threads)
-        self.name = self.name.replace("image-agent-crop-lite0", f"image-agent-lite0") + f"-t{TRACK_VERSION}"
+        self.name = self.name.replace("image-agent-crop-lite0", f"image-agent-lite0") + f"-t{AGENT_VERSION}"
         self.dim = 2 * self.net.dim + AgentTrack.dim
 
     def encode(self, frames: np.ndarray) -> np.ndarray:
