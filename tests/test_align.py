@@ -176,6 +176,19 @@ def test_eval_and_score_commands(tiny, learn_dir, tmp_path, capsys):
     assert len(probs) == 2 and all(0 <= p <= 1 for p in probs)
 
 
+def test_eval_finds_the_data_from_any_directory(tiny, tmp_path, monkeypatch):
+    """A run trained on a relative data path is evaluated from another working directory."""
+    root, ds, _ = tiny
+    monkeypatch.chdir(root)
+    train("ds", tmp_path / "run", quick_cfg(epochs=1), TINY, log=lambda m: None)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    assert evaluate(tmp_path / "run")["test"]["pairs"] == 256
+    state = train(root / "ds", tmp_path / "run", quick_cfg(epochs=1), TINY, log=lambda m: None)  # the same run
+    assert state["done"] and state["epoch"] == 1
+
+
 # ------------------------------------------------------------------ bad input
 def test_checkpoint_with_a_missing_tensor(tiny, tmp_path):
     _, ds, _ = tiny

@@ -60,7 +60,9 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: 
         model_cfg.frame_dim, model_cfg.token_dim, model_cfg.max_tokens = inp.frames.shape[2], inp.tokens.shape[2], inp.tokens.shape[1]
     else:
         model_cfg.sentence_dim = inp.pooled.shape[1]
-    config = run_config(cfg.model, model_cfg, cfg, inp.image_encoder, inp.text_encoder, {"path": str(ds.path), "created": ds.card["created"]})
+    # The data set's absolute path: `align eval RUN` must find it from any working directory.
+    data_ref = {"path": str(Path(ds.path).resolve()), "created": ds.card["created"]}
+    config = run_config(cfg.model, model_cfg, cfg, inp.image_encoder, inp.text_encoder, data_ref)
 
     out.mkdir(parents=True, exist_ok=True)
     state_path = out / "state.json"
@@ -69,7 +71,9 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: 
     state = {"epoch": 0, "best_select_accuracy": -1.0, "best_epoch": 0, "history": [], "done": False}
     if state_path.is_file():
         old = read_config(out)
-        if old["train_config"] != config["train_config"] or old["model_config"] != config["model_config"] or old["data"] != config["data"]:
+        same_data = (old["data"].get("created") == data_ref["created"]
+                     and Path(old["data"].get("path", "")).resolve() == Path(data_ref["path"]))
+        if old["train_config"] != config["train_config"] or old["model_config"] != config["model_config"] or not same_data:
             raise ExtlearnError(f"--out {out}: holds a different run (other settings or data); choose another folder")
         state = json.loads(state_path.read_text())
         from safetensors.torch import load_file
