@@ -32,12 +32,11 @@ from extlearn.align.checkpoint import load_model
 from extlearn.align.features import Inputs
 from extlearn.align.metrics import judge, judged_draws, text_prior
 from extlearn.align.train import TrainConfig
-from extlearn.data.clip import SAMPLE_EVERY
+from extlearn.data.clip import SAMPLE_EVERY, ClipPlayer
 from extlearn.data.learn_format import action_frequencies
 from extlearn.data.splits import SELECT_ROOMS, TEST_ROOMS, TRAIN_ROOMS
 from extlearn.data.store import load_dataset
 from extlearn.errors import ExtlearnError
-from extlearn.game.emulator import make_ale, write_ram
 from extlearn.game.solutions import load_solution
 from extlearn.game.tasks import TASKS, load_instructions, start_ram
 from extlearn.shaping.trace import rise
@@ -46,11 +45,13 @@ WINDOW = 15
 RANDOM_EPISODES = 3  # per task, for phi rise
 
 
-def solution_actions(task_id: int) -> np.ndarray:
-    """The stored solution as one action per emulator frame, set-up NOOPs included."""
+def solution_actions(task_id: int) -> tuple[np.ndarray, int]:
+    """The stored solution as one action per emulator frame (set-up NOOPs included), and its
+    number of agent steps after the set-up."""
     rec = load_solution(task_id)
-    return np.concatenate([np.zeros(rec["noops"] * rec["frameskip"], np.uint8),
-                           np.repeat(np.array(rec["actions"], np.uint8), rec["frameskip"])])
+    frames = np.concatenate([np.zeros(rec["noops"] * rec["frameskip"], np.uint8),
+                             np.repeat(np.array(rec["actions"], np.uint8), rec["frameskip"])])
+    return frames, len(rec["actions"])
 
 
 def random_actions(task_id: int, ckpt_dir: str | Path, seed: int, max_steps: int) -> np.ndarray:
@@ -75,14 +76,7 @@ def random_actions(task_id: int, ckpt_dir: str | Path, seed: int, max_steps: int
 
 def episode_frames(task_id: int, ckpt_dir: str | Path, actions: np.ndarray) -> np.ndarray:
     """Every screen of an episode from the task's start (frame i = after action i)."""
-    ale = make_ale()
-    ale.reset_game()
-    write_ram(ale, start_ram(TASKS[task_id], ckpt_dir))
-    frames = []
-    for a in actions:
-        ale.act(int(a))
-        frames.append(ale.getScreenRGB())
-    return np.stack(frames)
+    return ClipPlayer().play(start_ram(TASKS[task_id], ckpt_dir), actions, tuple(range(len(actions))))
 
 
 def windows(feats: np.ndarray) -> np.ndarray:
@@ -134,12 +128,11 @@ def task_measures(model, cfg: dict, learn_dir: str | Path, random_episodes: int 
     best = np.zeros((len(sentences), len(TASKS)))
     per_task = []
     for j, tid in enumerate(TASKS):
-        sol = solution_actions(tid)
+        sol, steps = solution_actions(tid)
         p = scorer.probs(tid, ckpt_dir, sol)
         best[:, j] = (p[:, WINDOW - 1 :] if p.shape[1] >= WINDOW else p[:, -1:]).max(1)
         mine = own == tid
         r_sol = np.array([rise(x, terminal=False) for x in p])
-        steps = len(load_solution(tid)["actions"])
         r_rand = [np.mean([rise(x, terminal=False) for x in scorer.probs(tid, ckpt_dir, random_actions(tid, ckpt_dir, s, steps))[mine]])
                   for s in range(random_episodes)]
         per_task.append({"task": tid, "own": float(r_sol[mine].mean()), "others": float(r_sol[~mine].mean()),
