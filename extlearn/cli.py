@@ -178,10 +178,12 @@ def cmd_data_build(args) -> int:
 
     if args.explore < 0:
         raise ExtlearnError(f"--explore {args.explore}: expected a number of clips >= 0")
+    if args.explore_train < 0:
+        raise ExtlearnError(f"--explore-train {args.explore_train}: expected a number of clips >= 0")
     if args.demo_frames is not None and args.demo_frames < 200:
         raise ExtlearnError(f"--demo-frames {args.demo_frames}: expected at least 200 (two demo segments)")
     given = {"human_descriptions": args.human_descriptions, "explore_descriptions": args.explore_descriptions}
-    cfg = BuildConfig(explore=args.explore, seed=args.seed, demo_frames=args.demo_frames,
+    cfg = BuildConfig(explore=args.explore, explore_train=args.explore_train, seed=args.seed, demo_frames=args.demo_frames,
                       **{k: v for k, v in given.items() if v is not None})
     card = build(args.demo, args.out, cfg, force=args.force, log=lambda m: print(m, file=sys.stderr))
     c = card["counts"]
@@ -269,7 +271,8 @@ def cmd_align_train(args) -> int:
     _threads()
     cfg = TrainConfig(model=args.model, epochs=args.epochs, pairs_per_epoch=args.pairs_per_epoch, batch=args.batch,
                       lr=args.lr, patience=args.patience, scheme=args.scheme, shuffle_frames=args.shuffle_frames,
-                      seed=args.seed, image_encoder=args.image_encoder, text_encoder=args.text_encoder)
+                      seed=args.seed, image_encoder=args.image_encoder, text_encoder=args.text_encoder,
+                      train_clips=args.train_clips, loss=args.loss)
     overrides = {}
     for item in args.set or []:
         key, _, value = item.partition("=")
@@ -453,6 +456,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--demo", required=True, help="MontezumaRevenge.demo (openai/atari-reset)")
     q.add_argument("--out", required=True, help="data-set folder to create")
     q.add_argument("--explore", type=int, default=3000, help="exploration clips (default 3000; 0 for the human part only)")
+    q.add_argument("--explore-train", type=int, default=0,
+                   help="more exploration clips, started in the training rooms only (default 0; 30000 for the large build)")
     q.add_argument("--human-descriptions", type=int, help="descriptions per human clip (default 8)")
     q.add_argument("--explore-descriptions", type=int, help="descriptions per exploration clip (default 2)")
     q.add_argument("--demo-frames", type=int, help="use only the demo's first N frames (quick builds)")
@@ -492,6 +497,9 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--scheme", default="trajectory", choices=["same-room", "trajectory", "learn"],
                    help="training negatives: trajectory (the paper's, default), same-room or learn")
     q.add_argument("--shuffle-frames", action="store_true", help="ablation: frames in random order")
+    q.add_argument("--train-clips", type=int, help="train on about N training clips (learning curves; default: all)")
+    q.add_argument("--loss", default="bce", choices=["bce", "bce+nce"],
+                   help="bce (the paper's, default) or bce+nce (beside it, in-batch InfoNCE with hard negatives)")
     q.add_argument("--set", nargs="*", metavar="KEY=VALUE", help="model config fields, e.g. width=256 temporal=false")
     q.add_argument("--image-encoder", default=DEFAULT_IMAGE_FEATURES)
     q.add_argument("--text-encoder", default="minilm")

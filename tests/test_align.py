@@ -214,3 +214,66 @@ def test_wrong_encoder_and_missing_features(tiny, tmp_path):
     build(DEMO, tmp_path / "bare", BuildConfig(explore=0, demo_frames=400))
     with pytest.raises(ExtlearnError, match="no text features.*extlearn align features"):
         Inputs.load(load_dataset(tmp_path / "bare"), "efficientnet-lite0", "minilm", build=False)
+
+
+# ------------------------------------------------------------------ data scale, oracle, objective
+def test_oracle_track_is_where_the_locator_sees_the_player(tiny):
+    """The RAM oracle (a diagnostic) and the pixel agent track agree on position and motion
+    wherever the locator sees the player: the oracle differs only in what perception misses."""
+    from extlearn.encoders.cache import frame_features
+    from extlearn.encoders.image import ImageFeatures
+
+    _, ds, _ = tiny
+    oracle = np.asarray(frame_features(ds, "oracle-track")[0], dtype=np.float32)
+    pixels = np.asarray(frame_features(ds, "agent-track")[0], dtype=np.float32)
+    assert oracle.shape == (len(ds), 15, 15)
+    seen = (pixels[..., 4] == 1) & (pixels[..., 5] == 1) & (oracle[..., 5] == 1)
+    assert seen.mean() > 0.9
+    for k, least in enumerate((0.99, 0.99, 0.9, 0.9)):  # x, y, dx, dy (the head's centroid shifts with the pose)
+        a, b = oracle[..., k][seen], pixels[..., k][seen]
+        assert np.corrcoef(a, b)[0, 1] > least, k
+    scale = np.array([160, 210, 8, 8])
+    assert np.median(np.abs(oracle[..., :2][seen] - pixels[..., :2][seen]) * scale[:2]) <= 3  # px
+    with pytest.raises(ExtlearnError, match="reads RAM"):
+        ImageFeatures("oracle-track").encode_at(np.zeros((20, 210, 160, 3), np.uint8), [0])
+
+
+def test_training_subset_keeps_rollouts_whole(tiny):
+    from extlearn.align.train import training_subset
+
+    _, ds, _ = tiny
+    train_clips = np.nonzero(ds.split == "train")[0]
+    src, traj = ds.clips["source"], ds.clips["trajectory"]
+    human = train_clips[src[train_clips] == "human"]
+    explore = train_clips[src[train_clips] != "human"]
+    assert len(set(traj[explore])) >= 2
+    n = len(human) + 1  # one rollout more than the human clips
+    sub = training_subset(ds, n, seed=0)
+    assert set(human) <= set(sub) and len(sub) >= n and len(sub) < len(train_clips)
+    kept = set(traj[np.setdiff1d(sub, human)])
+    assert all((t in kept) == (i in set(sub)) for i, t in zip(explore, traj[explore]))  # whole rollouts
+    assert np.array_equal(sub, training_subset(ds, n, seed=0)) and not np.array_equal(sub, training_subset(ds, n, seed=1))
+    assert len(training_subset(ds, 10**9)) == len(train_clips)
+
+
+def test_contrastive_loss_learns_and_is_refused_for_learn(tiny, tmp_path):
+    from extlearn.align.train import contrastive_loss
+
+    _, ds, inp = tiny
+    torch.manual_seed(0)
+    pairs = PairSampler(ds, "train", "trajectory").sample(48, seed=0)
+    model = ExtLearn(ExtLearnConfig(**TINY))
+    opt = torch.optim.AdamW(model.parameters(), lr=2e-3)
+    idx = np.arange(len(pairs))
+    rng = np.random.default_rng(0)
+    first = float(contrastive_loss(model, inp, pairs, idx, ds.desc_clip, rng))
+    for _ in range(60):
+        loss = contrastive_loss(model, inp, pairs, idx, ds.desc_clip, rng)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert np.isfinite(first) and float(loss) < 0.5 * first
+    state = train(ds.path, tmp_path / "nce", quick_cfg(epochs=1, loss="bce+nce", nce_pairs=16), TINY, log=lambda m: None)
+    assert state["epoch"] == 1 and np.isfinite(state["history"][0]["train_loss"])
+    with pytest.raises(ExtlearnError, match="ext-learn only"):
+        train(ds.path, tmp_path / "learn-nce", quick_cfg(model="learn", loss="bce+nce"), {"width": 32}, log=lambda m: None)

@@ -280,3 +280,21 @@ def test_version_1_data_sets_are_refused_with_the_command_that_rebuilds(small_ds
     (d / "dataset.json").write_text(json.dumps(card))
     with pytest.raises(ExtlearnError, match="version 1 .*extlearn data build"):
         load_dataset(d)
+
+
+def test_training_room_exploration_adds_training_clips_only(small_ds, tmp_path):
+    """`--explore-train N`: N more clips, each wholly in the training rooms, appended after the
+    build without them, whose clips (and so held-out pairs) stay as they were."""
+    from dataclasses import replace
+
+    out = build(DEMO, tmp_path / "more", replace(SMALL, explore_train=40))
+    more = load_dataset(tmp_path / "more")
+    n = len(small_ds)
+    assert len(more) == n + 40 and out["build"]["explore_train"] == 40
+    for k in ("trajectory", "split", "start_frame", "room"):
+        assert np.array_equal(more.clips[k][:n], small_ds.clips[k]), k
+    assert more.desc_text[: len(small_ds.desc_text)] == small_ds.desc_text
+    extra = slice(n, None)
+    assert set(more.split[extra]) == {"train"}
+    assert all(set(r[:, R.ROOM]) <= set(TRAIN_ROOMS) for r in more.ram_trace[extra])
+    assert not set(more.clips["trajectory"][extra]) & set(small_ds.clips["trajectory"])

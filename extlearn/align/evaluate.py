@@ -171,6 +171,6 @@ def evaluate(run_dir: str | Path, learn_dir: str | Path | None = None, data: str
         m["text_prior_accuracy"] = prior.accuracy(draws["trajectory"])
         m["text_prior_accuracy_same_room"] = prior.accuracy(draws["same-room"])
         result[split] = m
-    if learn_dir is not None:
+    if learn_dir is not None and "oracle-track" not in tc.image_encoder:  # the RAM oracle cannot read screens
         result.update(task_measures(model, cfg, learn_dir))
     return result

@@ -49,10 +49,18 @@ def batch_inputs(model_name: str, inp: Inputs, pairs: Pairs, idx: np.ndarray, rn
     if rand.any():
         clip = clip.copy()
         clip[rand] = rng.integers(0, len(inp.frames), int(rand.sum()))
+    return (clip_frames(inp, clip, rng, shuffle_frames), *description_tokens(inp, desc))
+
+
+def clip_frames(inp: Inputs, clip: np.ndarray, rng: np.random.Generator, shuffle_frames: bool = False) -> torch.Tensor:
     frames = inp.frames[clip].float()
     if shuffle_frames:  # ablation: order in time destroyed
-        perm = torch.from_numpy(np.argsort(rng.random((len(idx), frames.shape[1])), axis=1))
+        perm = torch.from_numpy(np.argsort(rng.random((len(clip), frames.shape[1])), axis=1))
         frames = torch.gather(frames, 1, perm[..., None].expand_as(frames))
+    return frames
+
+
+def description_tokens(inp: Inputs, desc: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
     mask = inp.mask[desc]
     L = max(1, int(mask.sum(1).max()))  # drop columns that are padding in every row: same result, less work
-    return frames, inp.tokens[desc, :L].float(), mask[:, :L]
+    return inp.tokens[desc, :L].float(), mask[:, :L]

@@ -15,7 +15,7 @@ from torch.nn import functional as F
 from tqdm import tqdm
 
 from extlearn.align.checkpoint import atomic_write_text, build_model, read_config, run_config, save_weights
-from extlearn.align.features import Inputs, batch_inputs
+from extlearn.align.features import Inputs, batch_inputs, clip_frames, description_tokens
 from extlearn.align.metrics import judge, judged_draws
 from extlearn.data.pairs import PairSampler
 from extlearn.data.store import load_dataset
@@ -39,14 +39,67 @@ class TrainConfig:
     # 0.603 with same-room negatives (README, "Alignment results").
     scheme: str = "trajectory"
     shuffle_frames: bool = False
+    # Train on about this many training clips (all human ones, then whole exploration rollouts
+    # in a seeded order): the points of a learning curve. None: every training clip.
+    train_clips: int | None = None
+    # "bce" (the paper's) or "bce+nce": beside it, an in-batch contrastive loss (InfoNCE) over
+    # descriptions with hard negatives (see contrastive_loss); Ext-LEARN only.
+    loss: str = "bce"
+    nce_pairs: int = 64  # descriptions per contrastive term (each against about 2x as many clips)
     seed: int = 0
     image_encoder: str = DEFAULT_IMAGE_FEATURES
     text_encoder: str = "minilm"
 
 
+LOSSES = ("bce", "bce+nce")
+
+
+def contrastive_loss(model, inp: Inputs, pairs, idx: np.ndarray, desc_clip: np.ndarray, rng: np.random.Generator,
+                     shuffle_frames: bool = False) -> torch.Tensor:
+    """InfoNCE from each description to the clips of the batch: its own clip against every
+    other clip there, with the model's own fused logit as the score. The clips are those of
+    the pairs (for a negative pair, a clip of the same trajectory as the description's own:
+    the hard negative) and the descriptions' own clips. A clip that is the description's own
+    counts as a positive wherever it appears."""
+    desc = pairs.desc[idx]
+    own = desc_clip[desc]
+    cands = np.unique(np.concatenate([own, pairs.clip[idx]]))
+    v = model.encode_frames(clip_frames(inp, cands, rng, shuffle_frames))  # (M, w)
+    t = model.encode_text(*description_tokens(inp, desc))  # (K, w)
+    K, M = len(desc), len(cands)
+    scores = model.logit(v.unsqueeze(0).expand(K, M, -1).reshape(K * M, -1),
+                         t.unsqueeze(1).expand(K, M, -1).reshape(K * M, -1)).view(K, M)
+    positive = torch.from_numpy(cands[None, :] == own[:, None])
+    return (torch.logsumexp(scores, 1) - torch.logsumexp(scores.masked_fill(~positive, float("-inf")), 1)).mean()
+
+
+def training_subset(ds, n: int, seed: int = 0) -> np.ndarray:
+    """Clip ids of about ``n`` training clips: every human training clip, then exploration
+    rollouts whole (their sections are each other's negatives) in a seeded order until ``n``."""
+    train = np.nonzero(ds.split == "train")[0]
+    source, trajectory = ds.clips["source"], ds.clips["trajectory"]
+    human = train[source[train] == "human"]
+    explore = train[source[train] != "human"]
+    traj = trajectory[explore]
+    names = np.unique(traj)
+    np.random.default_rng(seed).shuffle(names)
+    keep, count = [human], len(human)
+    for name in names:
+        if count >= n:
+            break
+        rows = explore[traj == name]
+        keep.append(rows)
+        count += len(rows)
+    return np.sort(np.concatenate(keep))
+
+
 def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: dict | None = None, log=print) -> dict:
     if cfg.model not in MODELS:
         raise ExtlearnError(f"--model {cfg.model!r}: expected one of {', '.join(MODELS)}")
+    if cfg.loss not in LOSSES:
+        raise ExtlearnError(f"--loss {cfg.loss!r}: expected one of {', '.join(LOSSES)}")
+    if cfg.loss != "bce" and cfg.model != "ext-learn":
+        raise ExtlearnError(f"--loss {cfg.loss}: the contrastive term needs separate clip and text encodings (ext-learn only)")
     torch.manual_seed(cfg.seed)
     ds = load_dataset(data)
     out = Path(out)
@@ -90,7 +143,12 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: 
     from torch.utils.tensorboard import SummaryWriter
 
     writer = SummaryWriter(str(out / "tb"))
-    train_sampler = PairSampler(ds, "train", cfg.scheme)
+    if cfg.train_clips is not None and cfg.train_clips < 2:
+        raise ExtlearnError(f"--train-clips {cfg.train_clips}: expected at least 2 clips")
+    only = None if cfg.train_clips is None else training_subset(ds, cfg.train_clips, cfg.seed)
+    train_sampler = PairSampler(ds, "train", cfg.scheme, only)
+    if only is not None:
+        log(f"training on {len(train_sampler.clips)} of {int((ds.split == 'train').sum())} training clips")
     select_draws = judged_draws(ds, "select", cfg.eval_pairs)
     for epoch in range(state["epoch"] + 1, cfg.epochs + 1):
         t0 = time.monotonic()
@@ -104,6 +162,8 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: 
                 idx = order[s : s + cfg.batch]
                 logits = model(*batch_inputs(cfg.model, inp, pairs, idx, rng, cfg.shuffle_frames))
                 loss = F.binary_cross_entropy_with_logits(logits, torch.from_numpy(pairs.label[idx]).float())
+                if cfg.loss == "bce+nce":
+                    loss = loss + contrastive_loss(model, inp, pairs, idx[: cfg.nce_pairs], ds.desc_clip, rng, cfg.shuffle_frames)
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)

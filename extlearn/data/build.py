@@ -23,7 +23,10 @@ from extlearn.game import ram as R
 
 @dataclass
 class BuildConfig:
-    explore: int = 3000  # exploration clips
+    explore: int = 3000  # exploration clips, spread over every room the demo visits
+    # More exploration clips started in the training rooms only (the held-out clips stay
+    # those of the build without them: they come after, from their own random stream).
+    explore_train: int = 0
     human_descriptions: int = 8  # per human clip: 6,880 on the full demo (860 clips after the split), the paper had 6,870
     explore_descriptions: int = 2  # per exploration clip
     seed: int = 0
@@ -51,6 +54,24 @@ def _concat(a: ClipBatch, b: ClipBatch) -> ClipBatch:
                      np.concatenate([a.actions, b.actions]), np.concatenate([a.rams, b.rams]))
 
 
+def training_room_exploration(demo_rams: np.ndarray, n: int, seed: int) -> ClipBatch:
+    """``n`` exploration clips that lie wholly in the training rooms, from rollouts started
+    there. Rollouts that wander out lose those clips, so rounds go on until ``n`` are kept;
+    each round has its own random stream and trajectory names."""
+    out = ClipBatch([], [], np.zeros(0, np.int64), np.zeros((0, CLIP_FRAMES), np.uint8), np.zeros((0, CLIP_FRAMES + 1, 128), np.uint8))
+    with tqdm(total=n, desc="explore training rooms", unit="clip", disable=None) as bar:
+        for rnd in range(20):
+            want = n - len(out)
+            batch = exploration_clips(demo_rams, int(want * 1.15) + 16, [seed, 1, rnd], rooms=TRAIN_ROOMS,
+                                      name=f"explore-train{rnd}")
+            keep = np.array([i for i, sp in enumerate(clip_splits(batch.rams)) if sp == "train"][:want], dtype=np.int64)
+            out = _concat(out, _take(batch, keep))
+            bar.update(len(keep))
+            if len(out) >= n:
+                break
+    return out
+
+
 def build(demo_path: str | Path, out: str | Path, cfg: BuildConfig = BuildConfig(), force: bool = False, log=print) -> dict:
     t0 = time.monotonic()
     demo = load_demo(demo_path, cfg.demo_frames)
@@ -63,6 +84,8 @@ def build(demo_path: str | Path, out: str | Path, cfg: BuildConfig = BuildConfig
     if cfg.explore:
         with tqdm(total=cfg.explore, desc="explore", unit="clip", disable=None) as bar:
             clips = _concat(clips, exploration_clips(replay.rams, cfg.explore, cfg.seed, progress=bar.update))
+    if cfg.explore_train:
+        clips = _concat(clips, training_room_exploration(replay.rams, cfg.explore_train, cfg.seed))
     # A clip that walks from a training room into a held-out one would show the model frames of
     # the rooms it is judged on: it is dropped (every frame's room counts, not the first).
     splits = clip_splits(clips.rams)
@@ -108,7 +131,7 @@ def build(demo_path: str | Path, out: str | Path, cfg: BuildConfig = BuildConfig
         "narrator_version": narrator.NARRATOR_VERSION,
         "split": {"by": "room of every frame", "train_rooms": list(TRAIN_ROOMS), "select_rooms": list(SELECT_ROOMS),
                   "test_rooms": list(TEST_ROOMS), "val_rooms": list(VAL_ROOMS), "dropped_crossing": dropped},
-        "build": {"explore": cfg.explore, "human_descriptions": cfg.human_descriptions,
+        "build": {"explore": cfg.explore, "explore_train": cfg.explore_train, "human_descriptions": cfg.human_descriptions,
                   "explore_descriptions": cfg.explore_descriptions, "seed": cfg.seed,
                   "demo_frames": demo.frames},
         "demo_check": {"segments": replay.segments, "exact": replay.exact_segments, "mismatches": replay.mismatches},

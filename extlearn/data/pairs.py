@@ -93,13 +93,16 @@ def _balance(a: sparse.csr_matrix, iters: int = 200) -> sparse.csr_matrix:
 
 
 class PairSampler:
-    def __init__(self, ds: Dataset, split: str, scheme: str = "same-room"):
+    def __init__(self, ds: Dataset, split: str, scheme: str = "same-room", only: np.ndarray | None = None):
+        """Pairs of ``split``'s clips (of those in ``only``, when given: a subset for learning curves)."""
         if scheme not in SCHEMES:
             raise ExtlearnError(f"negative scheme {scheme!r}: expected one of {', '.join(SCHEMES)}")
         if split not in SPLITS:
             raise ExtlearnError(f"split {split!r}: expected one of {', '.join(SPLITS)}")
         self.scheme = scheme
         clips = np.nonzero(ds.split == split)[0]
+        if only is not None:
+            clips = np.intersect1d(clips, only)
         # descriptions of each clip, as ranges into an index sorted by clip
         order = np.argsort(ds.desc_clip, kind="stable")
         self._desc_sorted = order

@@ -68,16 +68,22 @@ def _rollout(ale, start_ram: np.ndarray, frames: int, rng: np.random.Generator, 
 def exploration_clips(
     demo_rams: np.ndarray,
     n_clips: int,
-    seed: int = 0,
+    seed: int | list[int] = 0,
     rollout_frames: int = 450,
     mean_hold: float = 12.0,
     progress=None,
+    rooms=None,
+    name: str = "explore",
 ) -> ClipBatch:
     """About ``n_clips`` clips of random play started from demo states, spread evenly over
-    every room the demo visits. Each rollout is one trajectory cut like the demo (stride 50),
-    so it holds non-overlapping sections to draw negatives from."""
+    ``rooms`` (default: every room the demo visits). Each rollout is one trajectory cut like
+    the demo (stride 50), so it holds non-overlapping sections to draw negatives from; its
+    name starts with ``name`` (trajectories of two calls must not share names)."""
     rng = np.random.default_rng(seed)
-    rooms = np.unique(demo_rams[:-1, R.ROOM])
+    visited = np.unique(demo_rams[:-1, R.ROOM])
+    rooms = visited if rooms is None else np.array(sorted(set(int(r) for r in rooms) & set(visited.tolist())))
+    if len(rooms) == 0:
+        raise ValueError("exploration: none of the requested rooms is visited by the demo")
     per_rollout = (rollout_frames - CLIP_FRAMES) // STRIDE + 1
     ale = make_ale()
     source, traj, starts, actions, rams = [], [], [], [], []
@@ -87,12 +93,12 @@ def exploration_clips(
         frames_in_room = np.nonzero(demo_rams[:-1, R.ROOM] == room)[0]
         f = int(rng.choice(frames_in_room))
         acts, trace = _rollout(ale, demo_rams[f], rollout_frames, rng, mean_hold)
-        name = f"explore-{k:05d}-f{f}"
+        traj_name = f"{name}-{k:05d}-f{f}"
         for s in range(0, len(acts) - CLIP_FRAMES + 1, STRIDE):
             if len(source) == n_clips:
                 break
             source.append("explore")
-            traj.append(name)
+            traj.append(traj_name)
             starts.append(s)
             actions.append(acts[s : s + CLIP_FRAMES])
             rams.append(trace[s : s + CLIP_FRAMES + 1])

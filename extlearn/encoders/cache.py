@@ -99,6 +99,16 @@ def _build_frames(ds, image_name, encoder, folder: Path, workers):
         shutil.rmtree(folder)
     folder.mkdir(parents=True, exist_ok=True)
     n, T = len(ds), len(FRAME_INDICES)
+    if getattr(encoder, "reads_ram", False):  # the RAM oracle: straight from the trace, no emulator
+        from extlearn.encoders.image import MOTION_GAP
+
+        # Screen i is the one after action i: the RAM row after it is i + 1.
+        rams = np.asarray(ds.ram_trace)
+        now = rams[:, [i + 1 for i in FRAME_INDICES]].reshape(n * T, -1)
+        later = rams[:, [i + 1 + MOTION_GAP for i in FRAME_INDICES]].reshape(n * T, -1)
+        np.save(folder / "frames.npy", encoder.encode_ram(now, later).reshape(n, T, -1).astype(np.float16))
+        _write_meta(folder, ds, encoder.name, n)
+        return
     path, done_path = folder / "frames.npy", folder / "done.npy"
     feats = (np.lib.format.open_memmap(path, mode="r+") if path.is_file()
              else np.lib.format.open_memmap(path, mode="w+", dtype=np.float16, shape=(n, T, encoder.dim)))

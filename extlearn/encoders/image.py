@@ -142,7 +142,7 @@ class MotionLite0:
 
 
 IMAGE_ENCODERS = (DEFAULT_IMAGE, "efficientnet-lite0-grid", "efficientnet-lite0-motion",
-                  "agent", "agent-crop", "agent-crop-motion", "agent-track")
+                  "agent", "agent-crop", "agent-crop-motion", "agent-track", "oracle-track")
 
 
 def make_image_encoder(name: str = DEFAULT_IMAGE, threads: int = 1):
@@ -150,6 +150,10 @@ def make_image_encoder(name: str = DEFAULT_IMAGE, threads: int = 1):
 
     if name in AGENT_ENCODERS:
         return AGENT_ENCODERS[name](threads)
+    if name == "oracle-track":
+        from extlearn.encoders.oracle import OracleTrack
+
+        return OracleTrack(threads)
     if name == "efficientnet-lite0-motion":
         return MotionLite0(threads)
     if name in IMAGE_ENCODERS:
