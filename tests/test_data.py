@@ -298,3 +298,18 @@ def test_training_room_exploration_adds_training_clips_only(small_ds, tmp_path):
     assert set(more.split[extra]) == {"train"}
     assert all(set(r[:, R.ROOM]) <= set(TRAIN_ROOMS) for r in more.ram_trace[extra])
     assert not set(more.clips["trajectory"][extra]) & set(small_ds.clips["trajectory"])
+
+
+def test_narrator_sees_the_spider_and_the_laser_gates():
+    """Narrator 2 on the human demo: the jump over room 4's spider (demo frame 8,300) and the
+    walk through room 0's laser gate (frame 8,900), which narrator 1 said without either."""
+    demo = load_demo(DEMO, max_frames=9_100)
+    rams = replay_demo(demo).rams
+    spider = kinds(narrator.events(rams[8300:8451], demo.actions[8300:8450]))
+    assert rams[8300, R.ROOM] == 4 and ("jump", "right", "spider") in spider
+    laser = kinds(narrator.events(rams[8900:9051], demo.actions[8900:9050]))
+    assert rams[8900, R.ROOM] == 0 and ("laser", "right", None) in laser
+    text = " ".join(narrator.descriptions(narrator.events(rams[8900:9051], demo.actions[8900:9050]), 4, seed=0)).lower()
+    assert "laser" in text or "force field" in text
+    still = kinds(narrator.events(rams[8300:8451], demo.actions[8300:8450]))  # no gate in room 4
+    assert all(k[0] != "laser" for k in still)

@@ -18,7 +18,7 @@ import numpy as np
 from extlearn.game import ram as R
 from extlearn.game.ram import RamState
 
-NARRATOR_VERSION = 1
+NARRATOR_VERSION = 2  # 2: the spider, the laser gates
 
 CLIMB_POSES = frozenset({16, 20, 24, 28, 32, 36, 40, 44})  # RAM[52] while on a ladder or rope
 FIRE_ACTIONS = frozenset({1, 10, 11, 12, 13, 14, 15, 16, 17})
@@ -26,10 +26,17 @@ FIRE_ACTIONS = frozenset({1, 10, 11, 12, 13, 14, 15, 16, 17})
 # Rope x positions per room (level layout repeats across levels), measured from demo frames:
 # a rope is a 1-2 px wide line where the player climbs, a ladder 16 px wide.
 ROPES = {1: (111,), 5: (38, 124), 8: (77,), 14: (68, 85)}
-# Enemies per room (demo screens of level 1). Rolling skulls' x is RAM[47]; snakes stand still.
-SKULL_ROOMS = {1: "skull", 2: "skulls", 3: "skulls", 5: "skull", 18: "skull"}
+# Enemies per room (demo screens of level 1). The moving enemy's x is RAM[47] (rolling skulls,
+# and room 4's spider: 29-72 over the demo's room-4 clips; in room 13 RAM[47] never moves in
+# the demo, so no spider is narrated there); snakes stand still.
+MOVING_ENEMY_ROOMS = {1: "skull", 2: "skulls", 3: "skulls", 5: "skull", 18: "skull", 4: "spider"}
 SNAKES = {9: (17, 50), 11: (42, 107), 22: (32,)}
-SPIDER_ROOMS = frozenset({4, 13})
+# Laser gates: columns of colour (101, 111, 228) between rows 54 and 93 that blink (drawn on
+# 73% of frames), measured on the demo's clips of rooms 0, 7 and 12; as (first, last) pixel
+# x of each gate. The player passes one when his centre (pixel x = RAM x + 2.5) crosses it
+# on the top floor.
+LASER_GATES = {0: ((16, 47), (112, 143)), 7: ((16, 47), (112, 143)), 12: ((36, 71), (88, 123))}
+LASER_FLOOR_Y = 220  # RAM y at and above which the player is on the gates' floor (235 there)
 NEAR = 16  # px: an enemy this close to the jump counts as jumped over
 
 # Inventory bits and what a person would call them.
@@ -43,7 +50,7 @@ MIN_FALL = 12
 
 @dataclass(frozen=True)
 class Event:
-    kind: str  # walk | climb | jump | fall | pickup | door | room | die | idle
+    kind: str  # walk | climb | jump | fall | pickup | door | laser | room | die | idle
     start: int  # first frame (action index) of the event in the clip
     end: int
     direction: str | None = None  # left | right | up | down
@@ -60,8 +67,8 @@ def _rope_or_ladder(room: int, x: int) -> str:
 
 def _enemy_near(ram: np.ndarray) -> str | None:
     room, x = int(ram[R.ROOM]), int(ram[R.PLAYER_X])
-    if room in SKULL_ROOMS and abs(int(ram[R.SKULL_X]) - x) <= NEAR:
-        return SKULL_ROOMS[room].rstrip("s")
+    if room in MOVING_ENEMY_ROOMS and abs(int(ram[R.SKULL_X]) - x) <= NEAR:
+        return MOVING_ENEMY_ROOMS[room].rstrip("s")
     if any(abs(sx - x) <= NEAR for sx in SNAKES.get(room, ())):
         return "snake"
     return None
@@ -129,6 +136,24 @@ def events(rams: np.ndarray, actions: np.ndarray) -> list[Event]:
                 out.append(Event("walk", s, t, "right" if sign > 0 else "left"))
         else:
             t += 1
+
+    # Laser gates passed: the centre goes from one side of a gate to the other on its floor,
+    # in the same room, without a room change between.
+    for lo, hi in LASER_GATES.get(int(room[0]), ()):
+        side, since = 0, 0
+        for t in range(T + 1):
+            if room[t] != room[0] or y[t] < LASER_FLOOR_Y or lives[t] != lives[since] or (t and abs(x[t] - x[t - 1]) >= 20):
+                side, since = 0, t  # off the floor, a lost life or a respawn: start again
+                continue
+            px = x[t] + 2.5
+            now = -1 if px < lo else 1 if px > hi else None
+            if now is None:
+                continue
+            if side and now != side:
+                out.append(Event("laser", since, t, "right" if now > side else "left"))
+            if now != side:
+                since = t
+            side = now
 
     # Instant events.
     for t in range(T):
@@ -229,13 +254,15 @@ _ROOM = {
     "down": ["go down to the room below", "enter the room below", "leave the room going down", "go down to the next room"],
     "up": ["go up to the room above", "enter the room above", "leave the room going up", "go up to the next room"],
 }
+_LASER = ["go through the laser gate", "pass the lasers", "get past the laser gate", "walk through the lasers",
+          "cross the laser barrier", "go through the force field", "pass through the laser beams"]
 _DIE = ["die", "lose a life", "get killed", "lose one life"]
 _DIE_AFTER_FALL = ["fall and die", "fall to your death", "fall down and lose a life"]
 _IDLE = ["stand still", "wait", "do nothing", "stay in place", "don't move", "stand there"]
 _JOIN = [" and ", " and then ", " then ", ", then ", ", ", " and after that ", ". then "]
 
 _MAX_CLAUSES = 4
-_SALIENT = {"pickup": 5, "door": 5, "die": 5, "room": 4, "climb": 3, "jump": 2, "fall": 2, "walk": 1, "idle": 0}
+_SALIENT = {"pickup": 5, "door": 5, "die": 5, "laser": 4, "room": 4, "climb": 3, "jump": 2, "fall": 2, "walk": 1, "idle": 0}
 
 
 def _clause(e: Event, rng: random.Random) -> str:
@@ -256,6 +283,8 @@ def _clause(e: Event, rng: random.Random) -> str:
         return rng.choice(_PICKUP[e.obj])
     if e.kind == "door":
         return rng.choice(_DOOR)
+    if e.kind == "laser":
+        return rng.choice(_LASER) + (rng.choice([" to the ", " going "]) + e.direction if rng.random() < 0.4 else "")
     if e.kind == "room":
         return rng.choice(_ROOM[e.direction])
     if e.kind == "die":
