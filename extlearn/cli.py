@@ -315,13 +315,10 @@ def cmd_align_score(args) -> int:
 
 # ---------------------------------------------------------------- rl / shaping
 def _train_args(args):
-    from extlearn.rl.train import TrainArgs
+    from extlearn.config import from_namespace
+    from extlearn.rl.args import TrainArgs
 
-    learn_dir = args.learn_dir or os.environ.get(LEARN_DIR_ENV) or ""
-    return TrainArgs(task=args.task, out=args.out, reward=args.reward, align_model=args.align_model,
-                     instruction=args.instruction, steps=args.steps, seed=args.seed, preset=args.preset,
-                     lam=args.lam, form=args.form, learn_dir=learn_dir, eval_steps=args.eval_steps,
-                     checkpoint_every=args.checkpoint_every)
+    return from_namespace(TrainArgs, args, learn_dir=args.learn_dir or os.environ.get(LEARN_DIR_ENV) or "")
 
 
 def cmd_rl_train(args) -> int:
@@ -520,18 +517,10 @@ def build_parser() -> argparse.ArgumentParser:
     rl = sub.add_parser("rl", help="PPO on a task with language shaping")
     rsub = rl.add_subparsers(dest="command", required=True)
     q = rsub.add_parser("train", help="train (or resume) one PPO run; writes episodes.jsonl, tb/, checkpoint/, result.json")
-    q.add_argument("--task", type=int, required=True, help="task id 1..15")
-    q.add_argument("--reward", default="none", help="none (ExtOnly), learn (Ext+Lang) or ext-learn")
-    q.add_argument("--align-model", help="alignment run folder (extlearn align train) for learn / ext-learn")
-    q.add_argument("--instruction", type=int, default=1, help="which of the task's 3 human instructions (1..3)")
-    q.add_argument("--steps", type=int, default=500_000)
-    q.add_argument("--seed", type=int, default=0)
-    q.add_argument("--out", required=True, help="run folder (resumed if it holds this run's checkpoint)")
-    q.add_argument("--preset", default="learn", help="PPO preset: learn (LEARN's settings) or default")
-    q.add_argument("--lam", type=float, default=1.0, help="language reward weight lambda")
-    q.add_argument("--form", default="prob", help="potential: prob (p, default) or learn (2p-1, LEARN's)")
-    q.add_argument("--eval-steps", type=int, default=10_000, help="final-policy evaluation length")
-    q.add_argument("--checkpoint-every", type=int, default=25_000, help="steps between checkpoints")
+    from extlearn.config import add_arguments
+    from extlearn.rl.args import TrainArgs
+
+    add_arguments(q, TrainArgs)  # every field of TrainArgs, its default and help from there
     q.add_argument("--learn-dir", help=f"LEARN's data folder (env {LEARN_DIR_ENV})")
     q.add_argument("--json", action="store_true", help="no progress bar; print result.json's object")
     q.set_defaults(func=cmd_rl_train)

@@ -110,3 +110,46 @@ def test_ray_backend_gives_the_local_results(tmp_path, tiny_runs, learn_dir):
     with pytest.raises(ExtlearnError, match="no Ray cluster reachable"):
         run_grid(spec, tmp_path / "bad", backend="ray", address="127.0.0.1:1", progress=False)
     assert not (tmp_path / "bad").exists()
+
+
+def test_spec_values_are_checked_against_the_run_fields(tmp_path, tiny_runs, learn_dir):
+    """Every setting of a spec is a TrainArgs field, checked by its type: booleans are not
+    numbers, a task given twice would train one folder twice."""
+    cases = [
+        (dict(tasks="[true]"), "tasks must not hold booleans"),
+        (dict(steps="true"), "steps must be an integer, not True"),
+        (dict(tasks="[4, 4]"), "tasks holds a value twice"),
+        (dict(lam='"lots"'), "lam must be a number, not 'lots'"),
+        (dict(lam="nan"), "lam must be a finite number"),
+        (dict(preset='"fast"'), "preset 'fast': expected one of learn, default"),
+        (dict(full_window="1"), "full_window must be a boolean, not 1"),
+        (dict(seeds="[-1]"), "seeds must be non-negative integers"),
+        (dict(out='"elsewhere"'), "unknown key"),
+    ]
+    for change, message in cases:
+        with pytest.raises(ExtlearnError, match=message):
+            load_spec(_spec(tmp_path, tiny_runs, learn_dir, **change))
+
+
+def test_spec_settings_reach_every_run_and_old_grids_keep_their_hash(tmp_path, tiny_runs, learn_dir):
+    import hashlib
+    from dataclasses import asdict
+
+    from extlearn.experiments.spec import run_id
+
+    plain = load_spec(_spec(tmp_path, tiny_runs, learn_dir))
+    # The hash as grids were hashed before settings became TrainArgs fields (their folders stay valid).
+    old = {k: v for k, v in plain.as_dict().items() if k not in ("learn_dir", "phi_floor", "full_window",
+                                                                  "zero_at_termination", "normalize_advantage")}
+    assert plain.digest() == hashlib.sha256(json.dumps(old, sort_keys=True).encode()).hexdigest()[:16]
+    assert set(plain.runs()[0].identity()) == {"task", "reward", "align_model", "instruction", "steps", "seed", "preset",
+                                               "lam", "form", "eval_steps"}
+    tuned = load_spec(_spec(tmp_path, tiny_runs, learn_dir, phi_floor="0.5", full_window="true",
+                            normalize_advantage="false", lam="0.3"))
+    assert tuned.digest() != plain.digest()
+    runs = tuned.runs()
+    assert all(r.phi_floor == 0.5 and r.full_window and not r.normalize_advantage and r.lam == 0.3 for r in runs)
+    assert {run_id(r) for r in runs}.isdisjoint(run_id(r) for r in plain.runs())
+    none_ids = [run_id(r) for r in runs if r.reward == "none"]  # shaping settings do not make another ExtOnly run ...
+    assert none_ids != [run_id(r) for r in plain.runs() if r.reward == "none"]  # ... but PPO's own settings do
+    assert asdict(runs[0])["learn_dir"] == str(Path(learn_dir).resolve())

@@ -96,3 +96,29 @@ def test_cli_rejects_a_lambda_that_is_not_a_number(learn_dir):
                         "--lam", "lots", "--learn-dir", str(learn_dir)], cwd=ROOT, capture_output=True, text=True)
     assert p.returncode == 2 and "argument --lam: invalid float value: 'lots'" in p.stderr
     assert not Path("/tmp/never").exists()
+
+
+def test_every_run_setting_is_a_cli_option_with_the_dataclass_default(tiny_runs, learn_dir, tmp_path):
+    """`rl train`'s options are generated from TrainArgs: each field is there with its default,
+    booleans as --x / --no-x, and what is given reaches the run's config."""
+    from dataclasses import fields
+
+    from extlearn.cli import _train_args, build_parser
+
+    ns = build_parser().parse_args(["rl", "train", "--task", "4", "--out", "o"])
+    args = _train_args(ns)
+    for f in fields(TrainArgs):
+        if f.name not in ("task", "out", "learn_dir"):
+            assert getattr(args, f.name) == f.default, f.name
+    out = tmp_path / "run"
+    p = subprocess.run([sys.executable, "-m", "extlearn", "rl", "train", "--task", "4", "--out", str(out), "--steps", "64",
+                        "--eval-steps", "0", "--reward", "ext-learn", "--align-model", str(tiny_runs["ext-learn"]),
+                        "--phi-floor", "0.6", "--full-window", "--no-zero-at-termination", "--no-normalize-advantage",
+                        "--learn-dir", str(learn_dir), "--json"], cwd=ROOT, capture_output=True, text=True,
+                       env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert p.returncode == 0, p.stderr[-2000:]
+    saved = json.loads((out / "config.json").read_text())["args"]
+    assert saved["phi_floor"] == 0.6 and saved["full_window"] and not saved["zero_at_termination"]
+    assert not saved["normalize_advantage"]
+    ident = json.loads((out / "config.json").read_text())["identity"]
+    assert ident["phi_floor"] == 0.6 and ident["normalize_advantage"] is False

@@ -166,3 +166,23 @@ def test_potential_forms(tiny_runs, ckpt_dir):
     q = _play_single(load_potential("ext-learn", tiny_runs["ext-learn"], TEXT, form="learn"), ckpt_dir, acts)
     np.testing.assert_allclose(2 * np.array(p) - 1, q, atol=1e-6)
     assert all(0 <= x <= 1 for x in p)
+
+
+def test_confident_floor_and_full_window(tiny_runs, ckpt_dir):
+    """phi_floor maps P(match) to max(0, (p - floor) / (1 - floor)); full_window keeps phi at 0
+    until 15 real frames are in the window and then gives the same phi as without it."""
+    acts = [3] * 60  # frame skip 2-4 in the deterministic preset: more than 150 emulator frames
+    p = np.array(_play_single(load_potential("ext-learn", tiny_runs["ext-learn"], TEXT), ckpt_dir, acts))
+    floor = float(np.median(p))
+    f = np.array(_play_single(load_potential("ext-learn", tiny_runs["ext-learn"], TEXT, floor=floor), ckpt_dir, acts))
+    np.testing.assert_allclose(f, np.maximum(0, (p - floor) / (1 - floor)), atol=1e-6)
+    assert (f == 0).any() and (f > 0).any()
+    pot = load_potential("ext-learn", tiny_runs["ext-learn"], TEXT, full_window=True)
+    w = np.array(_play_single(pot, ckpt_dir, acts))
+    full = int(np.argmax(w != 0))
+    assert full > 0 and (w[:full] == 0).all() and pot.count[0] >= 15
+    np.testing.assert_allclose(w[full:], p[full:], atol=1e-6)  # the same model on the same full windows
+    with pytest.raises(ExtlearnError, match="prob form only"):
+        load_potential("ext-learn", tiny_runs["ext-learn"], TEXT, form="learn", floor=0.5)
+    with pytest.raises(ExtlearnError, match=r"in \[0, 1\)"):
+        load_potential("learn", tiny_runs["learn"], TEXT, floor=1.0)

@@ -62,7 +62,7 @@ def prepare_grid(spec: GridSpec, grid_dir: str | Path) -> list[dict]:
         from extlearn.align.checkpoint import atomic_write_text
 
         grid_dir.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(meta, json.dumps({"digest": digest, "spec": asdict(spec)}, indent=2))
+        atomic_write_text(meta, json.dumps({"digest": digest, "spec": spec.as_dict()}, indent=2))
     todo = []
     for args in spec.runs():
         out = grid_dir / "runs" / run_id(args)

@@ -8,8 +8,8 @@
     steps = 100000
     preset = "default"        # PPO preset (extlearn/rl/presets.py)
     eval_steps = 10000
-    lam = 1.0
-    form = "prob"
+    lam = 1.0                 # any field of extlearn.rl.args.TrainArgs but the axes: form,
+    form = "prob"             # phi_floor, full_window, zero_at_termination, normalize_advantage
     learn_dir = "../shared/data/learn"   # or $EXTLEARN_LEARN_DIR
 
     [align_models]            # relative paths are relative to this file
@@ -26,11 +26,20 @@ import hashlib
 import json
 import os
 import tomllib
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
+from extlearn.config import check_value
 from extlearn.errors import ExtlearnError
-from extlearn.rl.train import TrainArgs
+from extlearn.kinds import REWARD_KINDS
+from extlearn.rl.args import GRID_SETTINGS, TrainArgs
+
+
+# The spec's own keys: its axes, where its inputs are, and its name. Every other key is a
+# setting of all its runs: a field of TrainArgs (GRID_SETTINGS), default and check from there.
+_AXES = ("tasks", "rewards", "seeds", "instructions")
+# Written into the hash whatever their value (grids from before other settings keep their hash).
+_ALWAYS_HASHED = ("preset", "eval_steps", "lam", "form")
 
 
 @dataclass
@@ -40,26 +49,28 @@ class GridSpec:
     seeds: list[int]
     steps: int
     instructions: list[int] = field(default_factory=lambda: [1])
-    preset: str = "learn"
-    eval_steps: int = 10_000
-    lam: float = 1.0
-    form: str = "prob"
     align_models: dict[str, str] = field(default_factory=dict)
     learn_dir: str = ""
     name: str = "grid"
+    settings: dict = field(default_factory=dict)  # TrainArgs fields (GRID_SETTINGS) given by the spec
+
+    def setting(self, name: str):
+        return self.settings.get(name, _RUN_DEFAULTS[name])
 
     def validate(self, where: str = "spec") -> "GridSpec":
         from extlearn.game.tasks import TASKS
-        from extlearn.rl.presets import PPO_PRESETS
-        from extlearn.shaping import REWARD_KINDS
 
         def fail(msg):
             raise ExtlearnError(f"{where}: {msg}")
 
-        for name, values in (("tasks", self.tasks), ("rewards", self.rewards), ("seeds", self.seeds),
-                             ("instructions", self.instructions)):
+        for name in _AXES:
+            values = getattr(self, name)
             if not isinstance(values, list) or not values:
                 fail(f"{name} must be a non-empty list")
+            if any(isinstance(v, bool) for v in values):
+                fail(f"{name} must not hold booleans ({values!r})")
+            if len(set(map(repr, values))) != len(values):
+                fail(f"{name} holds a value twice ({values!r}): the same run would be trained twice")
         for t in self.tasks:
             if t not in TASKS:
                 fail(f"unknown task {t!r} (expected 1..{len(TASKS)})")
@@ -71,13 +82,22 @@ class GridSpec:
         for k in self.instructions:
             if k not in (1, 2, 3):
                 fail(f"instruction {k!r} out of range (1..3)")
-        if self.preset not in PPO_PRESETS:
-            fail(f"unknown preset {self.preset!r} (expected {', '.join(PPO_PRESETS)})")
-        if not isinstance(self.steps, int) or self.steps < 1:
+        for s in self.seeds:
+            if not isinstance(s, int) or s < 0:
+                fail(f"seeds must be non-negative integers, not {s!r}")
+        check_value(TrainArgs, "steps", self.steps, where)
+        if self.steps < 1:
             fail(f"steps must be a positive integer, not {self.steps!r}")
+        for name, value in self.settings.items():
+            if name not in GRID_SETTINGS or name == "steps":
+                fail(f"unknown key {name!r}")
+            check_value(TrainArgs, name, value, where)
+        if self.setting("eval_steps") < 0:
+            fail(f"eval_steps must be >= 0, not {self.setting('eval_steps')!r}")
         return self
 
     def runs(self) -> list[TrainArgs]:
+        common = {name: self.setting(name) for name in GRID_SETTINGS if name != "steps"}
         out = []
         for task in self.tasks:
             for reward in self.rewards:
@@ -85,14 +105,23 @@ class GridSpec:
                     for seed in self.seeds:
                         out.append(TrainArgs(task=task, out="", reward=reward, align_model=self.align_models.get(reward)
                                              if reward != "none" else None, instruction=k or 1, steps=self.steps,
-                                             seed=seed, preset=self.preset, lam=self.lam, form=self.form,
-                                             learn_dir=self.learn_dir, eval_steps=self.eval_steps))
+                                             seed=seed, learn_dir=self.learn_dir, **common))
         return out
 
+    def as_dict(self) -> dict:
+        """The spec as its TOML reads, every setting filled in (what grid.json records)."""
+        d = {k: v for k, v in asdict(self).items() if k != "settings"}
+        d.update({name: self.setting(name) for name in GRID_SETTINGS if name != "steps"})
+        return d
+
     def digest(self) -> str:
-        d = asdict(self)
-        d.pop("learn_dir")
+        d = {k: v for k, v in asdict(self).items() if k not in ("settings", "learn_dir")}
+        d.update({name: self.setting(name) for name in _ALWAYS_HASHED})
+        d.update({k: v for k, v in self.settings.items() if k not in _ALWAYS_HASHED and v != _RUN_DEFAULTS[k]})
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+
+_RUN_DEFAULTS = {f.name: f.default for f in fields(TrainArgs)}
 
 
 def run_id(args: TrainArgs) -> str:
@@ -109,15 +138,19 @@ def load_spec(path: str | Path) -> GridSpec:
         raw = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as e:
         raise ExtlearnError(f"{path}: not valid TOML ({e})") from None
-    known = set(GridSpec.__dataclass_fields__)
+    own = {f.name for f in fields(GridSpec)} - {"settings"}
+    known = own | set(GRID_SETTINGS)
     unknown = sorted(set(raw) - known)
     if unknown:
         raise ExtlearnError(f"{path}: unknown key(s) {', '.join(unknown)} (expected {', '.join(sorted(known))})")
     missing = [k for k in ("tasks", "rewards", "seeds", "steps") if k not in raw]
     if missing:
         raise ExtlearnError(f"{path}: missing key(s) {', '.join(missing)}")
+    if not isinstance(raw.get("align_models", {}), dict):
+        raise ExtlearnError(f"{path}: align_models must be a table of reward kind = run folder")
     here = path.resolve().parent
     raw["align_models"] = {k: str((here / v).resolve()) for k, v in raw.get("align_models", {}).items()}
     learn_dir = raw.get("learn_dir") or os.environ.get("EXTLEARN_LEARN_DIR", "")
     raw["learn_dir"] = str((here / learn_dir).resolve()) if learn_dir else ""
-    return GridSpec(**raw).validate(str(path))
+    settings = {k: raw.pop(k) for k in list(raw) if k not in own}
+    return GridSpec(**raw, settings=settings).validate(str(path))

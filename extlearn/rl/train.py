@@ -21,40 +21,15 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, fields
 from pathlib import Path
 
 import torch
 
 from extlearn.errors import ExtlearnError
+from extlearn.rl.args import TrainArgs
 
 RESULT_VERSION = 1
-
-
-@dataclass
-class TrainArgs:
-    task: int
-    out: str
-    reward: str = "none"  # none | learn | ext-learn
-    align_model: str | None = None  # alignment run folder (for learn / ext-learn)
-    instruction: int = 1  # which of the task's three human instructions (1..3)
-    steps: int = 500_000
-    seed: int = 0
-    preset: str = "learn"  # PPO preset (extlearn.rl.presets)
-    lam: float = 1.0  # language reward weight
-    form: str = "prob"  # potential form: prob (p, measured default) or learn (2p - 1)
-    learn_dir: str = ""  # LEARN's data folder (game_state_ckpts/, test_lang_data.pkl)
-    eval_steps: int = 10_000
-    checkpoint_every: int = 25_000
-
-    def identity(self) -> dict:
-        """What makes two runs the same run (where they are written is not part of it)."""
-        d = asdict(self)
-        for where in ("out", "learn_dir", "checkpoint_every"):
-            d.pop(where)
-        if self.reward == "none":
-            d.update(align_model=None, instruction=None, lam=None, form=None)
-        return d
 
 
 def _atomic_json(path: Path, obj) -> None:
@@ -91,7 +66,7 @@ class Prepared:
             if int(getattr(args, name)) < (1 if name != "eval_steps" else 0):
                 raise ExtlearnError(f"--{name.replace('_', '-')} must be a positive integer, not {getattr(args, name)!r}")
         self.ppo = get_ppo_preset(args.preset)
-        self.shaping = ShapingConfig(lam=args.lam, gamma=self.ppo.gamma)
+        self.shaping = ShapingConfig(lam=args.lam, gamma=self.ppo.gamma, zero_at_termination=args.zero_at_termination)
         learn_dir = Path(args.learn_dir) if args.learn_dir else None
         if learn_dir is None or not learn_dir.is_dir():
             raise ExtlearnError(f"--learn-dir {args.learn_dir or '(not given)'}: expected LEARN's data folder "
@@ -103,7 +78,8 @@ class Prepared:
         self.instruction = None
         if args.reward != "none":
             self.instruction = task_instruction(learn_dir / "test_lang_data.pkl", self.task, args.instruction)
-        self.potential = load_potential(args.reward, args.align_model, self.instruction or "", self.ppo.n_envs, args.form)
+        self.potential = load_potential(args.reward, args.align_model, self.instruction or "", self.ppo.n_envs, args.form,
+                                        floor=args.phi_floor, full_window=args.full_window)
 
     def make_venv(self, seed: int):
         from stable_baselines3.common.vec_env import DummyVecEnv
@@ -233,6 +209,7 @@ def train(args: TrainArgs, progress: bool = True) -> dict:
     model = PPO("CnnPolicy", venv, learning_rate=p.learning_rate, n_steps=p.n_steps, batch_size=p.batch_size,
                 n_epochs=p.n_epochs, gamma=p.gamma, gae_lambda=p.gae_lambda, clip_range=p.clip_range,
                 ent_coef=p.ent_coef, vf_coef=p.vf_coef, max_grad_norm=p.max_grad_norm, seed=args.seed,
+                normalize_advantage=args.normalize_advantage,
                 tensorboard_log=str(out / "tb"), device="cpu", verbose=0)
     ckpt = out / "checkpoint"
     episodes = 0

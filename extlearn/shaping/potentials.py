@@ -11,6 +11,9 @@ Both read a trained alignment run (``extlearn align train``) and a fixed instruc
 
 ``form``: ``"prob"`` gives phi = P(match); ``"learn"`` gives LEARN's phi = p_related -
 p_unrelated = 2 P(match) - 1. The default is chosen by measurement (README, "Language shaping").
+``floor`` (prob form) makes phi a confident bonus: max(0, (p - floor) / (1 - floor)), 0 below
+the floor (false positives hurt shaping more than false negatives). ``full_window``
+(Ext-LEARN) keeps phi at 0 until the window holds 15 real frames.
 """
 
 from __future__ import annotations
@@ -21,13 +24,21 @@ import numpy as np
 import torch
 
 from extlearn.errors import ExtlearnError
-
-FORMS = ("learn", "prob")
-DEFAULT_FORM = "prob"  # measured: bench/potential_form.py (LEARN's form pays for losing a life)
+from extlearn.kinds import DEFAULT_FORM, FORMS, REWARD_KINDS
 
 
-def _to_phi(p: np.ndarray, form: str) -> np.ndarray:
-    return 2.0 * p - 1.0 if form == "learn" else p
+def _to_phi(p: np.ndarray, form: str, floor: float = 0.0) -> np.ndarray:
+    if form == "learn":
+        return 2.0 * p - 1.0
+    return np.maximum(0.0, (p - floor) / (1.0 - floor)) if floor else p
+
+
+def _check_floor(floor: float, form: str) -> float:
+    if isinstance(floor, bool) or not isinstance(floor, (int, float)) or not 0.0 <= floor < 1.0:
+        raise ExtlearnError(f"phi floor must be a number in [0, 1), not {floor!r}")
+    if floor and form != "prob":
+        raise ExtlearnError(f"phi floor {floor} applies to the prob form only, not {form!r}")
+    return float(floor)
 
 
 def _check_form(form: str) -> str:
@@ -49,8 +60,10 @@ def _text_encoder(cfg: dict, run_dir):
 class LearnPotential:
     needs_screens = False
 
-    def __init__(self, model, cfg: dict, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM, run_dir="run"):
+    def __init__(self, model, cfg: dict, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM, run_dir="run",
+                 floor: float = 0.0):
         self.model, self.form, self.n_envs = model, _check_form(form), n_envs
+        self.floor = _check_floor(floor, form)
         _, _, pooled = _text_encoder(cfg, run_dir).encode([instruction])
         self.sentence = torch.from_numpy(pooled)
         self.counts = np.zeros((n_envs, cfg["model_config"].get("n_actions", 18)), dtype=np.float32)
@@ -66,7 +79,7 @@ class LearnPotential:
             self.counts[i, int(a)] += info.get("frames", 1)
         freq = self.counts / np.maximum(self.counts.sum(1, keepdims=True), 1.0)
         p = torch.sigmoid(self.model(torch.from_numpy(freq), self.sentence.expand(self.n_envs, -1))).numpy()
-        self.phi[:] = _to_phi(p, self.form)
+        self.phi[:] = _to_phi(p, self.form, self.floor)
         return self.phi.copy()
 
 
@@ -74,10 +87,11 @@ class ExtLearnPotential:
     needs_screens = True
 
     def __init__(self, model, cfg: dict, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM, run_dir="run",
-                 threads: int = 1):
+                 floor: float = 0.0, full_window: bool = False, threads: int = 1):
         from extlearn.encoders.image import ImageFeatures
 
         self.model, self.form, self.n_envs = model, _check_form(form), n_envs
+        self.floor, self.full_window = _check_floor(floor, form), bool(full_window)
         self.image = ImageFeatures(cfg["train_config"]["image_encoder"], threads)
         if self.image.name != cfg["encoders"]["image"]:
             raise ExtlearnError(f"{run_dir}: trained on image features {cfg['encoders']['image']!r}, but the installed "
@@ -115,7 +129,10 @@ class ExtLearnPotential:
             self.rows[i, -1] = f
             self.count[i] += 1
         changed = sorted(set(owners))
-        self.phi[changed] = _to_phi(self._match(changed), self.form)
+        if self.full_window:  # no phi before the window is full: nothing repeated, nothing the model never saw
+            changed = [i for i in changed if self.count[i] >= self.window]
+        if changed:
+            self.phi[changed] = _to_phi(self._match(changed), self.form, self.floor)
         return self.phi.copy()
 
     def _match(self, envs: list[int]) -> np.ndarray:
@@ -145,18 +162,19 @@ class ZeroPotential:
 
 
 POTENTIALS = {"learn": LearnPotential, "ext-learn": ExtLearnPotential}
-REWARD_KINDS = ("none", *POTENTIALS)
+assert set(POTENTIALS) == set(REWARD_KINDS) - {"none"}
 
 
 def load_potential(kind: str, run_dir: str | Path | None, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM,
-                   which: str = "best"):
+                   which: str = "best", floor: float = 0.0, full_window: bool = False):
     """The potential of reward kind ``kind`` ("none", "learn" or "ext-learn"); the last two
-    read an alignment run of that model."""
+    read an alignment run of that model. ``full_window`` concerns Ext-LEARN's window only
+    (LEARN's potential reads the episode's action counts so far)."""
     from extlearn.align.checkpoint import load_model
 
     if kind not in REWARD_KINDS:
         raise ExtlearnError(f"reward kind {kind!r}: expected one of {', '.join(REWARD_KINDS)}")
-    _check_form(form)
+    _check_floor(floor, _check_form(form))
     if kind == "none":
         return ZeroPotential(n_envs)
     if run_dir is None:
@@ -164,4 +182,6 @@ def load_potential(kind: str, run_dir: str | Path | None, instruction: str, n_en
     model, cfg = load_model(run_dir, which)
     if cfg["model"] != kind:
         raise ExtlearnError(f"{run_dir}: a {cfg['model']!r} alignment run, but --reward {kind} needs a {kind!r} run")
-    return POTENTIALS[kind](model, cfg, instruction, n_envs, form, run_dir=run_dir)
+    if kind == "ext-learn":
+        return ExtLearnPotential(model, cfg, instruction, n_envs, form, run_dir=run_dir, floor=floor, full_window=full_window)
+    return LearnPotential(model, cfg, instruction, n_envs, form, run_dir=run_dir, floor=floor)

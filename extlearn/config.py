@@ -1,0 +1,86 @@
+"""Configured things are dataclasses; their fields' metadata say the rest, once.
+
+A field's ``metadata`` may hold ``help`` (one line), ``choices`` and ``flag`` (False: not a
+command-line option). From that, :func:`add_arguments` writes the argparse options (defaults
+taken from the dataclass, so they are stated in one place) and :func:`check_value` checks a
+value from a TOML file or the Python API against the field's type, with an error that names
+the field as the user wrote it (``--lam`` on the command line, ``lam`` in a spec).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from dataclasses import MISSING, Field, fields
+
+from extlearn.errors import ExtlearnError
+
+_TYPES = {"int": int, "float": float, "str": str, "bool": bool, "str | None": str, "int | None": int}
+_WHAT = {int: "an integer", float: "a number", str: "a string", bool: "a boolean"}
+
+
+def option(default=MISSING, help: str = "", choices=None, flag: bool = True, **kw) -> Field:
+    """A dataclass field with its documentation."""
+    from dataclasses import field
+
+    meta = {"help": help, "choices": tuple(choices) if choices else None, "flag": flag}
+    return field(default=default, metadata=meta, **kw) if default is not MISSING else field(metadata=meta, **kw)
+
+
+def _base(f: Field) -> type:
+    try:
+        return _TYPES[str(f.type)]
+    except KeyError:
+        raise TypeError(f"{f.name}: field type {f.type!r} has no command-line form") from None
+
+
+def add_arguments(parser: argparse.ArgumentParser, cls, skip=(), required=()) -> None:
+    """One option per field of ``cls`` (``--field-name``), except ``skip`` and those with
+    ``flag=False``; ``required`` are required even where the dataclass has a default."""
+    for f in fields(cls):
+        if f.name in skip or not f.metadata.get("flag", True):
+            continue
+        name = "--" + f.name.replace("_", "-")
+        kind = _base(f)
+        has_default = f.default is not MISSING
+        help_text = f.metadata.get("help", "")
+        if kind is bool:
+            parser.add_argument(name, action=argparse.BooleanOptionalAction, default=f.default,
+                                help=f"{help_text} (default: %(default)s)")
+            continue
+        kw = {"type": kind, "help": help_text + (" (default: %(default)s)" if has_default and f.default is not None else "")}
+        if f.metadata.get("choices"):
+            kw["choices"] = f.metadata["choices"]
+        if has_default and f.name not in required:
+            kw["default"] = f.default
+        else:
+            kw["required"] = True
+        parser.add_argument(name, **kw)
+
+
+def from_namespace(cls, ns: argparse.Namespace, **extra):
+    """An instance of ``cls`` from the parsed options (fields without an option from ``extra``)."""
+    values = {f.name: getattr(ns, f.name) for f in fields(cls) if hasattr(ns, f.name)}
+    values.update(extra)
+    return cls(**values)
+
+
+def check_value(cls, name: str, value, where: str):
+    """``value`` as field ``name`` of ``cls`` accepts it, else a one-line error naming ``where``."""
+    f = next((f for f in fields(cls) if f.name == name), None)
+    if f is None:
+        raise ExtlearnError(f"{where}: unknown setting {name!r}")
+    kind = _base(f)
+    optional = "None" in str(f.type)
+    if value is None and optional:
+        return value
+    if kind is float and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    if isinstance(value, bool) != (kind is bool) or not isinstance(value, kind):
+        raise ExtlearnError(f"{where}: {name} must be {_WHAT[kind]}, not {value!r}")
+    if kind is float and not math.isfinite(value):
+        raise ExtlearnError(f"{where}: {name} must be a finite number, not {value!r}")
+    choices = f.metadata.get("choices")
+    if choices and value not in choices:
+        raise ExtlearnError(f"{where}: {name} {value!r}: expected one of {', '.join(map(str, choices))}")
+    return value

@@ -1,0 +1,58 @@
+"""The arguments of one PPO run (light: the command line builds its options from them)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+
+from extlearn.config import option
+from extlearn.kinds import DEFAULT_FORM, FORMS, REWARD_KINDS
+from extlearn.rl.presets import PPO_PRESETS
+
+
+@dataclass
+class TrainArgs:
+    """One PPO run. The command line (``extlearn rl train``) and the grid spec's settings
+    are generated from these fields: their defaults are stated here only."""
+
+    task: int = option(help="task id 1..15")
+    out: str = option(help="run folder (resumed if it holds this run's checkpoint)")
+    reward: str = option("none", "none (ExtOnly), learn (Ext+Lang) or ext-learn", choices=REWARD_KINDS)
+    align_model: str | None = option(None, "alignment run folder (extlearn align train) for learn / ext-learn")
+    instruction: int = option(1, "which of the task's three human instructions (1..3)", choices=(1, 2, 3))
+    steps: int = option(500_000, "agent steps to train")
+    seed: int = option(0, "seed of PPO and the envs")
+    preset: str = option("learn", "PPO preset: learn (LEARN's settings) or default (RL-Zoo's Atari PPO)",
+                         choices=tuple(PPO_PRESETS))
+    lam: float = option(1.0, "language reward weight lambda")
+    form: str = option(DEFAULT_FORM, "potential: prob (phi = p, measured default) or learn (LEARN's 2p - 1)", choices=FORMS)
+    phi_floor: float = option(0.0, "confident potential: phi = max(0, (p - floor) / (1 - floor)), a bonus only once the "
+                                   "model is sure (prob form; 0 = off)")
+    full_window: bool = option(False, "Ext-LEARN: phi = 0 until the window holds 15 real frames (instead of repeating "
+                                      "its oldest frame, which the model never saw in training)")
+    zero_at_termination: bool = option(True, "phi = 0 at a terminal step (potential-based); off: LEARN's (no reset)")
+    normalize_advantage: bool = option(True, "PPO's per-minibatch advantage normalisation")
+    learn_dir: str = option("", "LEARN's data folder (game_state_ckpts/, test_lang_data.pkl)", flag=False)
+    eval_steps: int = option(10_000, "final-policy evaluation length (0: none)")
+    checkpoint_every: int = option(25_000, "steps between checkpoints")
+
+    def identity(self) -> dict:
+        """What makes two runs the same run (where they are written is not part of it)."""
+        d = asdict(self)
+        for where in ("out", "learn_dir", "checkpoint_every"):
+            d.pop(where)
+        for name in _OMITTED_AT_DEFAULT:  # runs from before these settings keep their ids
+            if d[name] == _DEFAULTS[name]:
+                d.pop(name)
+        if self.reward == "none":
+            d.update(align_model=None, instruction=None, lam=None, form=None)
+            for name in ("phi_floor", "full_window", "zero_at_termination"):
+                d.pop(name, None)
+        return d
+
+
+_OMITTED_AT_DEFAULT = ("phi_floor", "full_window", "zero_at_termination", "normalize_advantage")
+_DEFAULTS = {f.name: f.default for f in fields(TrainArgs)}
+# Settings a grid spec gives for all its runs (the rest are the grid's axes or where it writes).
+GRID_SETTINGS = tuple(f.name for f in fields(TrainArgs)
+                      if f.name not in ("task", "out", "reward", "align_model", "instruction", "seed", "learn_dir",
+                                        "checkpoint_every"))
