@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import asdict
 from pathlib import Path
 
@@ -12,21 +11,15 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
 from extlearn.errors import ExtlearnError
+from extlearn.fileio import atomic_path
 from extlearn.models import MODELS
 
 RUN_VERSION = 1
 
 
-def atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def save_weights(model: torch.nn.Module, path: Path) -> None:
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    save_file({k: v.detach().contiguous() for k, v in model.state_dict().items()}, str(tmp))
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        save_file({k: v.detach().contiguous() for k, v in model.state_dict().items()}, str(tmp))
 
 
 def run_config(model_name: str, model_cfg, train_cfg, image_encoder: str, text_encoder: str, data: dict) -> dict:

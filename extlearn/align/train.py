@@ -14,12 +14,13 @@ import torch
 from torch.nn import functional as F
 from tqdm import tqdm
 
-from extlearn.align.checkpoint import atomic_write_text, build_model, read_config, run_config, save_weights
+from extlearn.align.checkpoint import build_model, read_config, run_config, save_weights
 from extlearn.align.features import Inputs, batch_inputs, clip_frames, description_tokens
 from extlearn.align.metrics import judge, judged_draws
 from extlearn.data.pairs import PairSampler
 from extlearn.data.store import load_dataset
 from extlearn.errors import ExtlearnError
+from extlearn.fileio import atomic_path, atomic_write_text
 from extlearn.encoders import DEFAULT_IMAGE_FEATURES
 from extlearn.models import MODELS
 
@@ -185,8 +186,8 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: 
             state["best_select_accuracy"], state["best_epoch"] = sel["accuracy_same_room"], epoch
             save_weights(model, out / "best.safetensors")
         save_weights(model, out / "last.safetensors")
-        torch.save(opt.state_dict(), out / "last_optim.pt.tmp")
-        (out / "last_optim.pt.tmp").replace(out / "last_optim.pt")
+        with atomic_path(out / "last_optim.pt") as tmp:
+            torch.save(opt.state_dict(), tmp)
         state["epoch"] = epoch
         stop = epoch - state["best_epoch"] >= cfg.patience
         state["done"] = stop or epoch == cfg.epochs

@@ -8,6 +8,10 @@ import numpy as np
 
 
 class ImageEncoder(Protocol):
+    """Optional flags: ``pairs = True`` — ``encode`` gets (N, 2, 210, 160, 3), each model frame
+    and the screen 5 frames later (motion, the agent locator's fallback); ``reads_ram = True``
+    — a RAM diagnostic, whose ``encode_ram(now, later)`` the feature cache calls instead."""
+
     name: str  # names the weights; part of the cache key and of checkpoints
     dim: int
 

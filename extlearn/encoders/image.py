@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from extlearn.encoders.base import ImageEncoder
+
 DEFAULT_IMAGE = "efficientnet-lite0"
 FRAME_SHAPE = (210, 160, 3)
 
@@ -145,7 +147,7 @@ IMAGE_ENCODERS = (DEFAULT_IMAGE, "efficientnet-lite0-grid", "efficientnet-lite0-
                   "agent", "agent-crop", "agent-crop-motion", "agent-track", "oracle-track")
 
 
-def make_image_encoder(name: str = DEFAULT_IMAGE, threads: int = 1):
+def make_image_encoder(name: str = DEFAULT_IMAGE, threads: int = 1) -> ImageEncoder:
     from extlearn.encoders.agent import AGENT_ENCODERS
 
     if name in AGENT_ENCODERS:

@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from extlearn.encoders.base import TextEncoder
+
 from extlearn.errors import ExtlearnError
 
 DEFAULT_TEXT = "minilm"
@@ -66,5 +68,5 @@ class HFTextEncoder:
         return tokens, mask, pooled
 
 
-def make_text_encoder(name: str = DEFAULT_TEXT, max_tokens: int = 32) -> HFTextEncoder:
+def make_text_encoder(name: str = DEFAULT_TEXT, max_tokens: int = 32) -> TextEncoder:
     return HFTextEncoder(name, max_tokens)

@@ -59,7 +59,7 @@ def prepare_grid(spec: GridSpec, grid_dir: str | Path) -> list[dict]:
             raise ExtlearnError(f"{grid_dir}: results of another grid ({old.get('spec', {}).get('name')!r}, hash "
                                 f"{old.get('digest')}); this spec's hash is {digest}: use another folder")
     else:
-        from extlearn.align.checkpoint import atomic_write_text
+        from extlearn.fileio import atomic_write_text
 
         grid_dir.mkdir(parents=True, exist_ok=True)
         atomic_write_text(meta, json.dumps({"digest": digest, "spec": spec.as_dict()}, indent=2))

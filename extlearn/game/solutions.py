@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from extlearn.errors import ExtlearnError
+from extlearn.fileio import atomic_write_text
 from extlearn.game.env import make_env
 from extlearn.game.tasks import MAX_EPISODE_STEPS, TASKS, Task
 
@@ -25,12 +24,7 @@ def save_solution(record: dict, directory: Path = SOLUTIONS_DIR) -> Path:
     """Write atomically, so an interrupted solver never leaves a half-written file."""
     path = solution_path(record["task"], directory)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(record, f, indent=None, separators=(",", ":"))
-        f.write("\n")
-    os.chmod(tmp, 0o644)  # mkstemp makes it private; these are shared project files
-    os.replace(tmp, path)
+    atomic_write_text(path, json.dumps(record, indent=None, separators=(",", ":")) + "\n")
     return path
 
 
@@ -80,7 +74,3 @@ def replay_solution(task: Task, record: dict, ckpt_dir: str | Path, keep_frames:
             break
     env.close()
     return Replay(task.id, int(info["task_steps"]), success, frames, rams)
-
-
-def stored_task_ids(directory: Path = SOLUTIONS_DIR) -> list[int]:
-    return [t for t in TASKS if solution_path(t, directory).is_file()]

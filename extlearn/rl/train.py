@@ -27,14 +27,13 @@ from pathlib import Path
 import torch
 
 from extlearn.errors import ExtlearnError
+from extlearn.fileio import atomic_path, atomic_write_text
 from extlearn.rl.args import TrainArgs
 
 RESULT_VERSION = 1
 
 
 def _atomic_json(path: Path, obj) -> None:
-    from extlearn.align.checkpoint import atomic_write_text
-
     atomic_write_text(path, json.dumps(obj, indent=2))
 
 
@@ -143,12 +142,10 @@ def _save_checkpoint(folder: Path, model, episodes: int) -> None:
     from safetensors.torch import save_model
 
     folder.mkdir(parents=True, exist_ok=True)
-    tmp = folder / f"policy.safetensors.tmp{os.getpid()}"
-    save_model(model.policy, str(tmp))  # handles the policy's shared feature-extractor tensors
-    os.replace(tmp, folder / "policy.safetensors")
-    tmp = folder / f"optimizer.pt.tmp{os.getpid()}"
-    torch.save(model.policy.optimizer.state_dict(), tmp)
-    os.replace(tmp, folder / "optimizer.pt")
+    with atomic_path(folder / "policy.safetensors") as tmp:
+        save_model(model.policy, str(tmp))  # handles the policy's shared feature-extractor tensors
+    with atomic_path(folder / "optimizer.pt") as tmp:
+        torch.save(model.policy.optimizer.state_dict(), tmp)
     # Written last: it names the step count the two files above belong to.
     _atomic_json(folder / "state.json", {"steps": int(model.num_timesteps), "n_updates": int(model._n_updates),
                                          "episodes": int(episodes)})
