@@ -11,7 +11,7 @@ import numpy as np
 from extlearn.errors import ExtlearnError
 from extlearn.fileio import atomic_write_text
 from extlearn.game.env import make_env
-from extlearn.game.tasks import MAX_EPISODE_STEPS, TASKS, Task
+from extlearn.game.tasks import MAX_EPISODE_STEPS, Task
 
 SOLUTIONS_DIR = Path(__file__).parent / "solutions"
 
