@@ -78,7 +78,7 @@ def test_errors_come_before_training(tiny_runs, learn_dir, tmp_path):
         (dict(reward="lang"), "expected one of none, learn, ext-learn"),
         (dict(task=16), "unknown task 16"),
         (dict(lam=float("inf")), "lam must be a finite number"),
-        (dict(align_model=None), "needs --align-model"),
+        (dict(align_model=None), "needs an alignment run"),
         (dict(learn_dir=str(tmp_path / "nowhere")), "LEARN's data folder"),
     ]
     for i, (change, message) in enumerate(cases):

@@ -142,7 +142,7 @@ def test_bad_input_is_a_clear_error(tiny_runs, tmp_path):
         ShapingConfig(lam=float("nan"))
     with pytest.raises(ExtlearnError, match="needs a 'learn' run"):
         load_potential("learn", tiny_runs["ext-learn"], TEXT)
-    with pytest.raises(ExtlearnError, match="needs --align-model"):
+    with pytest.raises(ExtlearnError, match="needs an alignment run"):
         load_potential("ext-learn", None, TEXT)
     with pytest.raises(ExtlearnError, match="reward kind 'lang'"):
         load_potential("lang", tiny_runs["ext-learn"], TEXT)

@@ -96,11 +96,11 @@ def training_subset(ds, n: int, seed: int = 0) -> np.ndarray:
 
 def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: dict | None = None, log=print) -> dict:
     if cfg.model not in MODELS:
-        raise ExtlearnError(f"--model {cfg.model!r}: expected one of {', '.join(MODELS)}")
+        raise ExtlearnError(f"model {cfg.model!r}: expected one of {', '.join(MODELS)}")
     if cfg.loss not in LOSSES:
-        raise ExtlearnError(f"--loss {cfg.loss!r}: expected one of {', '.join(LOSSES)}")
+        raise ExtlearnError(f"loss {cfg.loss!r}: expected one of {', '.join(LOSSES)}")
     if cfg.loss != "bce" and cfg.model != "ext-learn":
-        raise ExtlearnError(f"--loss {cfg.loss}: the contrastive term needs separate clip and text encodings (ext-learn only)")
+        raise ExtlearnError(f"loss {cfg.loss}: the contrastive term needs separate clip and text encodings (ext-learn only)")
     torch.manual_seed(cfg.seed)
     ds = load_dataset(data)
     out = Path(out)
@@ -109,7 +109,7 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: 
     try:
         model_cfg = cfg_cls(**(model_overrides or {}))
     except TypeError as e:
-        raise ExtlearnError(f"--set: not a field of the {cfg.model} model config ({e})") from None
+        raise ExtlearnError(f"model setting: not a field of the {cfg.model} model config ({e})") from None
     if cfg.model == "ext-learn":
         model_cfg.frame_dim, model_cfg.token_dim, model_cfg.max_tokens = inp.frames.shape[2], inp.tokens.shape[2], inp.tokens.shape[1]
     else:
@@ -128,7 +128,7 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: 
         same_data = (old["data"].get("created") == data_ref["created"]
                      and Path(old["data"].get("path", "")).resolve() == Path(data_ref["path"]))
         if old["train_config"] != config["train_config"] or old["model_config"] != config["model_config"] or not same_data:
-            raise ExtlearnError(f"--out {out}: holds a different run (other settings or data); choose another folder")
+            raise ExtlearnError(f"{out}: holds a different run (other settings or data); choose another folder")
         state = json.loads(state_path.read_text())
         from safetensors.torch import load_file
 
@@ -145,7 +145,7 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: 
 
     writer = SummaryWriter(str(out / "tb"))
     if cfg.train_clips is not None and cfg.train_clips < 2:
-        raise ExtlearnError(f"--train-clips {cfg.train_clips}: expected at least 2 clips")
+        raise ExtlearnError(f"train_clips {cfg.train_clips}: expected at least 2 clips")
     only = None if cfg.train_clips is None else training_subset(ds, cfg.train_clips, cfg.seed)
     train_sampler = PairSampler(ds, "train", cfg.scheme, only)
     if only is not None:

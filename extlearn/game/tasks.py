@@ -132,5 +132,5 @@ def task_instruction(path: str | Path, task: Task, k: int) -> str:
     """Instruction ``k`` (1..3) of ``task`` from LEARN's ``test_lang_data.pkl``."""
     texts = load_instructions(path)[task.id]
     if not 1 <= int(k) <= len(texts):
-        raise ExtlearnError(f"--instruction {k}: task {task.id} has instructions 1..{len(texts)}")
+        raise ExtlearnError(f"instruction {k}: task {task.id} has instructions 1..{len(texts)}")
     return texts[int(k) - 1]

@@ -60,15 +60,15 @@ class Prepared:
 
         self.task = get_task(args.task)
         if args.reward not in REWARD_KINDS:
-            raise ExtlearnError(f"--reward {args.reward!r}: expected one of {', '.join(REWARD_KINDS)}")
+            raise ExtlearnError(f"reward {args.reward!r}: expected one of {', '.join(REWARD_KINDS)}")
         for name in ("steps", "eval_steps", "checkpoint_every"):
             if int(getattr(args, name)) < (1 if name != "eval_steps" else 0):
-                raise ExtlearnError(f"--{name.replace('_', '-')} must be a positive integer, not {getattr(args, name)!r}")
+                raise ExtlearnError(f"{name} must be a positive integer, not {getattr(args, name)!r}")
         self.ppo = get_ppo_preset(args.preset)
         self.shaping = ShapingConfig(lam=args.lam, gamma=self.ppo.gamma, zero_at_termination=args.zero_at_termination)
         learn_dir = Path(args.learn_dir) if args.learn_dir else None
         if learn_dir is None or not learn_dir.is_dir():
-            raise ExtlearnError(f"--learn-dir {args.learn_dir or '(not given)'}: expected LEARN's data folder "
+            raise ExtlearnError(f"learn_dir {args.learn_dir or '(not given)'}: expected LEARN's data folder "
                                 "(game_state_ckpts/ and test_lang_data.pkl)")
         self.ckpt_dir = learn_dir / "game_state_ckpts"
         from extlearn.game.tasks import start_ram
@@ -194,7 +194,7 @@ def train(args: TrainArgs, progress: bool = True) -> dict:
         except ValueError:
             raise ExtlearnError(f"{out}/config.json: not valid JSON") from None
         if old.get("identity") != identity:
-            raise ExtlearnError(f"{out}: holds a different run ({old.get('identity')}); choose another --out")
+            raise ExtlearnError(f"{out}: holds a different run ({old.get('identity')}); choose another folder")
         if (out / "result.json").is_file():
             return json.loads((out / "result.json").read_text())
     prepared = Prepared(args)  # all checks before any training

@@ -178,7 +178,7 @@ def load_potential(kind: str, run_dir: str | Path | None, instruction: str, n_en
     if kind == "none":
         return ZeroPotential(n_envs)
     if run_dir is None:
-        raise ExtlearnError(f"--reward {kind} needs --align-model (a run folder from `extlearn align train`)")
+        raise ExtlearnError(f"reward {kind} needs an alignment run (align_model: a run folder from `extlearn align train`)")
     model, cfg = load_model(run_dir, which)
     if cfg["model"] != kind:
         raise ExtlearnError(f"{run_dir}: a {cfg['model']!r} alignment run, but --reward {kind} needs a {kind!r} run")
