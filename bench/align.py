@@ -38,7 +38,7 @@ def main():
     args = ap.parse_args()
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory() as tmp:
-        build(args.demo, f"{tmp}/ds", BuildConfig(explore=args.clips, demo_frames=2000), log=lambda m: None)
+        build(args.demo, f"{tmp}/ds", BuildConfig(explore=args.clips, explore_train=0, demo_frames=2000), log=lambda m: None)
         ds = load_dataset(f"{tmp}/ds")
         n_frames = len(ds) * len(FRAME_INDICES)
         enc = make_image_encoder()  # exports the ONNX model once, outside the timings

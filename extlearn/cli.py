@@ -400,6 +400,7 @@ def cmd_demo(args) -> int:
 # ---------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
     from extlearn import __version__
+    from extlearn.data.build import BuildConfig
 
     p = argparse.ArgumentParser(prog="extlearn", description="Language-shaped rewards for RL on Montezuma's Revenge.")
     p.add_argument("--version", action="version", version=f"extlearn {__version__}")
@@ -452,9 +453,10 @@ def build_parser() -> argparse.ArgumentParser:
     q = dsub.add_parser("build", help="regenerate the human demo, explore, narrate, write a data-set folder")
     q.add_argument("--demo", required=True, help="MontezumaRevenge.demo (openai/atari-reset)")
     q.add_argument("--out", required=True, help="data-set folder to create")
-    q.add_argument("--explore", type=int, default=3000, help="exploration clips (default 3000; 0 for the human part only)")
-    q.add_argument("--explore-train", type=int, default=0,
-                   help="more exploration clips, started in the training rooms only (default 0; 30000 for the large build)")
+    q.add_argument("--explore", type=int, default=BuildConfig.explore,
+                   help="exploration clips over every room (default %(default)s; 0 for the human part only)")
+    q.add_argument("--explore-train", type=int, default=BuildConfig.explore_train,
+                   help="more exploration clips, wholly in the training rooms (default %(default)s; 0 for the small build)")
     q.add_argument("--human-descriptions", type=int, help="descriptions per human clip (default 8)")
     q.add_argument("--explore-descriptions", type=int, help="descriptions per exploration clip (default 2)")
     q.add_argument("--demo-frames", type=int, help="use only the demo's first N frames (quick builds)")

@@ -55,7 +55,7 @@ def run_demo(demo_path: str | Path, learn_dir: str | Path, out: str | Path, cfg:
     data = out / "data"
     _stage(log, 1, f"data set -> {data}")
     if not (data / "dataset.json").is_file():
-        build(demo_path, data, BuildConfig(explore=cfg.explore), log=log)
+        build(demo_path, data, BuildConfig(explore=cfg.explore, explore_train=0), log=log)
     runs = {}
     for kind, epochs in (("ext-learn", cfg.epochs), ("learn", 3 * cfg.epochs)):
         runs[kind] = out / "align" / kind

@@ -29,7 +29,7 @@ torch.set_num_threads(1)
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     root = tmp_path_factory.mktemp("align")
-    build(DEMO, root / "ds", BuildConfig(explore=30, demo_frames=11_500, stride=150))  # train, select and test rooms
+    build(DEMO, root / "ds", BuildConfig(explore=30, explore_train=0, demo_frames=11_500, stride=150))  # train, select and test rooms
     ds = load_dataset(root / "ds")
     inp = Inputs.load(ds, "efficientnet-lite0", "minilm")
     return root, ds, inp
@@ -211,7 +211,7 @@ def test_wrong_encoder_and_missing_features(tiny, tmp_path):
     train(ds.path, tmp_path / "run", quick_cfg(epochs=1), TINY, log=lambda m: None)
     with pytest.raises(ExtlearnError, match="trained on image encoder"):
         load_model(tmp_path / "run", image_encoder="image-resnet18-abc")
-    build(DEMO, tmp_path / "bare", BuildConfig(explore=0, demo_frames=400))
+    build(DEMO, tmp_path / "bare", BuildConfig(explore=0, explore_train=0, demo_frames=400))
     with pytest.raises(ExtlearnError, match="no text features.*extlearn align features"):
         Inputs.load(load_dataset(tmp_path / "bare"), "efficientnet-lite0", "minilm", build=False)
 

@@ -98,7 +98,7 @@ DEMO = SHARED / "atari-demo" / "MontezumaRevenge.demo"
 
 def test_data_build_stats_sheet(tmp_path, capsys):
     out = tmp_path / "ds"
-    assert main(["data", "build", "--demo", str(DEMO), "--out", str(out), "--explore", "20", "--demo-frames", "800"]) == 0
+    assert main(["data", "build", "--demo", str(DEMO), "--out", str(out), "--explore", "20", "--explore-train", "0", "--demo-frames", "800"]) == 0
     capsys.readouterr()
     assert main(["data", "stats", str(out), "--json"]) == 0
     stats = json.loads(capsys.readouterr().out)

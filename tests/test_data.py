@@ -32,7 +32,7 @@ def demo_slice():
     return demo, replay_demo(demo)
 
 
-SMALL = BuildConfig(explore=40, demo_frames=11_500, stride=150)  # reaches room 12, the first select room
+SMALL = BuildConfig(explore=40, explore_train=0, demo_frames=11_500, stride=150)  # reaches room 12, the first select room
 
 
 @pytest.fixture(scope="module")
@@ -193,7 +193,7 @@ def test_labels_cannot_be_read_from_the_text_or_the_clip_alone(small_ds, scheme)
 def test_full_human_part(tmp_path):
     """The whole demo: 1,059 clips, of which those that cross the split are dropped; still at
     least the paper's 6,870 human descriptions, every room."""
-    build(DEMO, tmp_path / "full", BuildConfig(explore=300))
+    build(DEMO, tmp_path / "full", BuildConfig(explore=300, explore_train=0))
     card = load_dataset(tmp_path / "full").card
     c = card["counts"]
     assert c["human_clips"] + card["split"]["dropped_crossing"]["human"] == 1059
@@ -262,7 +262,7 @@ def test_interrupted_build_leaves_nothing_that_loads(tmp_path, monkeypatch):
 
     monkeypatch.setattr(narrator, "events", ctrl_c_midway)
     with pytest.raises(KeyboardInterrupt):
-        build(DEMO, tmp_path / "ds", BuildConfig(explore=0, demo_frames=3000))
+        build(DEMO, tmp_path / "ds", BuildConfig(explore=0, explore_train=0, demo_frames=3000))
     assert os.listdir(tmp_path) == []
     with pytest.raises(ExtlearnError, match="not a data-set folder"):
         load_dataset(tmp_path / "ds")
@@ -270,7 +270,7 @@ def test_interrupted_build_leaves_nothing_that_loads(tmp_path, monkeypatch):
 
 def test_existing_output_is_not_overwritten(small_ds):
     with pytest.raises(ExtlearnError, match="already exists"):
-        build(DEMO, small_ds.path, BuildConfig(explore=0, demo_frames=300))
+        build(DEMO, small_ds.path, BuildConfig(explore=0, explore_train=0, demo_frames=300))
 
 
 def test_version_1_data_sets_are_refused_with_the_command_that_rebuilds(small_ds, tmp_path):

@@ -26,7 +26,9 @@ class BuildConfig:
     explore: int = 3000  # exploration clips, spread over every room the demo visits
     # More exploration clips started in the training rooms only (the held-out clips stay
     # those of the build without them: they come after, from their own random stream).
-    explore_train: int = 0
+    # 30,000 (ten times the default build's training clips) was chosen on the select rooms:
+    # same-room accuracy 0.694 against 0.648 with none (README, "Data scale").
+    explore_train: int = 30_000
     human_descriptions: int = 8  # per human clip: 6,880 on the full demo (860 clips after the split), the paper had 6,870
     explore_descriptions: int = 2  # per exploration clip
     seed: int = 0

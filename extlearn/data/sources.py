@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from extlearn.data.clip import CLIP_FRAMES
+from extlearn.errors import ExtlearnError
 from extlearn.game import ram as R
 from extlearn.game.emulator import N_ACTIONS, make_ale, write_ram
 
@@ -83,7 +84,7 @@ def exploration_clips(
     visited = np.unique(demo_rams[:-1, R.ROOM])
     rooms = visited if rooms is None else np.array(sorted(set(int(r) for r in rooms) & set(visited.tolist())))
     if len(rooms) == 0:
-        raise ValueError("exploration: none of the requested rooms is visited by the demo")
+        raise ExtlearnError("exploration: none of the requested rooms is visited by the demo (a longer --demo-frames, or --explore-train 0)")
     per_rollout = (rollout_frames - CLIP_FRAMES) // STRIDE + 1
     ale = make_ale()
     source, traj, starts, actions, rams = [], [], [], [], []
