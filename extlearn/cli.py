@@ -266,13 +266,12 @@ def cmd_align_features(args) -> int:
 
 
 def cmd_align_train(args) -> int:
-    from extlearn.align.train import TrainConfig, train
+    from extlearn.align.config import TrainConfig
+    from extlearn.align.train import train
+    from extlearn.config import from_namespace
 
     _threads()
-    cfg = TrainConfig(model=args.model, epochs=args.epochs, pairs_per_epoch=args.pairs_per_epoch, batch=args.batch,
-                      lr=args.lr, patience=args.patience, scheme=args.scheme, shuffle_frames=args.shuffle_frames,
-                      seed=args.seed, image_encoder=args.image_encoder, text_encoder=args.text_encoder,
-                      train_clips=args.train_clips, loss=args.loss)
+    cfg = from_namespace(TrainConfig, args)
     overrides = {}
     for item in args.set or []:
         key, _, value = item.partition("=")
@@ -400,6 +399,8 @@ def cmd_demo(args) -> int:
 # ---------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
     from extlearn import __version__
+    from extlearn.align.config import TrainConfig as AlignTrainConfig
+    from extlearn.config import add_arguments
     from extlearn.data.build import BuildConfig
 
     p = argparse.ArgumentParser(prog="extlearn", description="Language-shaped rewards for RL on Montezuma's Revenge.")
@@ -486,23 +487,9 @@ def build_parser() -> argparse.ArgumentParser:
     q.set_defaults(func=cmd_align_features)
     q = asub.add_parser("train", help="train Ext-LEARN or LEARN on a data set")
     q.add_argument("--data", required=True)
-    q.add_argument("--model", default="ext-learn", help="ext-learn or learn")
     q.add_argument("--out", required=True, help="run folder (resumed if it holds this run)")
-    q.add_argument("--epochs", type=int, default=30)
-    q.add_argument("--pairs-per-epoch", type=int, default=40_000)
-    q.add_argument("--batch", type=int, default=256)
-    q.add_argument("--lr", type=float, default=1e-3)
-    q.add_argument("--patience", type=int, default=4)
-    q.add_argument("--scheme", default="trajectory", choices=["same-room", "trajectory", "learn"],
-                   help="training negatives: trajectory (the paper's, default), same-room or learn")
-    q.add_argument("--shuffle-frames", action="store_true", help="ablation: frames in random order")
-    q.add_argument("--train-clips", type=int, help="train on about N training clips (learning curves; default: all)")
-    q.add_argument("--loss", default="bce", choices=["bce", "bce+nce"],
-                   help="bce (the paper's, default) or bce+nce (beside it, in-batch InfoNCE with hard negatives)")
+    add_arguments(q, AlignTrainConfig)  # every field of TrainConfig, its default and help from there
     q.add_argument("--set", nargs="*", metavar="KEY=VALUE", help="model config fields, e.g. width=256 temporal=false")
-    q.add_argument("--image-encoder", default=DEFAULT_IMAGE_FEATURES)
-    q.add_argument("--text-encoder", default="minilm")
-    q.add_argument("--seed", type=int, default=0)
     q.set_defaults(func=cmd_align_train)
     q = asub.add_parser("eval", help="test- and select-room pair accuracy/AUROC, text-prior control, task retrieval and phi rise")
     q.add_argument("run")
@@ -519,7 +506,6 @@ def build_parser() -> argparse.ArgumentParser:
     rl = sub.add_parser("rl", help="PPO on a task with language shaping")
     rsub = rl.add_subparsers(dest="command", required=True)
     q = rsub.add_parser("train", help="train (or resume) one PPO run; writes episodes.jsonl, tb/, checkpoint/, result.json")
-    from extlearn.config import add_arguments
     from extlearn.rl.args import TrainArgs
 
     add_arguments(q, TrainArgs)  # every field of TrainArgs, its default and help from there

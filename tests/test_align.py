@@ -36,7 +36,9 @@ def tiny(tmp_path_factory):
 
 
 def quick_cfg(**kw):
-    base = dict(epochs=2, pairs_per_epoch=512, eval_pairs=256, batch=64, lr=1e-3, patience=5, image_encoder="efficientnet-lite0")
+    # BCE alone: these tests are about the labels and the machinery (the contrastive term has its own test)
+    base = dict(epochs=2, pairs_per_epoch=512, eval_pairs=256, batch=64, lr=1e-3, patience=5, image_encoder="efficientnet-lite0",
+                loss="bce")
     base.update(kw)
     return TrainConfig(**base)
 
@@ -277,3 +279,12 @@ def test_contrastive_loss_learns_and_is_refused_for_learn(tiny, tmp_path):
     assert state["epoch"] == 1 and np.isfinite(state["history"][0]["train_loss"])
     with pytest.raises(ExtlearnError, match="ext-learn only"):
         train(ds.path, tmp_path / "learn-nce", quick_cfg(model="learn", loss="bce+nce"), {"width": 32}, log=lambda m: None)
+
+
+def test_default_loss_is_the_models_and_is_recorded(tiny, tmp_path):
+    from extlearn.align.config import TrainConfig as Config
+
+    assert Config().resolved().loss == "bce+nce" and Config(model="learn").resolved().loss == "bce"
+    _, ds, _ = tiny
+    train(ds.path, tmp_path / "learn", quick_cfg(model="learn", loss=None, epochs=1), {"width": 32}, log=lambda m: None)
+    assert json.loads((tmp_path / "learn" / "config.json").read_text())["train_config"]["loss"] == "bce"

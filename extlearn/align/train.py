@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -15,44 +14,17 @@ from torch.nn import functional as F
 from tqdm import tqdm
 
 from extlearn.align.checkpoint import build_model, read_config, run_config, save_weights
+from extlearn.align.config import LOSSES, MODEL_NAMES, SCHEMES, TrainConfig
 from extlearn.align.features import Inputs, batch_inputs, clip_frames, description_tokens
 from extlearn.align.metrics import judge, judged_draws
+from extlearn.data.pairs import SCHEMES as PAIR_SCHEMES
 from extlearn.data.pairs import PairSampler
 from extlearn.data.store import load_dataset
 from extlearn.errors import ExtlearnError
 from extlearn.fileio import atomic_path, atomic_write_text
-from extlearn.encoders import DEFAULT_IMAGE_FEATURES
 from extlearn.models import MODELS
 
-
-@dataclass
-class TrainConfig:
-    model: str = "ext-learn"
-    epochs: int = 30
-    pairs_per_epoch: int = 40_000
-    eval_pairs: int = 40_000  # per judged draw (select rooms during training)
-    batch: int = 256
-    lr: float = 1e-3
-    weight_decay: float = 0.01
-    patience: int = 4  # epochs without a better select-room accuracy before stopping
-    # Training negatives (extlearn.data.pairs.SCHEMES). Chosen on the select rooms: the
-    # paper's any-section negatives gave the default Ext-LEARN 0.623 select accuracy vs
-    # 0.603 with same-room negatives (README, "Alignment results").
-    scheme: str = "trajectory"
-    shuffle_frames: bool = False
-    # Train on about this many training clips (all human ones, then whole exploration rollouts
-    # in a seeded order): the points of a learning curve. None: every training clip.
-    train_clips: int | None = None
-    # "bce" (the paper's) or "bce+nce": beside it, an in-batch contrastive loss (InfoNCE) over
-    # descriptions with hard negatives (see contrastive_loss); Ext-LEARN only.
-    loss: str = "bce"
-    nce_pairs: int = 64  # descriptions per contrastive term (each against about 2x as many clips)
-    seed: int = 0
-    image_encoder: str = DEFAULT_IMAGE_FEATURES
-    text_encoder: str = "minilm"
-
-
-LOSSES = ("bce", "bce+nce")
+assert set(MODELS) == set(MODEL_NAMES) and set(SCHEMES) == set(PAIR_SCHEMES)
 
 
 def contrastive_loss(model, inp: Inputs, pairs, idx: np.ndarray, desc_clip: np.ndarray, rng: np.random.Generator,
@@ -97,6 +69,7 @@ def training_subset(ds, n: int, seed: int = 0) -> np.ndarray:
 def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: dict | None = None, log=print) -> dict:
     if cfg.model not in MODELS:
         raise ExtlearnError(f"model {cfg.model!r}: expected one of {', '.join(MODELS)}")
+    cfg = cfg.resolved()
     if cfg.loss not in LOSSES:
         raise ExtlearnError(f"loss {cfg.loss!r}: expected one of {', '.join(LOSSES)}")
     if cfg.loss != "bce" and cfg.model != "ext-learn":

@@ -1,0 +1,47 @@
+"""The settings of one alignment training (light: `extlearn align train`'s options are
+generated from these fields, defaults stated here only)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from extlearn.config import option
+from extlearn.encoders import DEFAULT_IMAGE_FEATURES
+
+MODEL_NAMES = ("ext-learn", "learn")
+SCHEMES = ("same-room", "trajectory", "learn")  # extlearn.data.pairs.SCHEMES
+LOSSES = ("bce", "bce+nce")
+# Chosen on the select rooms (README, "Data scale, inputs, objective"): Ext-LEARN with the
+# contrastive term beside BCE reached 0.78 select-room accuracy against 0.69 with BCE alone.
+# LEARN's model scores a pair from one vector per side through one MLP: BCE only.
+DEFAULT_LOSS = {"ext-learn": "bce+nce", "learn": "bce"}
+
+
+@dataclass
+class TrainConfig:
+    model: str = option("ext-learn", "ext-learn or learn", choices=MODEL_NAMES)
+    epochs: int = option(30, "most epochs")
+    pairs_per_epoch: int = option(40_000, "training pairs drawn afresh each epoch")
+    eval_pairs: int = option(40_000, "pairs per judged select-room draw")
+    batch: int = option(256, "pairs per batch")
+    lr: float = option(1e-3, "AdamW learning rate")
+    weight_decay: float = option(0.01, "AdamW weight decay")
+    patience: int = option(4, "epochs without a better select-room accuracy before stopping")
+    # Chosen on the select rooms: the paper's any-section negatives gave the full-screen
+    # Ext-LEARN 0.623 select accuracy vs 0.603 with same-room negatives (README).
+    scheme: str = option("trajectory", "training negatives: trajectory (the paper's), same-room or learn", choices=SCHEMES)
+    shuffle_frames: bool = option(False, "ablation: frames in random order (training and evaluation)")
+    train_clips: int | None = option(None, "train on about N training clips (every human one, then whole exploration "
+                                           "rollouts in a seeded order): learning curves; default all")
+    loss: str | None = option(None, "bce (the paper's) or bce+nce (beside it, in-batch InfoNCE with hard negatives); "
+                                    "default: the model's (ext-learn bce+nce, learn bce)", choices=LOSSES)
+    nce_pairs: int = option(64, "descriptions per contrastive term (each against about twice as many clips)")
+    seed: int = option(0, "seed of the model and the pair draws")
+    image_encoder: str = option(DEFAULT_IMAGE_FEATURES, "frame features: one encoder or several joined by commas")
+    text_encoder: str = option("minilm", "text encoder: minilm or a Hugging Face BERT-family model")
+
+    def resolved(self) -> "TrainConfig":
+        """With the model's own defaults filled in (what a run records)."""
+        from dataclasses import replace
+
+        return replace(self, loss=self.loss or DEFAULT_LOSS.get(self.model, "bce"))
