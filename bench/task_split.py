@@ -6,7 +6,7 @@ budget but in at most a quarter of its episodes: neither hopeless for an agent t
 nor trivial. The in-range tasks, ordered by random-play successes, are dealt out in turn —
 report, report, tune — so both sets span easy and hard; the rest are left out.
 
-    python bench/task_split.py --learn-dir ../shared/data/learn [--steps 20000] [--preset default]
+    python bench/task_split.py --learn-dir ../shared/data/learn [--steps 20000] [--preset default] [--tasks ...]
 """
 
 from __future__ import annotations
@@ -55,9 +55,10 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=20_000, help="agent steps of random play per task")
     ap.add_argument("--preset", default="default", help="env/PPO preset the grid will use")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--tasks", type=int, nargs="+", default=sorted(TASKS), help="measure only these (the split needs all)")
     args = ap.parse_args()
     rows = []
-    for t in sorted(TASKS):
+    for t in args.tasks:
         rows.append(random_play(t, args.learn_dir / "game_state_ckpts", args.steps, args.seed, args.preset))
         r = rows[-1]
         print(f"task {t:>2}: {r['successes']:>5} successes in {r['episodes']:>5} episodes", flush=True)
