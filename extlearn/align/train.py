@@ -53,16 +53,16 @@ def training_subset(ds, n: int, seed: int = 0) -> np.ndarray:
     source, trajectory = ds.clips["source"], ds.clips["trajectory"]
     human = train[source[train] == "human"]
     explore = train[source[train] != "human"]
-    traj = trajectory[explore]
-    names = np.unique(traj)
-    np.random.default_rng(seed).shuffle(names)
+    names, which = np.unique(trajectory[explore], return_inverse=True)
+    rollouts = np.split(explore[np.argsort(which, kind="stable")], np.cumsum(np.bincount(which))[:-1])
+    order = np.arange(len(names))
+    np.random.default_rng(seed).shuffle(order)
     keep, count = [human], len(human)
-    for name in names:
+    for k in order:  # one pass over the rollouts, not one scan of every clip per rollout
         if count >= n:
             break
-        rows = explore[traj == name]
-        keep.append(rows)
-        count += len(rows)
+        keep.append(rollouts[k])
+        count += len(rollouts[k])
     return np.sort(np.concatenate(keep))
 
 
