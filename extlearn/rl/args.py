@@ -21,7 +21,7 @@ class TrainArgs:
     instruction: int = option(1, "which of the task's three human instructions (1..3)", choices=(1, 2, 3))
     steps: int = option(500_000, "agent steps to train")
     seed: int = option(0, "seed of PPO and the envs")
-    preset: str = option("learn", "PPO preset: learn (LEARN's settings) or default (RL-Zoo's Atari PPO)",
+    preset: str = option("learn", "PPO preset: learn (LEARN's settings), default (RL-Zoo's Atari PPO) or fast (default, 2 epochs)",
                          choices=tuple(PPO_PRESETS))
     lam: float = option(1.0, "language reward weight lambda")
     form: str = option(DEFAULT_FORM, "potential: prob (phi = p, measured default) or learn (LEARN's 2p - 1)", choices=FORMS)
