@@ -1,7 +1,45 @@
-"""Names shared by the layers (light: the command line imports this without torch)."""
+"""Reward kinds and potential forms: the names every layer shares (light: the command line
+imports this without torch).
 
-# Reward kinds: no language (ExtOnly), LEARN's model (Ext+Lang), Ext-LEARN.
-REWARD_KINDS = ("none", "learn", "ext-learn")
+A reward kind is one entry of ``KINDS``: what it needs (an alignment run of which model, an
+instruction) and how it is shown. Its potential is the class of the same name in
+``extlearn.shaping.potentials.POTENTIALS``. Adding a kind is one line here and one class there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class RewardKind:
+    name: str
+    label: str  # in tables and legends
+    color: str  # matplotlib colour in the plots
+    shapes: bool = True  # adds a shaping term at all (lambda, form, floor matter)
+    model: str | None = None  # the alignment model (extlearn.models.MODELS) whose run it reads
+    language: bool = False  # reads an instruction
+
+
+KINDS = {k.name: k for k in (
+    RewardKind("none", "ExtOnly (no language)", "tab:gray", shapes=False),
+    # Control: a potential of the same range that knows nothing (i.i.d. uniform each step).
+    RewardKind("random", "random phi (control)", "tab:olive"),
+    RewardKind("learn", "Ext+Lang (LEARN)", "tab:blue", model="learn", language=True),
+    RewardKind("ext-learn", "Ext-LEARN", "tab:red", model="ext-learn", language=True),
+)}
+REWARD_KINDS = tuple(KINDS)
+
+
+def reward_kind(name: str) -> RewardKind:
+    from extlearn.errors import ExtlearnError
+
+    try:
+        return KINDS[name]
+    except (KeyError, TypeError):
+        raise ExtlearnError(f"reward kind {name!r}: expected one of {', '.join(REWARD_KINDS)}") from None
+
+
 # Potential forms: phi = P(match), or LEARN's p_related - p_unrelated = 2P - 1.
 FORMS = ("learn", "prob")
 DEFAULT_FORM = "prob"  # measured: bench/potential_form.py (LEARN's form pays for losing a life)

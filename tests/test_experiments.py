@@ -121,7 +121,7 @@ def test_spec_values_are_checked_against_the_run_fields(tmp_path, tiny_runs, lea
         (dict(tasks="[4, 4]"), "tasks holds a value twice"),
         (dict(lam='"lots"'), "lam must be a number, not 'lots'"),
         (dict(lam="nan"), "lam must be a finite number"),
-        (dict(preset='"fast"'), "preset 'fast': expected one of learn, default"),
+        (dict(preset='"quick"'), "preset 'quick': expected one of learn, default, fast"),
         (dict(full_window="1"), "full_window must be a boolean, not 1"),
         (dict(seeds="[-1]"), "seeds must be non-negative integers"),
         (dict(out='"elsewhere"'), "unknown key"),
@@ -153,3 +153,19 @@ def test_spec_settings_reach_every_run_and_old_grids_keep_their_hash(tmp_path, t
     none_ids = [run_id(r) for r in runs if r.reward == "none"]  # shaping settings do not make another ExtOnly run ...
     assert none_ids != [run_id(r) for r in plain.runs() if r.reward == "none"]  # ... but PPO's own settings do
     assert asdict(runs[0])["learn_dir"] == str(Path(learn_dir).resolve())
+
+
+def test_control_kind_needs_no_model_and_runs_once_per_seed(tmp_path, tiny_runs, learn_dir):
+    """A kind without a model or language (the random-phi control) needs no align_models entry,
+    runs once per task and seed whatever the instructions, and keeps its shaping settings."""
+    from extlearn.experiments.spec import run_id
+
+    spec = load_spec(_spec(tmp_path, tiny_runs, learn_dir, rewards='["none", "random", "learn"]', instructions="[1, 2]",
+                           lam="0.5"))
+    runs = spec.runs()
+    random = [r for r in runs if r.reward == "random"]
+    assert len(runs) == 2 * 2 * (1 + 1 + 2) and len(random) == 4
+    ident = random[0].identity()
+    assert ident["align_model"] is None and ident["instruction"] is None and ident["lam"] == 0.5
+    assert run_id(random[0]).startswith("t04-random-s0-")
+    assert len({run_id(r) for r in runs}) == len(runs)

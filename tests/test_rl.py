@@ -75,7 +75,7 @@ def test_errors_come_before_training(tiny_runs, learn_dir, tmp_path):
     base = dict(task=4, reward="ext-learn", align_model=str(tiny_runs["ext-learn"]), steps=64, learn_dir=str(learn_dir))
     cases = [
         (dict(instruction=4), "task 4 has instructions 1..3"),
-        (dict(reward="lang"), "expected one of none, learn, ext-learn"),
+        (dict(reward="lang"), "expected one of none, random, learn, ext-learn"),
         (dict(task=16), "unknown task 16"),
         (dict(lam=float("inf")), "lam must be a finite number"),
         (dict(align_model=None), "needs an alignment run"),

@@ -60,13 +60,13 @@ def test_sb3_checker_on_learn_shaping(tiny_runs, ckpt_dir):
     check_env(LanguageShaping(make_env(6, ckpt_dir, "learn"), pot), warn=False)
 
 
-@pytest.mark.parametrize("kind", ["ext-learn", "learn"])
+@pytest.mark.parametrize("kind", ["ext-learn", "learn", "random"])
 @pytest.mark.parametrize("zero_at_end", [True, False])
 def test_shaping_telescopes(tiny_runs, ckpt_dir, kind, zero_at_end):
     """sum_t gamma^(t-1) F_t = lam * (gamma^T phi_T - phi_0), phi_0 = 0, and each step's
     reward is the env reward plus F_t."""
     lam, gamma = 0.7, 0.95
-    pot = load_potential(kind, tiny_runs[kind], TEXT)
+    pot = load_potential(kind, tiny_runs.get(kind), TEXT)
     env = LanguageShaping(make_env(4, ckpt_dir, DET), pot, ShapingConfig(lam, gamma, zero_at_end))
     env.reset(seed=0)
     rng = np.random.default_rng(0)
@@ -186,3 +186,18 @@ def test_confident_floor_and_full_window(tiny_runs, ckpt_dir):
         load_potential("ext-learn", tiny_runs["ext-learn"], TEXT, form="learn", floor=0.5)
     with pytest.raises(ExtlearnError, match=r"in \[0, 1\)"):
         load_potential("learn", tiny_runs["learn"], TEXT, floor=1.0)
+
+
+def test_random_control_potential():
+    """The control kind: uniform phi of the model's range, the same stream for the same seed,
+    through the same form and floor; it needs no alignment run."""
+    a = load_potential("random", None, "", n_envs=4, seed=3)
+    b = load_potential("random", None, "", n_envs=4, seed=3)
+    xs = np.array([a.step([0] * 4, [{}] * 4) for _ in range(500)])
+    np.testing.assert_array_equal(xs, [b.step([0] * 4, [{}] * 4) for _ in range(500)])
+    assert xs.shape == (500, 4) and 0 <= xs.min() < 0.01 and 0.99 < xs.max() <= 1 and abs(xs.mean() - 0.5) < 0.02
+    assert not np.array_equal(xs[0], load_potential("random", None, "", n_envs=4, seed=4).step([0] * 4, [{}] * 4))
+    learn = load_potential("random", None, "", n_envs=4, form="learn", seed=3).step([0] * 4, [{}] * 4)
+    np.testing.assert_allclose(learn, 2 * xs[0] - 1, atol=1e-6)
+    floored = load_potential("random", None, "", n_envs=4, floor=0.5, seed=3).step([0] * 4, [{}] * 4)
+    np.testing.assert_allclose(floored, np.maximum(0, (xs[0] - 0.5) / 0.5), atol=1e-6)

@@ -9,9 +9,10 @@ import json
 from pathlib import Path
 
 from extlearn.experiments.stats import band, curves, load_runs, summarize
+from extlearn.kinds import KINDS
 
-LABELS = {"none": "ExtOnly (no language)", "learn": "Ext+Lang (LEARN)", "ext-learn": "Ext-LEARN"}
-COLORS = {"none": "tab:gray", "learn": "tab:blue", "ext-learn": "tab:red"}
+LABELS = {name: k.label for name, k in KINDS.items()}
+COLORS = {name: k.color for name, k in KINDS.items()}
 
 
 def _plt():
@@ -105,7 +106,10 @@ def write_report(grid_dir: str | Path) -> Path:
     per_task = [[t] + [(_fmt(d[k]["auc"], 2) + "; " + _fmt(d[k]["final_successes"], 1)) if k in d else "-"
                        for k in kinds]
                 for t, d in s["per_task"].items()]
-    per_run = [[r["task"], r["reward"], r["instruction"] if r["reward"] != "none" else "-", r["seed"], r["steps_done"],
+    pairs = [[LABELS.get(a, a), LABELS.get(b, b), p["pairs"], _ratio(p, "auc"), _ratio(p, "final_successes")]
+             for a, _, b in (name.partition("_vs_") for name in s["paired"]) for p in [s["paired"][f"{a}_vs_{b}"]]
+             if b != "none"]
+    per_run = [[r["task"], r["reward"], r["instruction"] if KINDS[r["reward"]].language else "-", r["seed"], r["steps_done"],
                 f"{r['auc']:.3f}", r["final_successes"]] for r in sorted(runs, key=lambda r: (r["task"], r["reward"], r["seed"]))]
 
     def img(p: Path) -> str:
@@ -123,6 +127,7 @@ ExtOnly's on the same tasks and seeds, [95% interval].</p>
 <h2>Over all tasks</h2>{_table(overall, ['reward', 'runs', 'AUC', 'final successes', 'pairs with ExtOnly',
                                          'AUC / ExtOnly', 'final successes / ExtOnly'])}
 {img(fig3)}
+{_table(pairs, ['reward', 'against', 'pairs', 'AUC ratio', 'final successes ratio']) if pairs else ''}
 <h2>Per task (AUC; final successes)</h2>{_table(per_task, ['task'] + [LABELS.get(k, k) for k in kinds])}
 {img(fig4)}
 <h2>Runs</h2>{_table(per_run, ['task', 'reward', 'instruction', 'seed', 'steps', 'AUC', 'final successes'])}"""

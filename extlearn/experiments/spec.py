@@ -3,7 +3,7 @@
     name = "verify"
     tasks = [4, 6, 11, 14]
     rewards = ["none", "learn", "ext-learn"]
-    instructions = [1]        # used by learn / ext-learn; "none" runs once per seed
+    instructions = [1]        # used by learn / ext-learn; none and random run once per seed
     seeds = [0, 1]
     steps = 100000
     preset = "default"        # PPO preset (extlearn/rl/presets.py)
@@ -31,7 +31,7 @@ from pathlib import Path
 
 from extlearn.config import check_value
 from extlearn.errors import ExtlearnError
-from extlearn.kinds import REWARD_KINDS
+from extlearn.kinds import KINDS, REWARD_KINDS
 from extlearn.rl.args import GRID_SETTINGS, TrainArgs
 
 
@@ -77,7 +77,7 @@ class GridSpec:
         for r in self.rewards:
             if r not in REWARD_KINDS:
                 fail(f"unknown reward kind {r!r} (expected {', '.join(REWARD_KINDS)})")
-            if r != "none" and r not in self.align_models:
+            if KINDS[r].model and r not in self.align_models:
                 fail(f"reward {r!r} needs align_models.{r} (an alignment run folder)")
         for k in self.instructions:
             if k not in (1, 2, 3):
@@ -101,10 +101,11 @@ class GridSpec:
         out = []
         for task in self.tasks:
             for reward in self.rewards:
-                for k in ([None] if reward == "none" else self.instructions):
+                kind = KINDS[reward]
+                for k in (self.instructions if kind.language else [None]):
                     for seed in self.seeds:
                         out.append(TrainArgs(task=task, out="", reward=reward, align_model=self.align_models.get(reward)
-                                             if reward != "none" else None, instruction=k or 1, steps=self.steps,
+                                             if kind.model else None, instruction=k or 1, steps=self.steps,
                                              seed=seed, learn_dir=self.learn_dir, **common))
         return out
 
@@ -126,7 +127,8 @@ _RUN_DEFAULTS = {f.name: f.default for f in fields(TrainArgs)}
 
 def run_id(args: TrainArgs) -> str:
     ident = args.identity()
-    head = f"t{args.task:02d}-{args.reward}" + (f"-i{args.instruction}" if args.reward != "none" else "") + f"-s{args.seed}"
+    instruction = f"-i{args.instruction}" if KINDS[args.reward].language else ""
+    head = f"t{args.task:02d}-{args.reward}{instruction}-s{args.seed}"
     return head + "-" + hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:10]
 
 

@@ -22,11 +22,11 @@ from pathlib import Path
 import numpy as np
 
 from extlearn.errors import ExtlearnError
+from extlearn.kinds import KINDS, REWARD_KINDS
 from extlearn.rl.metrics import cumulative_successes
 from extlearn.rl.train import read_episodes
 
 METRICS = ("auc", "final_successes")
-KIND_ORDER = ("none", "learn", "ext-learn")
 
 
 def load_runs(grid_dir: str | Path) -> tuple[dict, list[dict]]:
@@ -89,16 +89,18 @@ def paired(runs: list[dict], kind: str, base: str = "none") -> dict:
     """``kind`` against ``base`` on the same task and seed: ratio and difference of means,
     with intervals, for each metric. A run without a partner is left out; ``pairs`` counts the
     (task, seed) pairs (a seed's runs with several instructions are averaged first)."""
-    partner = {(r["task"], r["seed"]): r for r in runs if r["reward"] == base and r["final_successes"] is not None}
-    mine: dict[tuple, list[dict]] = {}  # a kind's runs of one task and seed (one per instruction)
-    for r in runs:
-        if r["reward"] == kind and r["final_successes"] is not None and (r["task"], r["seed"]) in partner:
-            mine.setdefault((r["task"], r["seed"]), []).append(r)
+    def by_pair(name):  # a kind's runs of one task and seed (one per instruction), averaged
+        rs: dict[tuple, list[dict]] = {}
+        for r in runs:
+            if r["reward"] == name and r["final_successes"] is not None:
+                rs.setdefault((r["task"], r["seed"]), []).append(r)
+        return {key: {m: float(np.mean([r[m] for r in v])) for m in METRICS} for key, v in rs.items()}
+
+    mine, partner = by_pair(kind), by_pair(base)
     by_task: dict[int, list[tuple[dict, dict]]] = {}
-    for (task, seed), rs in sorted(mine.items()):
-        # instructions of one seed share its ExtOnly partner: average them into one pair
-        a = {m: float(np.mean([r[m] for r in rs])) for m in METRICS}
-        by_task.setdefault(task, []).append((a, partner[(task, seed)]))
+    for (task, seed), a in sorted(mine.items()):
+        if (task, seed) in partner:
+            by_task.setdefault(task, []).append((a, partner[(task, seed)]))
     out: dict = {"pairs": sum(len(v) for v in by_task.values()), "tasks": len(by_task)}
     if not by_task:
         return out
@@ -116,12 +118,13 @@ def paired(runs: list[dict], kind: str, base: str = "none") -> dict:
 
 def _kinds(runs) -> list[str]:
     present = {r["reward"] for r in runs}
-    return [k for k in KIND_ORDER if k in present]
+    return [k for k in REWARD_KINDS if k in present]
 
 
 def summarize(grid_dir: str | Path) -> dict:
     """{"overall": {kind: {metric: {"mean", "ci"}}}, "per_task": {"4": {kind: ...}},
-    "paired": {"<kind>_vs_none": {...}}, "runs", "runs_per_task", "expected_runs"}."""
+    "paired": {"<kind>_vs_<base>": {...}} for every kind against every kind before it in
+    REWARD_KINDS, "runs", "runs_per_task", "expected_runs"}."""
     spec, runs = load_runs(grid_dir)
     if not runs:
         raise ExtlearnError(f"{grid_dir}: no finished runs yet")
@@ -136,15 +139,17 @@ def summarize(grid_dir: str | Path) -> dict:
         for t in tasks:
             if by_task[t]["auc"]:
                 out["per_task"][str(t)][kind] = {m: mean_interval([by_task[t][m]]) for m in METRICS}
-        if kind != "none" and "none" in out["overall"]:
-            out["paired"][f"{kind}_vs_none"] = paired(runs, kind)
+    kinds = _kinds(runs)
+    for i, kind in enumerate(kinds):  # every kind against every kind before it (ExtOnly first)
+        for base in kinds[:i]:
+            out["paired"][f"{kind}_vs_{base}"] = paired(runs, kind, base)
     out["expected_runs"] = _expected(spec)
     return out
 
 
 def _expected(spec: dict) -> int:
     per_lang = len(spec["instructions"]) * len(spec["seeds"])
-    return len(spec["tasks"]) * sum(len(spec["seeds"]) if k == "none" else per_lang for k in spec["rewards"])
+    return len(spec["tasks"]) * sum(per_lang if KINDS[k].language else len(spec["seeds"]) for k in spec["rewards"])
 
 
 def curves(grid_dir: str | Path, points: int = 50):
@@ -156,7 +161,7 @@ def curves(grid_dir: str | Path, points: int = 50):
         eps = read_episodes(Path(r["folder"]) / "episodes.jsonl")
         c = cumulative_successes([e["step"] for e in eps], [e["success"] for e in eps], grid)
         out.setdefault(r["reward"], {}).setdefault(r["task"], []).append(c)
-    return grid, {k: {t: np.array(v) for t, v in sorted(out[k].items())} for k in KIND_ORDER if k in out}
+    return grid, {k: {t: np.array(v) for t, v in sorted(out[k].items())} for k in REWARD_KINDS if k in out}
 
 
 def band(per_task: dict[int, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, fields
 
 from extlearn.config import option
-from extlearn.kinds import DEFAULT_FORM, FORMS, REWARD_KINDS
+from extlearn.kinds import DEFAULT_FORM, FORMS, KINDS, REWARD_KINDS
 from extlearn.rl.presets import PPO_PRESETS
 
 
@@ -16,13 +16,13 @@ class TrainArgs:
 
     task: int = option(help="task id 1..15")
     out: str = option(help="run folder (resumed if it holds this run's checkpoint)")
-    reward: str = option("none", "none (ExtOnly), learn (Ext+Lang) or ext-learn", choices=REWARD_KINDS)
+    reward: str = option("none", "none (ExtOnly), learn (Ext+Lang), ext-learn, or random (a control)", choices=REWARD_KINDS)
     align_model: str | None = option(None, "alignment run folder (extlearn align train) for learn / ext-learn")
     instruction: int = option(1, "which of the task's three human instructions (1..3)", choices=(1, 2, 3))
     steps: int = option(500_000, "agent steps to train")
     seed: int = option(0, "seed of PPO and the envs")
-    preset: str = option("learn", "PPO preset: learn (LEARN's settings), default (RL-Zoo's Atari PPO) or fast (default, 2 epochs)",
-                         choices=tuple(PPO_PRESETS))
+    preset: str = option("learn", "PPO preset: learn (LEARN's settings), default (RL-Zoo's Atari PPO) or fast "
+                                  "(default with 2 epochs)", choices=tuple(PPO_PRESETS))
     lam: float = option(1.0, "language reward weight lambda")
     form: str = option(DEFAULT_FORM, "potential: prob (phi = p, measured default) or learn (LEARN's 2p - 1)", choices=FORMS)
     phi_floor: float = option(0.0, "confident potential: phi = max(0, (p - floor) / (1 - floor)), a bonus only once the "
@@ -43,8 +43,15 @@ class TrainArgs:
         for name in _OMITTED_AT_DEFAULT:  # runs from before these settings keep their ids
             if d[name] == _DEFAULTS[name]:
                 d.pop(name)
-        if self.reward == "none":
-            d.update(align_model=None, instruction=None, lam=None, form=None)
+        kind = KINDS.get(self.reward)
+        if kind is None:
+            return d
+        if not kind.model:
+            d["align_model"] = None
+        if not kind.language:
+            d["instruction"] = None
+        if not kind.shapes:
+            d.update(lam=None, form=None)
             for name in ("phi_floor", "full_window", "zero_at_termination"):
                 d.pop(name, None)
         return d

@@ -56,11 +56,11 @@ class Prepared:
     def __init__(self, args: TrainArgs):
         from extlearn.game.tasks import get_task, task_instruction
         from extlearn.rl.presets import get_ppo_preset
-        from extlearn.shaping import REWARD_KINDS, ShapingConfig, load_potential
+        from extlearn.kinds import reward_kind
+        from extlearn.shaping import ShapingConfig, load_potential
 
         self.task = get_task(args.task)
-        if args.reward not in REWARD_KINDS:
-            raise ExtlearnError(f"reward {args.reward!r}: expected one of {', '.join(REWARD_KINDS)}")
+        kind = reward_kind(args.reward)
         for name in ("steps", "eval_steps", "checkpoint_every"):
             if int(getattr(args, name)) < (1 if name != "eval_steps" else 0):
                 raise ExtlearnError(f"{name} must be a positive integer, not {getattr(args, name)!r}")
@@ -75,10 +75,10 @@ class Prepared:
 
         start_ram(self.task, self.ckpt_dir)  # the start state exists and is the task's
         self.instruction = None
-        if args.reward != "none":
+        if kind.language:
             self.instruction = task_instruction(learn_dir / "test_lang_data.pkl", self.task, args.instruction)
         self.potential = load_potential(args.reward, args.align_model, self.instruction or "", self.ppo.n_envs, args.form,
-                                        floor=args.phi_floor, full_window=args.full_window)
+                                        floor=args.phi_floor, full_window=args.full_window, seed=args.seed)
 
     def make_venv(self, seed: int):
         from stable_baselines3.common.vec_env import DummyVecEnv

@@ -24,7 +24,7 @@ import numpy as np
 import torch
 
 from extlearn.errors import ExtlearnError
-from extlearn.kinds import DEFAULT_FORM, FORMS, REWARD_KINDS
+from extlearn.kinds import DEFAULT_FORM, FORMS, REWARD_KINDS, reward_kind
 
 
 def _to_phi(p: np.ndarray, form: str, floor: float = 0.0) -> np.ndarray:
@@ -161,27 +161,49 @@ class ZeroPotential:
         return np.zeros(self.n_envs, dtype=np.float32)
 
 
-POTENTIALS = {"learn": LearnPotential, "ext-learn": ExtLearnPotential}
-assert set(POTENTIALS) == set(REWARD_KINDS) - {"none"}
+class RandomPotential:
+    """A control: phi drawn uniformly in [0, 1] at every step, independently of everything the
+    agent does, then put through the same form and floor as a model's P(match). It has the
+    range and the noise of a language potential and none of its information: a language
+    kind that does no better than this has learnt nothing from the words."""
+
+    needs_screens = False
+
+    def __init__(self, n_envs: int = 1, form: str = DEFAULT_FORM, floor: float = 0.0, seed: int = 0):
+        self.n_envs, self.form = n_envs, _check_form(form)
+        self.floor = _check_floor(floor, form)
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self, i: int) -> None:
+        pass
+
+    def step(self, actions, infos: list[dict]) -> np.ndarray:
+        return _to_phi(self.rng.random(self.n_envs, dtype=np.float32), self.form, self.floor).astype(np.float32)
+
+
+POTENTIALS = {"none": ZeroPotential, "random": RandomPotential, "learn": LearnPotential,
+              "ext-learn": ExtLearnPotential}
+assert tuple(POTENTIALS) == REWARD_KINDS  # extlearn.kinds.KINDS
 
 
 def load_potential(kind: str, run_dir: str | Path | None, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM,
-                   which: str = "best", floor: float = 0.0, full_window: bool = False):
-    """The potential of reward kind ``kind`` ("none", "learn" or "ext-learn"); the last two
-    read an alignment run of that model. ``full_window`` concerns Ext-LEARN's window only
-    (LEARN's potential reads the episode's action counts so far)."""
+                   which: str = "best", floor: float = 0.0, full_window: bool = False, seed: int = 0):
+    """The potential of reward kind ``kind`` (extlearn.kinds.KINDS); a kind with a model reads
+    an alignment run of that model. ``full_window`` concerns Ext-LEARN's window only (LEARN's
+    potential reads the episode's action counts so far); ``seed`` the random control only."""
     from extlearn.align.checkpoint import load_model
 
-    if kind not in REWARD_KINDS:
-        raise ExtlearnError(f"reward kind {kind!r}: expected one of {', '.join(REWARD_KINDS)}")
+    spec = reward_kind(kind)
     _check_floor(floor, _check_form(form))
     if kind == "none":
         return ZeroPotential(n_envs)
+    if kind == "random":
+        return RandomPotential(n_envs, form, floor, seed)
     if run_dir is None:
         raise ExtlearnError(f"reward {kind} needs an alignment run (align_model: a run folder from `extlearn align train`)")
     model, cfg = load_model(run_dir, which)
-    if cfg["model"] != kind:
-        raise ExtlearnError(f"{run_dir}: a {cfg['model']!r} alignment run, but --reward {kind} needs a {kind!r} run")
+    if cfg["model"] != spec.model:
+        raise ExtlearnError(f"{run_dir}: a {cfg['model']!r} alignment run, but reward {kind} needs a {spec.model!r} run")
     if kind == "ext-learn":
         return ExtLearnPotential(model, cfg, instruction, n_envs, form, run_dir=run_dir, floor=floor, full_window=full_window)
     return LearnPotential(model, cfg, instruction, n_envs, form, run_dir=run_dir, floor=floor)
