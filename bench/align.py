@@ -59,8 +59,7 @@ def main():
         inp = Inputs.load(ds, "efficientnet-lite0", "minilm")
         pairs = PairSampler(ds, "train").sample(args.steps * 256, seed=0)
         for name in MODELS:
-            cls, cfg_cls = MODELS[name]
-            model = cls(cfg_cls())
+            model = MODELS[name].model(MODELS[name].config())
             opt = torch.optim.AdamW(model.parameters(), 3e-4)
             rng = np.random.default_rng(0)
             t = time.perf_counter()

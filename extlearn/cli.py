@@ -341,10 +341,11 @@ def cmd_shaping_trace(args) -> int:
 
     task = get_task(args.task)
     learn_dir = _learn_dir(args)
-    text = task_instruction(learn_dir / "test_lang_data.pkl", task, args.instruction)
     from extlearn.align.checkpoint import read_config
+    from extlearn.rl.args import check_text
 
     kind = read_config(args.align_model)["model"]
+    text = check_text(args.text, kind, "--text") or task_instruction(learn_dir / "test_lang_data.pkl", task, args.instruction)
     pot = load_potential(kind, args.align_model, text, 1, args.form)
     ckpt = learn_dir / "game_state_ckpts"
     sol = solution_trace(task.id, ckpt, pot, lam=args.lam)
@@ -518,7 +519,8 @@ def build_parser() -> argparse.ArgumentParser:
     q = ssub.add_parser("trace", help="plot phi and the language reward along a task's solution and a random episode")
     q.add_argument("--align-model", required=True)
     q.add_argument("--task", type=int, required=True)
-    q.add_argument("--instruction", type=int, default=1, help="1..3")
+    q.add_argument("--instruction", type=int, default=1, help="which of the task's human instructions, 1..3")
+    q.add_argument("--text", help="your own instruction, in words (instead of --instruction)")
     q.add_argument("--out", required=True, help="PNG file")
     q.add_argument("--lam", type=float, default=1.0)
     q.add_argument("--form", default="prob", help="prob (p, default) or learn (2p-1)")

@@ -67,13 +67,12 @@ def tiny_runs(tmp_path_factory):
     out = {}
     for kind, cfg_kw in (("ext-learn", {"frame_dim": sum(e.dim for e in image.encoders), "width": 16, "heads": 2}),
                          ("learn", {"width": 16})):
-        cls, cfg_cls = MODELS[kind]
-        cfg = cfg_cls(**cfg_kw)
+        cfg = MODELS[kind].config(**cfg_kw)
         folder = root / kind
         folder.mkdir()
         conf = run_config(kind, cfg, TrainConfig(model=kind), image.name if kind == "ext-learn" else "none", text.name,
                           {"path": "none"})
         (folder / "config.json").write_text(json.dumps(conf))
-        save_weights(cls(cfg).eval(), folder / "best.safetensors")
+        save_weights(MODELS[kind].model(cfg).eval(), folder / "best.safetensors")
         out[kind] = folder
     return out

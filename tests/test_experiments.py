@@ -139,7 +139,7 @@ def test_spec_settings_reach_every_run_and_old_grids_keep_their_hash(tmp_path, t
 
     plain = load_spec(_spec(tmp_path, tiny_runs, learn_dir))
     # The hash as grids were hashed before settings became TrainArgs fields (their folders stay valid).
-    old = {k: v for k, v in plain.as_dict().items() if k not in ("learn_dir", "phi_floor", "full_window",
+    old = {k: v for k, v in plain.as_dict().items() if k not in ("learn_dir", "text", "phi_floor", "full_window",
                                                                   "zero_at_termination", "normalize_advantage")}
     assert plain.digest() == hashlib.sha256(json.dumps(old, sort_keys=True).encode()).hexdigest()[:16]
     assert set(plain.runs()[0].identity()) == {"task", "reward", "align_model", "instruction", "steps", "seed", "preset",
@@ -169,3 +169,23 @@ def test_control_kind_needs_no_model_and_runs_once_per_seed(tmp_path, tiny_runs,
     assert ident["align_model"] is None and ident["instruction"] is None and ident["lam"] == 0.5
     assert run_id(random[0]).startswith("t04-random-s0-")
     assert len({run_id(r) for r in runs}) == len(runs)
+
+
+def test_own_words_as_the_instruction(tmp_path, tiny_runs, learn_dir):
+    """A spec's text replaces the human instructions for the kinds that read one: one run per
+    task and seed, its id says so, ExtOnly is the same run as without it; bad text is refused."""
+    from extlearn.experiments.spec import run_id
+
+    words = "climb down the ladder, then jump over the skull"
+    plain = load_spec(_spec(tmp_path, tiny_runs, learn_dir, instructions="[1, 2]"))
+    own = load_spec(_spec(tmp_path, tiny_runs, learn_dir, instructions="[1, 2]", text=f'"{words}"'))
+    runs = own.runs()
+    learn = [r for r in runs if r.reward == "learn"]
+    assert len(learn) == 2 * 2 and all(r.text == words and r.identity()["instruction"] is None for r in learn)
+    assert run_id(learn[0]).startswith("t04-learn-text-s0-")
+    assert {run_id(r) for r in runs if r.reward == "none"} == {run_id(r) for r in plain.runs() if r.reward == "none"}
+    assert "text" not in plain.runs()[0].identity()
+    with pytest.raises(ExtlearnError, match="text: expected words"):
+        load_spec(_spec(tmp_path, tiny_runs, learn_dir, text='"  "'))
+    with pytest.raises(ExtlearnError, match="at most 500"):
+        load_spec(_spec(tmp_path, tiny_runs, learn_dir, text='"' + "a" * 501 + '"'))

@@ -80,6 +80,8 @@ def test_errors_come_before_training(tiny_runs, learn_dir, tmp_path):
         (dict(lam=float("inf")), "lam must be a finite number"),
         (dict(align_model=None), "needs an alignment run"),
         (dict(learn_dir=str(tmp_path / "nowhere")), "LEARN's data folder"),
+        (dict(reward="none", align_model=None, text="go left"), "reward none reads no instruction"),
+        (dict(text=""), "text: expected words"),
     ]
     for i, (change, message) in enumerate(cases):
         out = tmp_path / f"r{i}"
@@ -122,3 +124,18 @@ def test_every_run_setting_is_a_cli_option_with_the_dataclass_default(tiny_runs,
     assert not saved["normalize_advantage"]
     ident = json.loads((out / "config.json").read_text())["identity"]
     assert ident["phi_floor"] == 0.6 and ident["normalize_advantage"] is False
+
+
+def test_cli_trains_on_own_words(tiny_runs, learn_dir, tmp_path):
+    """`rl train --text` shapes with the user's own instruction and records it; a kind that
+    reads no instruction refuses it in one line."""
+    words = "climb down the ladder, then jump over the skull"
+    base = [sys.executable, "-m", "extlearn", "rl", "train", "--task", "4", "--steps", "64", "--eval-steps", "0",
+            "--learn-dir", str(learn_dir)]
+    p = subprocess.run(base + ["--out", str(tmp_path / "own"), "--reward", "learn", "--align-model", str(tiny_runs["learn"]),
+                               "--text", words], cwd=ROOT, capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr[-2000:]
+    result = json.loads((tmp_path / "own" / "result.json").read_text())
+    assert result["instruction_text"] == words and result["identity"]["text"] == words
+    p = subprocess.run(base + ["--out", str(tmp_path / "bad"), "--text", words], cwd=ROOT, capture_output=True, text=True)
+    assert p.returncode == 2 and p.stderr.strip().splitlines() == ["error: text: reward none reads no instruction"]

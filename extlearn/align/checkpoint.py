@@ -49,9 +49,9 @@ def read_config(run_dir: str | Path) -> dict:
 
 
 def build_model(cfg: dict) -> torch.nn.Module:
-    cls, cfg_cls = MODELS[cfg["model"]]
+    kind = MODELS[cfg["model"]]
     try:
-        return cls(cfg_cls(**cfg["model_config"]))
+        return kind.model(kind.config(**cfg["model_config"]))
     except TypeError as e:
         raise ExtlearnError(f"model_config does not fit {cfg['model']} ({e})") from None
 

@@ -28,10 +28,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from extlearn.align.checkpoint import load_model
+from extlearn.align.run import AlignmentRun
 from extlearn.align.features import Inputs
 from extlearn.align.metrics import judge, judged_draws, text_prior
-from extlearn.align.train import TrainConfig
 from extlearn.data.clip import SAMPLE_EVERY, ClipPlayer
 from extlearn.data.learn_format import action_frequencies
 from extlearn.data.splits import SELECT_ROOMS, TEST_ROOMS, TRAIN_ROOMS
@@ -88,18 +87,11 @@ def windows(feats: np.ndarray) -> np.ndarray:
 class WindowScorer:
     """A run's match probability for fixed instructions at every window of an episode."""
 
-    def __init__(self, model, cfg: dict, instructions: list[str]):
-        from extlearn.encoders.image import ImageFeatures
-        from extlearn.encoders.text import make_text_encoder
-
-        text = make_text_encoder(cfg["train_config"]["text_encoder"], cfg["model_config"].get("max_tokens", 32))
-        if text.name != cfg["encoders"]["text"]:
-            raise ExtlearnError(f"text encoder is now {text.name}, the run was trained on {cfg['encoders']['text']}")
-        self.tokens, self.mask, self.pooled = (torch.from_numpy(np.asarray(x)) for x in text.encode(instructions))
-        self.image = ImageFeatures(cfg["train_config"]["image_encoder"]) if cfg["model"] == "ext-learn" else None
-        if self.image is not None and self.image.name != cfg["encoders"]["image"]:
-            raise ExtlearnError(f"image encoder is now {self.image.name}, the run was trained on {cfg['encoders']['image']}")
-        self.model = model
+    def __init__(self, run: AlignmentRun, instructions: list[str]):
+        encoded = run.text_encoder().encode(instructions)
+        self.tokens, self.mask, self.pooled = (torch.from_numpy(np.asarray(x)) for x in encoded)
+        self.image = run.image_features() if run.kind.frames else None
+        self.model = run.model
 
     @torch.no_grad()
     def probs(self, task_id: int, ckpt_dir, actions: np.ndarray) -> np.ndarray:
@@ -117,14 +109,14 @@ class WindowScorer:
         return torch.stack(out).numpy()
 
 
-def task_measures(model, cfg: dict, learn_dir: str | Path, random_episodes: int = RANDOM_EPISODES) -> dict:
+def task_measures(run: AlignmentRun, learn_dir: str | Path, random_episodes: int = RANDOM_EPISODES) -> dict:
     """Task retrieval and phi rise on the 45 human instructions."""
     learn_dir = Path(learn_dir)
     ckpt_dir = learn_dir / "game_state_ckpts"
     instr = load_instructions(learn_dir / "test_lang_data.pkl")
     sentences = [s for t in TASKS for s in instr[t]]
     own = np.array([t for t in TASKS for _ in instr[t]])
-    scorer = WindowScorer(model, cfg, sentences)
+    scorer = WindowScorer(run, sentences)
     best = np.zeros((len(sentences), len(TASKS)))
     per_task = []
     for j, tid in enumerate(TASKS):
@@ -156,12 +148,12 @@ def task_measures(model, cfg: dict, learn_dir: str | Path, random_episodes: int 
 
 def evaluate(run_dir: str | Path, learn_dir: str | Path | None = None, data: str | Path | None = None,
              which: str = "best") -> dict:
-    model, cfg = load_model(run_dir, which)
-    tc = TrainConfig(**cfg["train_config"])
-    ds = load_dataset(data or cfg["data"]["path"])
+    run = AlignmentRun.load(run_dir, which)
+    model, cfg, tc = run.model, run.cfg, run.train_config
+    ds = load_dataset(run.data_path(data))
     if ds.card["created"] != cfg["data"]["created"]:
         raise ExtlearnError(f"{ds.path}: not the data set {run_dir} was trained on (rebuilt since?)")
-    inp = Inputs.load(ds, tc.image_encoder, tc.text_encoder, need_frames=cfg["model"] == "ext-learn", build=False)
+    inp = Inputs.load(ds, tc.image_encoder, tc.text_encoder, need_frames=run.kind.frames, build=False)
     prior = text_prior(ds, tc.scheme, seed=tc.seed)
     result = {"model": cfg["model"], "train_scheme": tc.scheme,
               "split": {"train_rooms": list(TRAIN_ROOMS), "select_rooms": list(SELECT_ROOMS), "test_rooms": list(TEST_ROOMS)}}
@@ -172,5 +164,5 @@ def evaluate(run_dir: str | Path, learn_dir: str | Path | None = None, data: str
         m["text_prior_accuracy_same_room"] = prior.accuracy(draws["same-room"])
         result[split] = m
     if learn_dir is not None and "oracle-track" not in tc.image_encoder:  # the RAM oracle cannot read screens
-        result.update(task_measures(model, cfg, learn_dir))
+        result.update(task_measures(run, learn_dir))
     return result

@@ -39,9 +39,11 @@ class Inputs:
 
 def batch_inputs(model_name: str, inp: Inputs, pairs: Pairs, idx: np.ndarray, rng: np.random.Generator, shuffle_frames: bool = False):
     """Arguments of ``model(*args)`` for rows ``idx`` of ``pairs``."""
+    from extlearn.models import MODELS
+
     clip, desc = pairs.clip[idx], pairs.desc[idx]
     rand = pairs.random_actions[idx]
-    if model_name == "learn":
+    if not MODELS[model_name].frames:
         af = inp.action_freq[clip].clone()
         if rand.any():  # LEARN's scheme: a random action vector instead of the clip's
             af[torch.from_numpy(rand)] = torch.from_numpy(rng.dirichlet(np.ones(af.shape[1]), int(rand.sum())).astype(np.float32))

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from extlearn.align.checkpoint import load_model
+from extlearn.align.run import AlignmentRun
 from extlearn.data.clip import CLIP_FRAMES, FRAME_INDICES, ClipPlayer
 from extlearn.data.demo import load_demo, replay_demo
 from extlearn.data.learn_format import action_frequencies
@@ -38,21 +38,17 @@ def read_pairs(path: str | Path, frames: int) -> list[tuple[int, str]]:
 
 @torch.no_grad()
 def score_demo_pairs(run_dir: str | Path, demo_path: str | Path, pairs_path: str | Path) -> np.ndarray:
-    model, cfg = load_model(run_dir)
+    run = AlignmentRun.load(run_dir)
+    model = run.model
     demo = load_demo(demo_path)
     pairs = read_pairs(pairs_path, demo.frames)
     last = max(s for s, _ in pairs) + CLIP_FRAMES
     rams = replay_demo(demo.head(((last + 99) // 100) * 100 + 100)).rams  # only as far as the pairs reach
-    from extlearn.encoders.text import make_text_encoder
-
-    text = make_text_encoder(cfg["train_config"]["text_encoder"], cfg["model_config"].get("max_tokens", 32))
-    tokens, mask, pooled = text.encode([t for _, t in pairs])
-    if cfg["model"] == "learn":
+    tokens, mask, pooled = run.text_encoder().encode([t for _, t in pairs])
+    if not run.kind.frames:
         af = torch.from_numpy(action_frequencies(np.stack([demo.actions[s : s + CLIP_FRAMES] for s, _ in pairs])))
         return torch.sigmoid(model(af, torch.from_numpy(pooled))).numpy()
-    from extlearn.encoders.image import ImageFeatures
-
-    image = ImageFeatures(cfg["train_config"]["image_encoder"])
+    image = run.image_features()
     player = ClipPlayer()
     every = tuple(range(CLIP_FRAMES))
     feats = np.stack([image.encode_at(player.play(rams[s], demo.actions[s : s + CLIP_FRAMES], every), FRAME_INDICES)

@@ -72,18 +72,18 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: 
     cfg = cfg.resolved()
     if cfg.loss not in LOSSES:
         raise ExtlearnError(f"loss {cfg.loss!r}: expected one of {', '.join(LOSSES)}")
-    if cfg.loss != "bce" and cfg.model != "ext-learn":
+    kind = MODELS[cfg.model]
+    if cfg.loss != "bce" and not kind.frames:
         raise ExtlearnError(f"loss {cfg.loss}: the contrastive term needs separate clip and text encodings (ext-learn only)")
     torch.manual_seed(cfg.seed)
     ds = load_dataset(data)
     out = Path(out)
-    inp = Inputs.load(ds, cfg.image_encoder, cfg.text_encoder, need_frames=cfg.model == "ext-learn")
-    _, cfg_cls = MODELS[cfg.model]
+    inp = Inputs.load(ds, cfg.image_encoder, cfg.text_encoder, need_frames=kind.frames)
     try:
-        model_cfg = cfg_cls(**(model_overrides or {}))
+        model_cfg = kind.config(**(model_overrides or {}))
     except TypeError as e:
         raise ExtlearnError(f"model setting: not a field of the {cfg.model} model config ({e})") from None
-    if cfg.model == "ext-learn":
+    if kind.frames:
         model_cfg.frame_dim, model_cfg.token_dim, model_cfg.max_tokens = inp.frames.shape[2], inp.tokens.shape[2], inp.tokens.shape[1]
     else:
         model_cfg.sentence_dim = inp.pooled.shape[1]

@@ -94,6 +94,11 @@ class GridSpec:
             check_value(TrainArgs, name, value, where)
         if self.setting("eval_steps") < 0:
             fail(f"eval_steps must be >= 0, not {self.setting('eval_steps')!r}")
+        from extlearn.rl.args import check_text
+
+        for r in self.rewards:
+            if KINDS[r].language:
+                check_text(self.setting("text"), r, f"{where}: text")
         return self
 
     def runs(self) -> list[TrainArgs]:
@@ -102,11 +107,12 @@ class GridSpec:
         for task in self.tasks:
             for reward in self.rewards:
                 kind = KINDS[reward]
-                for k in (self.instructions if kind.language else [None]):
+                own = {**common, "text": common["text"] if kind.language else None}
+                for k in (self.instructions if kind.language and own["text"] is None else [None]):
                     for seed in self.seeds:
                         out.append(TrainArgs(task=task, out="", reward=reward, align_model=self.align_models.get(reward)
                                              if kind.model else None, instruction=k or 1, steps=self.steps,
-                                             seed=seed, learn_dir=self.learn_dir, **common))
+                                             seed=seed, learn_dir=self.learn_dir, **own))
         return out
 
     def as_dict(self) -> dict:
@@ -127,7 +133,7 @@ _RUN_DEFAULTS = {f.name: f.default for f in fields(TrainArgs)}
 
 def run_id(args: TrainArgs) -> str:
     ident = args.identity()
-    instruction = f"-i{args.instruction}" if KINDS[args.reward].language else ""
+    instruction = ("-text" if args.text is not None else f"-i{args.instruction}") if KINDS[args.reward].language else ""
     head = f"t{args.task:02d}-{args.reward}{instruction}-s{args.seed}"
     return head + "-" + hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:10]
 

@@ -148,7 +148,7 @@ def summarize(grid_dir: str | Path) -> dict:
 
 
 def _expected(spec: dict) -> int:
-    per_lang = len(spec["instructions"]) * len(spec["seeds"])
+    per_lang = (1 if spec.get("text") else len(spec["instructions"])) * len(spec["seeds"])
     return len(spec["tasks"]) * sum(per_lang if KINDS[k].language else len(spec["seeds"]) for k in spec["rewards"])
 
 

@@ -19,6 +19,7 @@ class TrainArgs:
     reward: str = option("none", "none (ExtOnly), learn (Ext+Lang), ext-learn, or random (a control)", choices=REWARD_KINDS)
     align_model: str | None = option(None, "alignment run folder (extlearn align train) for learn / ext-learn")
     instruction: int = option(1, "which of the task's three human instructions (1..3)", choices=(1, 2, 3))
+    text: str | None = option(None, "your own instruction, in words (instead of a human one by --instruction)")
     steps: int = option(500_000, "agent steps to train")
     seed: int = option(0, "seed of PPO and the envs")
     preset: str = option("learn", "PPO preset: learn (LEARN's settings), default (RL-Zoo's Atari PPO) or fast "
@@ -50,6 +51,9 @@ class TrainArgs:
             d["align_model"] = None
         if not kind.language:
             d["instruction"] = None
+            d.pop("text", None)
+        elif self.text is not None:
+            d["instruction"] = None  # the words are the instruction
         if not kind.shapes:
             d.update(lam=None, form=None)
             for name in ("phi_floor", "full_window", "zero_at_termination"):
@@ -57,9 +61,25 @@ class TrainArgs:
         return d
 
 
-_OMITTED_AT_DEFAULT = ("phi_floor", "full_window", "zero_at_termination", "normalize_advantage")
+_OMITTED_AT_DEFAULT = ("text", "phi_floor", "full_window", "zero_at_termination", "normalize_advantage")
+MAX_TEXT = 500  # characters of an own instruction (the text encoders read at most 32 tokens)
 _DEFAULTS = {f.name: f.default for f in fields(TrainArgs)}
 # Settings a grid spec gives for all its runs (the rest are the grid's axes or where it writes).
 GRID_SETTINGS = tuple(f.name for f in fields(TrainArgs)
                       if f.name not in ("task", "out", "reward", "align_model", "instruction", "seed", "learn_dir",
                                         "checkpoint_every"))
+
+
+def check_text(text: str | None, reward: str, where: str = "text") -> str | None:
+    """An own instruction: words, for a reward kind that reads them."""
+    from extlearn.errors import ExtlearnError
+
+    if text is None:
+        return None
+    if not isinstance(text, str) or not text.strip():
+        raise ExtlearnError(f"{where}: expected words, not {text!r}")
+    if len(text) > MAX_TEXT:
+        raise ExtlearnError(f"{where}: {len(text)} characters; at most {MAX_TEXT}")
+    if not KINDS[reward].language:
+        raise ExtlearnError(f"{where}: reward {reward} reads no instruction")
+    return text.strip()

@@ -75,7 +75,11 @@ class Prepared:
 
         start_ram(self.task, self.ckpt_dir)  # the start state exists and is the task's
         self.instruction = None
-        if kind.language:
+        from extlearn.rl.args import check_text
+
+        if check_text(args.text, args.reward) is not None:
+            self.instruction = args.text.strip()
+        elif kind.language:
             self.instruction = task_instruction(learn_dir / "test_lang_data.pkl", self.task, args.instruction)
         self.potential = load_potential(args.reward, args.align_model, self.instruction or "", self.ppo.n_envs, args.form,
                                         floor=args.phi_floor, full_window=args.full_window, seed=args.seed)

@@ -47,26 +47,15 @@ def _check_form(form: str) -> str:
     return form
 
 
-def _text_encoder(cfg: dict, run_dir):
-    from extlearn.encoders.text import make_text_encoder
-
-    text = make_text_encoder(cfg["train_config"]["text_encoder"], cfg["model_config"].get("max_tokens", 32))
-    if text.name != cfg["encoders"]["text"]:
-        raise ExtlearnError(f"{run_dir}: trained on text encoder {cfg['encoders']['text']!r}, but the installed one is "
-                            f"{text.name!r} (install the weights it was trained with)")
-    return text
-
-
 class LearnPotential:
     needs_screens = False
 
-    def __init__(self, model, cfg: dict, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM, run_dir="run",
-                 floor: float = 0.0):
-        self.model, self.form, self.n_envs = model, _check_form(form), n_envs
+    def __init__(self, run, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM, floor: float = 0.0):
+        self.model, self.form, self.n_envs = run.model, _check_form(form), n_envs
         self.floor = _check_floor(floor, form)
-        _, _, pooled = _text_encoder(cfg, run_dir).encode([instruction])
+        _, _, pooled = run.text_encoder().encode([instruction])
         self.sentence = torch.from_numpy(pooled)
-        self.counts = np.zeros((n_envs, cfg["model_config"].get("n_actions", 18)), dtype=np.float32)
+        self.counts = np.zeros((n_envs, run.cfg["model_config"].get("n_actions", 18)), dtype=np.float32)
         self.phi = np.zeros(n_envs, dtype=np.float32)
 
     def reset(self, i: int) -> None:
@@ -86,19 +75,15 @@ class LearnPotential:
 class ExtLearnPotential:
     needs_screens = True
 
-    def __init__(self, model, cfg: dict, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM, run_dir="run",
-                 floor: float = 0.0, full_window: bool = False, threads: int = 1):
-        from extlearn.encoders.image import ImageFeatures
-
-        self.model, self.form, self.n_envs = model, _check_form(form), n_envs
+    def __init__(self, run, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM, floor: float = 0.0,
+                 full_window: bool = False, threads: int = 1):
+        self.model, self.form, self.n_envs = run.model, _check_form(form), n_envs
         self.floor, self.full_window = _check_floor(floor, form), bool(full_window)
-        self.image = ImageFeatures(cfg["train_config"]["image_encoder"], threads)
-        if self.image.name != cfg["encoders"]["image"]:
-            raise ExtlearnError(f"{run_dir}: trained on image features {cfg['encoders']['image']!r}, but the installed "
-                                f"encoders give {self.image.name!r} (install the weights it was trained with)")
-        tokens, mask, _ = _text_encoder(cfg, run_dir).encode([instruction])
+        self.image = run.image_features(threads)
+        tokens, mask, _ = run.text_encoder().encode([instruction])
+        cfg = run.cfg
         with torch.no_grad():
-            self.text = model.encode_text(torch.from_numpy(tokens), torch.from_numpy(mask))  # (1, width): once
+            self.text = self.model.encode_text(torch.from_numpy(tokens), torch.from_numpy(mask))  # (1, width): once
         self.window = int(cfg["model_config"]["n_frames"])
         self.rows = np.zeros((n_envs, self.window, int(cfg["model_config"]["frame_dim"])), dtype=np.float32)
         self.count = np.zeros(n_envs, dtype=np.int64)
@@ -191,7 +176,7 @@ def load_potential(kind: str, run_dir: str | Path | None, instruction: str, n_en
     """The potential of reward kind ``kind`` (extlearn.kinds.KINDS); a kind with a model reads
     an alignment run of that model. ``full_window`` concerns Ext-LEARN's window only (LEARN's
     potential reads the episode's action counts so far); ``seed`` the random control only."""
-    from extlearn.align.checkpoint import load_model
+    from extlearn.align.run import AlignmentRun
 
     spec = reward_kind(kind)
     _check_floor(floor, _check_form(form))
@@ -201,9 +186,9 @@ def load_potential(kind: str, run_dir: str | Path | None, instruction: str, n_en
         return RandomPotential(n_envs, form, floor, seed)
     if run_dir is None:
         raise ExtlearnError(f"reward {kind} needs an alignment run (align_model: a run folder from `extlearn align train`)")
-    model, cfg = load_model(run_dir, which)
-    if cfg["model"] != spec.model:
-        raise ExtlearnError(f"{run_dir}: a {cfg['model']!r} alignment run, but reward {kind} needs a {spec.model!r} run")
+    run = AlignmentRun.load(run_dir, which)
+    if run.kind.name != spec.model:
+        raise ExtlearnError(f"{run_dir}: a {run.kind.name!r} alignment run, but reward {kind} needs a {spec.model!r} run")
     if kind == "ext-learn":
-        return ExtLearnPotential(model, cfg, instruction, n_envs, form, run_dir=run_dir, floor=floor, full_window=full_window)
-    return LearnPotential(model, cfg, instruction, n_envs, form, run_dir=run_dir, floor=floor)
+        return ExtLearnPotential(run, instruction, n_envs, form, floor=floor, full_window=full_window)
+    return LearnPotential(run, instruction, n_envs, form, floor=floor)

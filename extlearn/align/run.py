@@ -1,0 +1,76 @@
+"""A trained alignment run, loaded once: its config, its model, and the encoders it was trained
+on, each checked against what is installed here (one check, used by eval, score and shaping)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import torch
+
+from extlearn.align.checkpoint import load_model
+from extlearn.errors import ExtlearnError
+from extlearn.models import MODELS, ModelKind
+
+
+@dataclass
+class AlignmentRun:
+    path: Path
+    cfg: dict
+    model: torch.nn.Module
+    _encoders: dict = field(default_factory=dict, repr=False)
+
+    @classmethod
+    def load(cls, run_dir: str | Path, which: str = "best") -> "AlignmentRun":
+        model, cfg = load_model(run_dir, which)
+        return cls(Path(run_dir), cfg, model)
+
+    @property
+    def kind(self) -> ModelKind:
+        return MODELS[self.cfg["model"]]
+
+    @property
+    def train_config(self):
+        from extlearn.align.config import TrainConfig
+
+        return TrainConfig(**self.cfg["train_config"])
+
+    def _check(self, what: str, installed: str) -> None:
+        trained = self.cfg["encoders"][what]
+        if installed != trained:
+            raise ExtlearnError(f"{self.path}: trained on {what} features {trained!r}, but the installed encoders give "
+                                f"{installed!r} (install the weights it was trained with)")
+
+    def text_encoder(self):
+        """The run's text encoder (cached), checked to be the one it was trained on."""
+        if "text" not in self._encoders:
+            from extlearn.encoders.text import make_text_encoder
+
+            text = make_text_encoder(self.cfg["train_config"]["text_encoder"], self.cfg["model_config"].get("max_tokens", 32))
+            self._check("text", text.name)
+            self._encoders["text"] = text
+        return self._encoders["text"]
+
+    def image_features(self, threads: int = 1):
+        """The run's image features (cached), checked; only for a model that reads frames."""
+        if not self.kind.frames:
+            raise ExtlearnError(f"{self.path}: a {self.kind.name} run reads no frames")
+        if "image" not in self._encoders:
+            from extlearn.encoders.image import ImageFeatures
+
+            image = ImageFeatures(self.cfg["train_config"]["image_encoder"], threads)
+            self._check("image", image.name)
+            self._encoders["image"] = image
+        return self._encoders["image"]
+
+    def data_path(self, given: str | Path | None = None) -> Path:
+        """The data set it was trained on (or ``given``): runs store it absolute; an older run's
+        relative path is tried from the working directory, then from the run's folder."""
+        if given is not None:
+            return Path(given)
+        stored = Path(self.cfg["data"]["path"])
+        for p in ([stored] if stored.is_absolute() else [stored, self.path / stored]):
+            if p.is_dir():
+                return p
+        raise ExtlearnError(f"{self.path}: the data set it was trained on ({stored}) is not there; give the "
+                            "data-set folder explicitly")
