@@ -389,7 +389,9 @@ def cmd_demo(args) -> int:
     from extlearn.demo import DemoConfig, run_demo
 
     _threads()
-    cfg = DemoConfig(steps=args.steps, workers=args.workers)
+    from extlearn.config import from_namespace
+
+    cfg = from_namespace(DemoConfig, args)
     run_demo(args.demo, _learn_dir(args), args.out, cfg, log=lambda m: print(m, file=sys.stderr, flush=True))
     from extlearn.experiments.stats import summarize
 
@@ -546,8 +548,9 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--demo", required=True, help="the atari-demo MontezumaRevenge.demo file")
     q.add_argument("--learn-dir", help=f"LEARN's data folder (env {LEARN_DIR_ENV})")
     q.add_argument("--out", required=True, help="output folder (resumed if interrupted)")
-    q.add_argument("--steps", type=int, default=20_000, help="PPO steps per run (default 20,000)")
-    q.add_argument("--workers", type=int, help="parallel PPO runs (default: all cores)")
+    from extlearn.demo import DemoConfig
+
+    add_arguments(q, DemoConfig)
     q.set_defaults(func=cmd_demo)
     return p
 

@@ -15,7 +15,8 @@ from dataclasses import MISSING, Field, fields
 
 from extlearn.errors import ExtlearnError
 
-_TYPES = {"int": int, "float": float, "str": str, "bool": bool, "str | None": str, "int | None": int}
+_TYPES = {"int": int, "float": float, "str": str, "bool": bool, "str | None": str, "int | None": int,
+          "tuple[int, ...]": int}
 _WHAT = {int: "an integer", float: "a number", str: "a string", bool: "a boolean"}
 
 
@@ -49,6 +50,8 @@ def add_arguments(parser: argparse.ArgumentParser, cls, skip=(), required=()) ->
                                 help=f"{help_text} (default: %(default)s)")
             continue
         kw = {"type": kind, "help": help_text + (" (default: %(default)s)" if has_default and f.default is not None else "")}
+        if str(f.type).startswith("tuple["):
+            kw["nargs"] = "+"
         if f.metadata.get("choices"):
             kw["choices"] = f.metadata["choices"]
         if has_default and f.name not in required:
@@ -60,7 +63,8 @@ def add_arguments(parser: argparse.ArgumentParser, cls, skip=(), required=()) ->
 
 def from_namespace(cls, ns: argparse.Namespace, **extra):
     """An instance of ``cls`` from the parsed options (fields without an option from ``extra``)."""
-    values = {f.name: getattr(ns, f.name) for f in fields(cls) if hasattr(ns, f.name)}
+    values = {f.name: tuple(v) if isinstance(v := getattr(ns, f.name), list) else v
+              for f in fields(cls) if hasattr(ns, f.name)}
     values.update(extra)
     return cls(**values)
 

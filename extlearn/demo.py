@@ -16,20 +16,27 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from extlearn.config import option
+from extlearn.data.sources import STRIDE
 from extlearn.errors import ExtlearnError
+from extlearn.rl.presets import PPO_PRESETS
 
 
 @dataclass
 class DemoConfig:
-    explore: int = 300  # exploration clips beside the 1,059 human ones
-    epochs: int = 4  # Ext-LEARN epochs of pairs_per_epoch pairs
-    pairs_per_epoch: int = 20_000
-    tasks: tuple[int, ...] = (4, 6)
-    seeds: tuple[int, ...] = (0,)
-    steps: int = 20_000
-    preset: str = "default"
-    eval_steps: int = 2_000
-    workers: int | None = None
+    """The demo's sizes (``extlearn demo`` has one option per field)."""
+
+    explore: int = option(300, "exploration clips beside the human ones")
+    demo_frames: int | None = option(None, "use only the demo's first N frames (default: all 53k)")
+    stride: int = option(STRIDE, "emulator frames between human clip starts")
+    epochs: int = option(4, "Ext-LEARN epochs (LEARN gets three times as many)")
+    pairs_per_epoch: int = option(20_000, "alignment pairs per epoch")
+    tasks: tuple[int, ...] = option((4, 6), "tasks of the PPO grid")
+    seeds: tuple[int, ...] = option((0,), "seeds of the PPO grid")
+    steps: int = option(20_000, "PPO steps per run")
+    preset: str = option("default", "PPO preset", choices=tuple(PPO_PRESETS))
+    eval_steps: int = option(2_000, "final-policy evaluation steps per run")
+    workers: int | None = option(None, "parallel PPO runs (default: all cores)")
 
 
 def _stage(log, n: int, text: str):
@@ -55,13 +62,14 @@ def run_demo(demo_path: str | Path, learn_dir: str | Path, out: str | Path, cfg:
     data = out / "data"
     _stage(log, 1, f"data set -> {data}")
     if not (data / "dataset.json").is_file():
-        build(demo_path, data, BuildConfig(explore=cfg.explore, explore_train=0), log=log)
+        build(demo_path, data, BuildConfig(explore=cfg.explore, explore_train=0, demo_frames=cfg.demo_frames,
+                                           stride=cfg.stride), log=log)
     runs = {}
     for kind, epochs in (("ext-learn", cfg.epochs), ("learn", 3 * cfg.epochs)):
         runs[kind] = out / "align" / kind
         _stage(log, 2, f"{kind} alignment model -> {runs[kind]} (frame features are computed once and cached)")
         state = train_alignment(data, runs[kind], TrainConfig(model=kind, epochs=epochs, pairs_per_epoch=cfg.pairs_per_epoch,
-                                                              eval_pairs=10_000), log=log)
+                                                              eval_pairs=min(10_000, cfg.pairs_per_epoch)), log=log)
         log(f"  best select-room pair accuracy (same-room negatives) {state['best_select_accuracy']:.3f}")
     spec_path = out / "grid.toml"
     spec_path.write_text("\n".join([

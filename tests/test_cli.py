@@ -120,3 +120,27 @@ def test_data_bad_input(tmp_path):
     assert_one_line_error(run_cli("data", "build", "--demo", str(junk), "--out", str(tmp_path / "o")), "junk.demo")
     assert_one_line_error(run_cli("data", "stats", str(tmp_path / "nothing")), "not a data-set folder")
     assert not (tmp_path / "o").exists()
+
+
+def test_demo_on_a_tiny_configuration_prints_only_its_stages(tmp_path, learn_dir):
+    """`extlearn demo` end to end on a tiny configuration: exit 0, a report, the summary as
+    the last stdout line, and nothing on stderr but its own stages, epochs and progress (no
+    library warnings). Run again, every stage is found done."""
+    import re
+
+    args = ["demo", "--demo", str(DEMO), "--learn-dir", str(learn_dir), "--out", str(tmp_path / "d"),
+            "--demo-frames", "11500", "--stride", "150", "--explore", "30", "--epochs", "1", "--pairs-per-epoch", "2000",
+            "--tasks", "4", "--steps", "256", "--eval-steps", "64", "--preset", "learn", "--workers", "1"]
+    proc = subprocess.run([sys.executable, "-m", "extlearn", *args], capture_output=True, text=True, timeout=900,
+                          env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    summary = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert set(summary["runs"]) == {"none", "learn", "ext-learn"} and summary["expected_runs"] == 3
+    assert (tmp_path / "d" / "grid" / "report.html").is_file()
+    own = re.compile(r"^(\[demo \d/4\] |epoch \d+: train loss |  best select-room |grid: +\d+%|done in )")
+    lines = [s for line in proc.stderr.splitlines() for s in line.split("\r") if s.strip()]
+    strangers = [s for s in lines if not own.match(s)]
+    assert not strangers, strangers[:5]
+    assert not any("warn" in s.lower() for s in lines), [s for s in lines if "warn" in s.lower()][:3]
+    again = subprocess.run([sys.executable, "-m", "extlearn", *args], capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0 and "epoch 1:" not in again.stderr
