@@ -30,3 +30,26 @@ def atomic_path(path: str | Path, mode: int = 0o644):
 def atomic_write_text(path: str | Path, text: str) -> None:
     with atomic_path(path) as tmp:
         tmp.write_text(text)
+
+
+def read_json(path: str | Path, what: str = "a JSON file"):
+    """The JSON object in ``path``; a missing, unreadable or damaged file, or one that holds
+    no object, is a one-line error."""
+    import json
+
+    from extlearn.errors import ExtlearnError
+
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ExtlearnError(f"{path}: missing ({what})") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ExtlearnError(f"{path}: unreadable ({getattr(e, 'strerror', None) or e})") from None
+    try:
+        obj = json.loads(text)
+    except ValueError as e:
+        raise ExtlearnError(f"{path}: not valid JSON ({e})") from None
+    if not isinstance(obj, dict):
+        raise ExtlearnError(f"{path}: expected a JSON object ({what}), not {type(obj).__name__}")
+    return obj

@@ -17,6 +17,7 @@ from extlearn.rl.train import TrainArgs, read_episodes, train
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.unit
 def test_auc_against_hand_computed_values():
     # successes at steps 250 and 500 of a 1,000-step budget: area 750 + 500 = 1,250 -> 1.25
     assert auc([100, 250, 400, 500], [False, True, False, True], 1000) == pytest.approx(1.25)

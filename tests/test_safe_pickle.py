@@ -18,6 +18,7 @@ class _Exploit:
         return (os.system, (f"touch {self.marker}",))
 
 
+@pytest.mark.unit
 def test_refuses_a_pickle_that_would_run_code(tmp_path):
     marker = tmp_path / "pwned"
     path = tmp_path / "evil.pkl"
@@ -27,6 +28,7 @@ def test_refuses_a_pickle_that_would_run_code(tmp_path):
     assert not marker.exists()
 
 
+@pytest.mark.unit
 def test_refuses_builtins_eval(tmp_path):
     path = tmp_path / "eval.pkl"
     path.write_bytes(b"cbuiltins\neval\n(V1+1\ntR.")
@@ -34,6 +36,7 @@ def test_refuses_builtins_eval(tmp_path):
         load_pickle(path)
 
 
+@pytest.mark.unit
 def test_reads_plain_data_and_arrays(tmp_path):
     obj = {"a": [1, 2.5, "x", None, True], "arr": np.arange(6, dtype=np.int16).reshape(2, 3), "s": np.float32(1.5)}
     path = tmp_path / "ok.pkl"
@@ -44,6 +47,7 @@ def test_reads_plain_data_and_arrays(tmp_path):
         np.testing.assert_array_equal(back["arr"], obj["arr"])
 
 
+@pytest.mark.unit
 def test_truncated_pickle(tmp_path):
     path = tmp_path / "cut.pkl"
     path.write_bytes(pickle.dumps({"k": list(range(100))})[:20])

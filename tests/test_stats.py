@@ -7,6 +7,8 @@ import pytest
 
 from extlearn.experiments.stats import mean_interval, paired, ratio_interval
 
+pytestmark = pytest.mark.unit
+
 MU_NONE = np.array([20.0, 5.0, 10.0, 40.0])  # four tasks' true mean AUC without language
 EFFECT = np.array([1.5, 1.0, 2.0, 1.2])  # and what a language reward multiplies them by
 

@@ -17,6 +17,7 @@ def ram_at(room, x, y, item=1, inventory=0):
     return ram
 
 
+@pytest.mark.unit
 def test_goal_predicate_tolerance_and_room():
     t = TASKS[2]  # room 0 (77, 138)
     assert t.reached(ram_at(0, 77, 138))
@@ -25,6 +26,7 @@ def test_goal_predicate_tolerance_and_room():
     assert not t.reached(ram_at(1, 77, 138))
 
 
+@pytest.mark.unit
 def test_item_and_key_requirements():
     t1, t13 = TASKS[1], TASKS[13]
     assert not t1.reached(ram_at(0, 27, 235, item=1))  # item still in the room
@@ -34,6 +36,7 @@ def test_item_and_key_requirements():
     assert not t13.reached(ram_at(8, 77, 235, inventory=0x80))  # a torch is not the key
 
 
+@pytest.mark.unit
 def test_unknown_task():
     with pytest.raises(ExtlearnError, match="unknown task '16'"):
         get_task("16")

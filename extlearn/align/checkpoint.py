@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict
 from pathlib import Path
 
@@ -11,7 +10,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
 from extlearn.errors import ExtlearnError
-from extlearn.fileio import atomic_path
+from extlearn.fileio import atomic_path, read_json
 from extlearn.models import MODELS
 
 RUN_VERSION = 1
@@ -37,10 +36,7 @@ def read_config(run_dir: str | Path) -> dict:
     path = Path(run_dir) / "config.json"
     if not path.is_file():
         raise ExtlearnError(f"{run_dir}: not a run folder (no config.json; train one with `extlearn align train`)")
-    try:
-        cfg = json.loads(path.read_text())
-    except ValueError as e:
-        raise ExtlearnError(f"{path}: not valid JSON ({e})") from None
+    cfg = read_json(path, "an alignment run's config")
     if cfg.get("version") != RUN_VERSION:
         raise ExtlearnError(f"{path}: run config version {cfg.get('version')!r} is not supported (expected {RUN_VERSION})")
     if cfg.get("model") not in MODELS:

@@ -89,11 +89,10 @@ def load_dataset(path: str | Path) -> Dataset:
     card_path = path / CARD
     if not card_path.is_file():
         raise ExtlearnError(f"{card_path}: missing card (an unfinished or foreign folder)")
-    try:
-        card = json.loads(card_path.read_text())
-    except ValueError as e:
-        raise ExtlearnError(f"{card_path}: not valid JSON ({e})") from None
-    if not isinstance(card, dict) or card.get("format") != FORMAT:
+    from extlearn.fileio import read_json
+
+    card = read_json(card_path, "a data-set card")
+    if card.get("format") != FORMAT:
         raise ExtlearnError(f"{card_path}: not an extlearn data-set card")
     if card.get("version") != VERSION:
         raise ExtlearnError(f"{card_path}: data-set version {card.get('version')!r} is not supported (this extlearn reads version {VERSION}: rebuild it with `extlearn data build`)")

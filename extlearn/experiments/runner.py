@@ -20,6 +20,7 @@ from pathlib import Path
 
 from extlearn.errors import ExtlearnError
 from extlearn.experiments.spec import GridSpec, run_id
+from extlearn.fileio import read_json
 from extlearn.rl.train import args_from_dict
 
 BACKENDS = ("local", "ray")
@@ -51,10 +52,7 @@ def prepare_grid(spec: GridSpec, grid_dir: str | Path) -> list[dict]:
     meta = grid_dir / "grid.json"
     digest = spec.digest()
     if meta.is_file():
-        try:
-            old = json.loads(meta.read_text())
-        except ValueError:
-            raise ExtlearnError(f"{meta}: not valid JSON") from None
+        old = read_json(meta, "a grid's record")
         if old.get("digest") != digest:
             raise ExtlearnError(f"{grid_dir}: results of another grid ({old.get('spec', {}).get('name')!r}, hash "
                                 f"{old.get('digest')}); this spec's hash is {digest}: use another folder")

@@ -27,7 +27,7 @@ from pathlib import Path
 import torch
 
 from extlearn.errors import ExtlearnError
-from extlearn.fileio import atomic_path, atomic_write_text
+from extlearn.fileio import atomic_path, atomic_write_text, read_json
 from extlearn.rl.args import TrainArgs
 
 RESULT_VERSION = 1
@@ -151,8 +151,7 @@ def _save_checkpoint(folder: Path, model, episodes: int) -> None:
     with atomic_path(folder / "optimizer.pt") as tmp:
         torch.save(model.policy.optimizer.state_dict(), tmp)
     # Written last: it names the step count the two files above belong to.
-    _atomic_json(folder / "state.json", {"steps": int(model.num_timesteps), "n_updates": int(model._n_updates),
-                                         "episodes": int(episodes)})
+    _atomic_json(folder / "state.json", {"steps": int(model.num_timesteps), "episodes": int(episodes)})
 
 
 def _load_checkpoint(folder: Path, model) -> dict:
@@ -161,8 +160,7 @@ def _load_checkpoint(folder: Path, model) -> dict:
     state = json.loads((folder / "state.json").read_text())
     load_model(model.policy, str(folder / "policy.safetensors"))
     model.policy.optimizer.load_state_dict(torch.load(folder / "optimizer.pt", weights_only=True))
-    model.num_timesteps = int(state["steps"])
-    model._n_updates = int(state["n_updates"])
+    model.num_timesteps = int(state["steps"])  # SB3's own update counter (a log figure) restarts from 0
     return state
 
 
@@ -193,14 +191,11 @@ def train(args: TrainArgs, progress: bool = True) -> dict:
     out = Path(args.out)
     identity = args.identity()
     if (out / "config.json").is_file():
-        try:
-            old = json.loads((out / "config.json").read_text())
-        except ValueError:
-            raise ExtlearnError(f"{out}/config.json: not valid JSON") from None
+        old = read_json(out / "config.json", "a PPO run's config")
         if old.get("identity") != identity:
             raise ExtlearnError(f"{out}: holds a different run ({old.get('identity')}); choose another folder")
         if (out / "result.json").is_file():
-            return json.loads((out / "result.json").read_text())
+            return read_json(out / "result.json", "a PPO run's result")
     prepared = Prepared(args)  # all checks before any training
     torch.set_num_threads(1)
     out.mkdir(parents=True, exist_ok=True)

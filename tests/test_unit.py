@@ -1,0 +1,95 @@
+"""The fast tier: pure logic, in seconds (no emulator, encoders or shared data).
+Run it alone with ``pytest -m unit``; the default run includes it."""
+
+import argparse
+import hashlib
+import json
+
+import numpy as np
+import pytest
+
+from extlearn.config import add_arguments, check_value, from_namespace
+from extlearn.errors import ExtlearnError
+from extlearn.experiments.spec import GridSpec, run_id
+from extlearn.kinds import KINDS, REWARD_KINDS, reward_kind
+from extlearn.rl.args import GRID_SETTINGS, TrainArgs, check_text
+
+pytestmark = pytest.mark.unit
+
+
+def test_every_reward_kind_has_one_potential_and_a_label():
+    from extlearn.shaping.potentials import POTENTIALS
+
+    assert tuple(POTENTIALS) == REWARD_KINDS
+    assert len({k.label for k in KINDS.values()}) == len(KINDS) and len({k.color for k in KINDS.values()}) == len(KINDS)
+    for k in KINDS.values():
+        assert k.shapes or not (k.model or k.language), f"{k.name}: reads a model or words but adds no term"
+    with pytest.raises(ExtlearnError, match="reward kind 'lang': expected one of none, random, learn, ext-learn"):
+        reward_kind("lang")
+
+
+def test_run_ids_of_existing_runs_do_not_move():
+    """Ids of runs made before later settings existed (the folders of finished grids)."""
+    plain = TrainArgs(task=4, out="", reward="none", steps=50_000, seed=0, preset="fast", learn_dir="x")
+    assert run_id(plain) == "t04-none-s0-e8a302552a"  # a tuning-grid run of issue 14
+    ident = {"task": 4, "reward": "none", "align_model": None, "instruction": None, "steps": 50_000, "seed": 0,
+             "preset": "fast", "lam": None, "form": None, "eval_steps": 10_000}
+    assert plain.identity() == ident
+    assert run_id(plain).endswith(hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:10])
+    lang = TrainArgs(task=4, out="", reward="learn", align_model="/r", steps=64, learn_dir="x")
+    assert set(lang.identity()) == {"task", "reward", "align_model", "instruction", "steps", "seed", "preset", "lam",
+                                    "form", "eval_steps"}
+
+
+def test_control_and_own_words_identities():
+    rnd = TrainArgs(task=4, out="", reward="random", align_model="/ignored", instruction=2, lam=0.5, learn_dir="x")
+    ident = rnd.identity()
+    assert ident["align_model"] is None and ident["instruction"] is None and ident["lam"] == 0.5
+    words = TrainArgs(task=4, out="", reward="ext-learn", align_model="/r", text="go left", learn_dir="x")
+    assert words.identity()["text"] == "go left" and words.identity()["instruction"] is None
+    assert check_text("  go left ", "learn") == "go left" and check_text(None, "none") is None
+    for text, reward, message in [("", "learn", "expected words"), ("x" * 501, "learn", "at most 500"),
+                                  ("go", "random", "reads no instruction"), (3, "learn", "expected words")]:
+        with pytest.raises(ExtlearnError, match=message):
+            check_text(text, reward)
+
+
+def test_cli_options_come_from_the_dataclass():
+    p = argparse.ArgumentParser()
+    add_arguments(p, TrainArgs, required=("task", "out"))
+    ns = p.parse_args(["--task", "4", "--out", "o", "--no-full-window", "--lam", "0.3", "--reward", "random"])
+    args = from_namespace(TrainArgs, ns, learn_dir="x")
+    assert args == TrainArgs(task=4, out="o", lam=0.3, reward="random", learn_dir="x")
+    with pytest.raises(SystemExit):
+        p.parse_args(["--task", "4", "--out", "o", "--reward", "lang"])
+
+
+def test_check_value_types():
+    assert check_value(TrainArgs, "lam", 1, "spec") == 1.0
+    for name, value, message in [("lam", True, "lam must be a number"), ("steps", 1.5, "steps must be an integer"),
+                                 ("lam", float("nan"), "finite"), ("form", "odd", "expected one of"),
+                                 ("text", 3, "text must be a string")]:
+        with pytest.raises(ExtlearnError, match=message):
+            check_value(TrainArgs, name, value, "spec")
+    assert check_value(TrainArgs, "text", None, "spec") is None
+
+
+def test_grid_runs_and_digest():
+    spec = GridSpec(tasks=[4, 8], rewards=["none", "random", "ext-learn"], seeds=[0, 1], steps=100,
+                    instructions=[1, 2], align_models={"ext-learn": "/r"}).validate()
+    runs = spec.runs()
+    assert len(runs) == 2 * (2 + 2 + 2 * 2) and len({run_id(r) for r in runs}) == len(runs)
+    assert spec.digest() == GridSpec(**{**spec.__dict__}).digest()
+    tuned = GridSpec(**{**spec.__dict__, "settings": {"phi_floor": 0.5}})
+    assert tuned.digest() != spec.digest() and all(r.phi_floor == 0.5 for r in tuned.runs())
+    assert set(spec.as_dict()) >= set(GRID_SETTINGS) - {"steps"}
+    with pytest.raises(ExtlearnError, match="needs align_models.learn"):
+        GridSpec(tasks=[4], rewards=["learn"], seeds=[0], steps=10).validate()
+
+
+def test_random_potential_needs_no_model():
+    from extlearn.shaping.potentials import load_potential
+
+    pot = load_potential("random", None, "", n_envs=3, seed=0)
+    x = np.array([pot.step([0] * 3, [{}] * 3) for _ in range(200)])
+    assert x.dtype == np.float32 and 0 <= x.min() and x.max() <= 1 and x.std() > 0.2
