@@ -105,4 +105,3 @@ class Agent(AgentCrop):
         return np.concatenate([f[: len(now)], f[len(now) :], track(a, b)], 1)
 
 
-AGENT_ENCODERS = {"agent": Agent, "agent-crop": AgentCrop, "agent-crop-motion": AgentCropMotion, "agent-track": AgentTrack}

@@ -143,26 +143,37 @@ class MotionLite0:
         return self.base.encode(self.difference(frames[:, 0], frames[:, 1]))
 
 
-IMAGE_ENCODERS = (DEFAULT_IMAGE, "efficientnet-lite0-grid", "efficientnet-lite0-motion",
-                  "agent", "agent-crop", "agent-crop-motion", "agent-track", "oracle-track")
+def _in(module: str, cls: str):
+    """A class of another encoder module, imported when first made (its weights load then)."""
+
+    def make(threads: int):
+        import importlib
+
+        return getattr(importlib.import_module(module), cls)(threads)
+
+    return make
+
+
+# The image encoders by name: an encoder is a class (ImageEncoder in base.py) in a module of
+# this package, plus one line here.
+IMAGE_ENCODERS = {
+    DEFAULT_IMAGE: lambda threads: OnnxLite0(threads),
+    "efficientnet-lite0-grid": lambda threads: OnnxLite0(threads, grid=True),
+    "efficientnet-lite0-motion": lambda threads: MotionLite0(threads),
+    "agent": _in("extlearn.encoders.agent", "Agent"),
+    "agent-crop": _in("extlearn.encoders.agent", "AgentCrop"),
+    "agent-crop-motion": _in("extlearn.encoders.agent", "AgentCropMotion"),
+    "agent-track": _in("extlearn.encoders.agent", "AgentTrack"),
+    "oracle-track": _in("extlearn.encoders.oracle", "OracleTrack"),
+}
 
 
 def make_image_encoder(name: str = DEFAULT_IMAGE, threads: int = 1) -> ImageEncoder:
-    from extlearn.encoders.agent import AGENT_ENCODERS
+    if name not in IMAGE_ENCODERS:
+        from extlearn.errors import ExtlearnError
 
-    if name in AGENT_ENCODERS:
-        return AGENT_ENCODERS[name](threads)
-    if name == "oracle-track":
-        from extlearn.encoders.oracle import OracleTrack
-
-        return OracleTrack(threads)
-    if name == "efficientnet-lite0-motion":
-        return MotionLite0(threads)
-    if name in IMAGE_ENCODERS:
-        return OnnxLite0(threads, grid=name.endswith("-grid"))
-    from extlearn.errors import ExtlearnError
-
-    raise ExtlearnError(f"image encoder {name!r}: unknown (available: {', '.join(IMAGE_ENCODERS)}; add a class in extlearn/encoders/image.py)")
+        raise ExtlearnError(f"image encoder {name!r}: unknown (available: {', '.join(IMAGE_ENCODERS)})")
+    return IMAGE_ENCODERS[name](threads)
 
 
 class ImageFeatures:

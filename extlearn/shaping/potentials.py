@@ -50,6 +50,10 @@ def _check_form(form: str) -> str:
 class LearnPotential:
     needs_screens = False
 
+    @classmethod
+    def create(cls, run, instruction, n_envs, form, floor, full_window, seed):
+        return cls(run, instruction, n_envs, form, floor=floor)
+
     def __init__(self, run, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM, floor: float = 0.0):
         self.model, self.form, self.n_envs = run.model, _check_form(form), n_envs
         self.floor = _check_floor(floor, form)
@@ -74,6 +78,10 @@ class LearnPotential:
 
 class ExtLearnPotential:
     needs_screens = True
+
+    @classmethod
+    def create(cls, run, instruction, n_envs, form, floor, full_window, seed):
+        return cls(run, instruction, n_envs, form, floor=floor, full_window=full_window)
 
     def __init__(self, run, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM, floor: float = 0.0,
                  full_window: bool = False, threads: int = 1):
@@ -136,6 +144,10 @@ class ZeroPotential:
 
     needs_screens = False
 
+    @classmethod
+    def create(cls, run, instruction, n_envs, form, floor, full_window, seed):
+        return cls(n_envs)
+
     def __init__(self, n_envs: int = 1):
         self.n_envs = n_envs
 
@@ -154,6 +166,10 @@ class RandomPotential:
 
     needs_screens = False
 
+    @classmethod
+    def create(cls, run, instruction, n_envs, form, floor, full_window, seed):
+        return cls(n_envs, form, floor, seed)
+
     def __init__(self, n_envs: int = 1, form: str = DEFAULT_FORM, floor: float = 0.0, seed: int = 0):
         self.n_envs, self.form = n_envs, _check_form(form)
         self.floor = _check_floor(floor, form)
@@ -166,9 +182,13 @@ class RandomPotential:
         return _to_phi(self.rng.random(self.n_envs, dtype=np.float32), self.form, self.floor).astype(np.float32)
 
 
+# Each reward kind's potential (extlearn.kinds.KINDS, same order). A potential class has
+# needs_screens, reset(i), step(actions, infos) -> phi per env, and create(run, instruction,
+# n_envs, form, floor, full_window, seed), taking what it uses (run: the kind's alignment run
+# as an AlignmentRun, None for a kind without a model).
 POTENTIALS = {"none": ZeroPotential, "random": RandomPotential, "learn": LearnPotential,
               "ext-learn": ExtLearnPotential}
-assert tuple(POTENTIALS) == REWARD_KINDS  # extlearn.kinds.KINDS
+assert tuple(POTENTIALS) == REWARD_KINDS
 
 
 def load_potential(kind: str, run_dir: str | Path | None, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM,
@@ -180,15 +200,11 @@ def load_potential(kind: str, run_dir: str | Path | None, instruction: str, n_en
 
     spec = reward_kind(kind)
     _check_floor(floor, _check_form(form))
-    if kind == "none":
-        return ZeroPotential(n_envs)
-    if kind == "random":
-        return RandomPotential(n_envs, form, floor, seed)
-    if run_dir is None:
-        raise ExtlearnError(f"reward {kind} needs an alignment run (align_model: a run folder from `extlearn align train`)")
-    run = AlignmentRun.load(run_dir, which)
-    if run.kind.name != spec.model:
-        raise ExtlearnError(f"{run_dir}: a {run.kind.name!r} alignment run, but reward {kind} needs a {spec.model!r} run")
-    if kind == "ext-learn":
-        return ExtLearnPotential(run, instruction, n_envs, form, floor=floor, full_window=full_window)
-    return LearnPotential(run, instruction, n_envs, form, floor=floor)
+    run = None
+    if spec.model:
+        if run_dir is None:
+            raise ExtlearnError(f"reward {kind} needs an alignment run (align_model: a run folder from `extlearn align train`)")
+        run = AlignmentRun.load(run_dir, which)
+        if run.kind.name != spec.model:
+            raise ExtlearnError(f"{run_dir}: a {run.kind.name!r} alignment run, but reward {kind} needs a {spec.model!r} run")
+    return POTENTIALS[kind].create(run, instruction, n_envs, form, floor, full_window, seed)
