@@ -34,7 +34,7 @@ PPO_PRESETS = {
     "default": PPOPreset("default", "default", n_envs=8, n_steps=128, batch_size=256, n_epochs=4,
                          learning_rate=2.5e-4, clip_range=0.1, ent_coef=0.01),
     # "default" with 2 epochs per rollout instead of 4: the update is ~80% of a step's cost on
-    # one CPU thread, so this runs ~1.75x the steps/s (bench/ppo_speed.py). A candidate: it
+    # one CPU thread, so this runs 1.4-1.75x the steps/s (bench/ppo_speed.py). A candidate: it
     # replaces "default" for the grids only if the tuning tasks show no loss in success AUC.
     "fast": PPOPreset("fast", "default", n_envs=8, n_steps=128, batch_size=256, n_epochs=2,
                       learning_rate=2.5e-4, clip_range=0.1, ent_coef=0.01),
