@@ -560,7 +560,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except ExtlearnError as e:
-        print(f"error: {e}", file=sys.stderr)
+        print(f"error: {e.for_command_line()}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

@@ -93,3 +93,15 @@ def test_random_potential_needs_no_model():
     pot = load_potential("random", None, "", n_envs=3, seed=0)
     x = np.array([pot.step([0] * 3, [{}] * 3) for _ in range(200)])
     assert x.dtype == np.float32 and 0 <= x.min() and x.max() <= 1 and x.std() > 0.2
+
+
+def test_errors_name_settings_and_the_command_line_names_flags():
+    e = ExtlearnError("demo.jpg: expected a .png file name", setting="out")
+    assert str(e) == "out demo.jpg: expected a .png file name"
+    assert e.for_command_line() == "--out demo.jpg: expected a .png file name"
+    assert ExtlearnError("x", setting="learn_dir").for_command_line() == "--learn-dir x"
+    assert ExtlearnError("plain").for_command_line() == "plain"
+    from extlearn.experiments.runner import run_grid
+
+    with pytest.raises(ExtlearnError, match="^backend 'slurm': expected one of local, ray$"):
+        run_grid(GridSpec(tasks=[4], rewards=["none"], seeds=[0], steps=1), "/nonexistent", backend="slurm")

@@ -18,7 +18,7 @@ from extlearn.errors import ExtlearnError
 def read_pairs(path: str | Path, frames: int) -> list[tuple[int, str]]:
     path = Path(path)
     if not path.is_file():
-        raise ExtlearnError(f"--pairs {path}: no such file")
+        raise ExtlearnError(f"{path}: no such file", setting="pairs")
     out = []
     for n, line in enumerate(path.read_text().splitlines(), 1):
         if not line.strip():

@@ -49,7 +49,7 @@ def load_demo(path: str | Path, max_frames: int | None = None) -> Demo:
     ``max_frames`` keeps only the start of the playthrough (tests, quick builds)."""
     path = Path(path)
     if not path.is_file():
-        raise ExtlearnError(f"--demo {path}: no such file (expected MontezumaRevenge.demo from {DEMO_SOURCE})")
+        raise ExtlearnError(f"{path}: no such file (expected MontezumaRevenge.demo from {DEMO_SOURCE})", setting="demo")
     blob = path.read_bytes()
     data = load_pickle(path)
     if not isinstance(data, dict) or not {"actions", "checkpoints", "checkpoint_action_nr"} <= set(data):

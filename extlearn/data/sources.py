@@ -84,7 +84,7 @@ def exploration_clips(
     visited = np.unique(demo_rams[:-1, R.ROOM])
     rooms = visited if rooms is None else np.array(sorted(set(int(r) for r in rooms) & set(visited.tolist())))
     if len(rooms) == 0:
-        raise ExtlearnError("exploration: none of the requested rooms is visited by the demo (a longer --demo-frames, or --explore-train 0)")
+        raise ExtlearnError("exploration: none of the requested rooms is visited by the demo (use more demo frames, or no training-room exploration)")
     per_rollout = (rollout_frames - CLIP_FRAMES) // STRIDE + 1
     ale = make_ale()
     source, traj, starts, actions, rams = [], [], [], [], []

@@ -58,7 +58,7 @@ def write_dataset(out: str | Path, card: dict, clips: dict, desc_clip, desc_text
     """Write a complete data set to ``out`` atomically (a temporary folder renamed into place)."""
     out = Path(out)
     if out.exists() and not force:
-        raise ExtlearnError(f"--out {out}: already exists (pass --force to replace it)")
+        raise ExtlearnError(f"{out}: already exists (force replaces it)", setting="out")
     tmp = out.with_name(f".{out.name}.partial-{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)

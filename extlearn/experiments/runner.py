@@ -79,7 +79,7 @@ def run_grid(spec: GridSpec, grid_dir: str | Path, backend: str = "local", worke
              address: str | None = None, progress: bool = True) -> dict:
     """Run what is left of the grid; returns counts {"total", "done", "failed", "ran"}."""
     if backend not in BACKENDS:
-        raise ExtlearnError(f"--backend {backend!r}: expected one of {', '.join(BACKENDS)}")
+        raise ExtlearnError(f"{backend!r}: expected one of {', '.join(BACKENDS)}", setting="backend")
     if backend == "ray" and address and address != "auto":
         _check_reachable(address)  # before anything is written or started
     todo = prepare_grid(spec, grid_dir)
@@ -110,7 +110,7 @@ def _run_local(todo, workers, address, finished, state):
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     if address:
-        raise ExtlearnError("--address is for --backend ray")
+        raise ExtlearnError("is for the ray backend", setting="address")
     with ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=mp.get_context("spawn")) as pool:
         pending = {pool.submit(run_one, a) for a in todo}
         while pending:
@@ -127,25 +127,25 @@ def _check_reachable(address: str, timeout: float = 5.0) -> None:
     hostport = address.removeprefix("ray://")
     host, _, port = hostport.rpartition(":")
     if not host or not port.isdigit():
-        raise ExtlearnError(f"--address {address!r}: expected HOST:PORT, ray://HOST:PORT or auto")
+        raise ExtlearnError(f"{address!r}: expected HOST:PORT, ray://HOST:PORT or auto", setting="address")
     try:
         socket.create_connection((host, int(port)), timeout=timeout).close()
     except OSError as e:
-        raise ExtlearnError(f"--address {address}: no Ray cluster reachable there ({e.strerror or e})") from None
+        raise ExtlearnError(f"{address}: no Ray cluster reachable there ({e.strerror or e})", setting="address") from None
 
 
 def _run_ray(todo, workers, address, finished, state):
     try:
         import ray
     except ImportError:
-        raise ExtlearnError("--backend ray needs Ray: pip install 'extlearn[ray]'") from None
+        raise ExtlearnError("ray needs Ray: pip install 'extlearn[ray]'", setting="backend") from None
     try:
         if address:
             ray.init(address=address, log_to_driver=False)
         else:
             ray.init(num_cpus=workers, log_to_driver=False, include_dashboard=False)
     except (ConnectionError, RuntimeError, ValueError) as e:
-        raise ExtlearnError(f"--address {address}: cannot connect to a Ray cluster ({str(e).splitlines()[0]})") from None
+        raise ExtlearnError(f"{address}: cannot connect to a Ray cluster ({str(e).splitlines()[0]})", setting="address") from None
     try:
         remote = ray.remote(num_cpus=1)(run_one)
         pending = [remote.remote(a) for a in todo]

@@ -77,7 +77,7 @@ def make_env(
     env = FrameSkip(env, p.frameskip)
     if task is not None:
         if ckpt_dir is None:
-            raise ExtlearnError("a task needs --ckpt-dir (LEARN's game_state_ckpts directory)")
+            raise ExtlearnError("is needed for a task (LEARN's game_state_ckpts directory)", setting="ckpt_dir")
         t = get_task(task)
         env = TaskEpisode(env, t, start_ram(t, ckpt_dir), p.noops, p.random_noops, max_steps)
     env = ResizeObservation(env, (p.size, p.size))

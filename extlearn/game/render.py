@@ -80,10 +80,10 @@ def gallery(ckpt_dir: str | Path, columns: int = 5) -> Image.Image:
 def save_png(img: Image.Image, out: str | Path) -> Path:
     out = Path(out)
     if out.suffix.lower() != ".png":
-        raise ExtlearnError(f"--out {out}: expected a .png file name")
+        raise ExtlearnError(f"{out}: expected a .png file name", setting="out")
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         img.save(out)
     except OSError as e:
-        raise ExtlearnError(f"--out {out}: cannot write ({e.strerror or e})") from None
+        raise ExtlearnError(f"{out}: cannot write ({e.strerror or e})", setting="out") from None
     return out
