@@ -106,10 +106,11 @@ def test_every_run_setting_is_a_cli_option_with_the_dataclass_default(tiny_runs,
     booleans as --x / --no-x, and what is given reaches the run's config."""
     from dataclasses import fields
 
-    from extlearn.cli import _train_args, build_parser
+    from extlearn.cli import build_parser
+    from extlearn.cli.rl import train_args
 
     ns = build_parser().parse_args(["rl", "train", "--task", "4", "--out", "o"])
-    args = _train_args(ns)
+    args = train_args(ns)
     for f in fields(TrainArgs):
         if f.name not in ("task", "out", "learn_dir"):
             assert getattr(args, f.name) == f.default, f.name

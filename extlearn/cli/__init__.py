@@ -1,0 +1,41 @@
+"""The ``extlearn`` command line: one module per command group, each with its commands and
+an ``add_commands(sub)`` that declares their options."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from extlearn.errors import ExtlearnError
+
+GROUPS = ("tasks", "data", "align", "rl", "experiments", "demo")  # extlearn/cli/<group>.py
+
+
+def build_parser() -> argparse.ArgumentParser:
+    import importlib
+
+    from extlearn import __version__
+
+    p = argparse.ArgumentParser(prog="extlearn", description="Language-shaped rewards for RL on Montezuma's Revenge.")
+    p.add_argument("--version", action="version", version=f"extlearn {__version__}")
+    sub = p.add_subparsers(dest="group", required=True)
+    for group in GROUPS:
+        importlib.import_module(f"extlearn.cli.{group}").add_commands(sub)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ExtlearnError as e:
+        print(f"error: {e.for_command_line()}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+

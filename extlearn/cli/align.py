@@ -1,0 +1,102 @@
+"""`extlearn align …`: alignment models: features, train, eval, score."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+
+from extlearn.cli.common import LEARN_DIR_ENV, one_thread
+from extlearn.config import add_arguments
+from extlearn.encoders import DEFAULT_IMAGE_FEATURES
+from extlearn.errors import ExtlearnError
+
+
+def cmd_align_features(args) -> int:
+    from extlearn.data.store import load_dataset
+    from extlearn.encoders.cache import frame_features, text_features
+
+    one_thread()
+    ds = load_dataset(args.data)
+    _, text_name = text_features(ds, args.text_encoder)
+    names = [frame_features(ds, name.strip(), workers=args.workers)[1] for name in args.image_encoder.split(",")]
+    print(f"features ready in {ds.path / 'features'}: {', '.join(names)}, {text_name}")
+    return 0
+
+
+def cmd_align_train(args) -> int:
+    from extlearn.align.config import TrainConfig
+    from extlearn.align.train import train
+    from extlearn.config import from_namespace
+
+    one_thread()
+    cfg = from_namespace(TrainConfig, args)
+    overrides = {}
+    for item in args.set or []:
+        key, _, value = item.partition("=")
+        if not value:
+            raise ExtlearnError(f"--set {item!r}: expected KEY=VALUE (a field of the model config)")
+        try:
+            overrides[key] = json.loads(value)  # numbers, true/false
+        except ValueError:
+            overrides[key] = value  # a plain string such as concat
+    state = train(args.data, args.out, cfg, overrides, log=lambda m: print(m, file=sys.stderr))
+    print(json.dumps({"best_select_accuracy": state["best_select_accuracy"], "best_epoch": state["best_epoch"],
+                      "epochs": state["epoch"]}))
+    return 0
+
+
+def cmd_align_eval(args) -> int:
+    from extlearn.align.evaluate import evaluate
+
+    one_thread()
+    learn_dir = args.learn_dir or os.environ.get(LEARN_DIR_ENV)
+    result = evaluate(args.run, learn_dir, args.data)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for k, v in result.items():
+            print(f"{k:>26}: {v}")
+        if learn_dir is None:
+            print(f"(pass --learn-dir or set {LEARN_DIR_ENV} for task retrieval on the 45 human instructions)")
+    return 0
+
+
+def cmd_align_score(args) -> int:
+    from extlearn.align.score import score_demo_pairs
+
+    one_thread()
+    probs = score_demo_pairs(args.run, args.demo, args.pairs)
+    print(json.dumps([round(float(p), 6) for p in probs]))
+    return 0
+
+
+def add_commands(sub) -> None:
+    from extlearn.align.config import TrainConfig as AlignTrainConfig
+
+    align = sub.add_parser("align", help="alignment models: features, train, eval, score")
+    asub = align.add_subparsers(dest="command", required=True)
+    q = asub.add_parser("features", help="encode a data set's frames and descriptions once (cached beside it)")
+    q.add_argument("--data", required=True)
+    q.add_argument("--image-encoder", default=DEFAULT_IMAGE_FEATURES, help=f"image encoder(s), comma-separated (default {DEFAULT_IMAGE_FEATURES})")
+    q.add_argument("--text-encoder", default="minilm", help="'minilm' (offline default), a Hugging Face name or a local folder")
+    q.add_argument("--workers", type=int, help="encoding processes (default: all cores)")
+    q.set_defaults(func=cmd_align_features)
+    q = asub.add_parser("train", help="train Ext-LEARN or LEARN on a data set")
+    q.add_argument("--data", required=True)
+    q.add_argument("--out", required=True, help="run folder (resumed if it holds this run)")
+    add_arguments(q, AlignTrainConfig)  # every field of TrainConfig, its default and help from there
+    q.add_argument("--set", nargs="*", metavar="KEY=VALUE", help="model config fields, e.g. width=256 temporal=false")
+    q.set_defaults(func=cmd_align_train)
+    q = asub.add_parser("eval", help="test- and select-room pair accuracy/AUROC, text-prior control, task retrieval and phi rise")
+    q.add_argument("run")
+    q.add_argument("--data", help="the data set (default: the one the run was trained on)")
+    q.add_argument("--learn-dir", help=f"LEARN's files, for task retrieval (env {LEARN_DIR_ENV})")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_align_eval)
+    q = asub.add_parser("score", help="match probabilities of your own (demo clip, instruction) pairs")
+    q.add_argument("run")
+    q.add_argument("--demo", required=True)
+    q.add_argument("--pairs", required=True, help='JSONL: {"start_frame": S, "text": "..."} per line')
+    q.add_argument("--json", action="store_true", help="(the last line is always the JSON list)")
+    q.set_defaults(func=cmd_align_score)

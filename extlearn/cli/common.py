@@ -1,0 +1,63 @@
+"""What the command groups share: where LEARN's files are, task ids, one torch thread."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from extlearn.errors import ExtlearnError
+
+LEARN_DIR_ENV = "EXTLEARN_LEARN_DIR"
+
+
+def args_learn_dir(args) -> Path:
+    """LEARN's data folder: holds ``game_state_ckpts/`` and ``test_lang_data.pkl``."""
+    value = args.learn_dir or os.environ.get(LEARN_DIR_ENV)
+    if not value:
+        raise ExtlearnError(
+            f"--learn-dir not given: pass the folder holding LEARN's game_state_ckpts/ and "
+            f"test_lang_data.pkl (or set {LEARN_DIR_ENV})"
+        )
+    path = Path(value)
+    if not path.is_dir():
+        raise ExtlearnError(f"--learn-dir {path}: not a directory")
+    return path
+
+
+def args_ckpt_dir(args) -> Path:
+    return Path(args.ckpt_dir) if args.ckpt_dir else args_learn_dir(args) / "game_state_ckpts"
+
+
+def args_instructions(args) -> dict[int, list[str]]:
+    from extlearn.game.tasks import load_instructions
+
+    path = Path(args.instructions) if args.instructions else args_learn_dir(args) / "test_lang_data.pkl"
+    if not path.is_file():
+        raise ExtlearnError(f"{path}: no such instruction file (LEARN's test_lang_data.pkl)")
+    return load_instructions(path)
+
+
+def args_solutions_dir(args) -> Path:
+    from extlearn.game.solutions import SOLUTIONS_DIR
+
+    return Path(args.solutions) if args.solutions else SOLUTIONS_DIR
+
+
+def args_task_ids(values: list[str] | None) -> list[int]:
+    from extlearn.game.tasks import TASKS, get_task
+
+    return [get_task(v).id for v in values] if values else list(TASKS)
+
+
+
+def one_thread() -> None:
+    import torch
+
+    torch.set_num_threads(1)  # measured: more threads on a busy 2-core box collapse throughput
+
+
+def add_learn_args(q, instructions: bool = False) -> None:
+    q.add_argument("--learn-dir", help=f"folder with LEARN's game_state_ckpts/ and test_lang_data.pkl (env {LEARN_DIR_ENV})")
+    q.add_argument("--ckpt-dir", help="start-state folder, if not <learn-dir>/game_state_ckpts")
+    if instructions:
+        q.add_argument("--instructions", help="LEARN's test_lang_data.pkl, if not in <learn-dir>")

@@ -1,0 +1,49 @@
+"""`extlearn experiments …`: grids of PPO runs: run (local pool or Ray), report."""
+
+from __future__ import annotations
+
+import json
+
+
+def cmd_experiments_run(args) -> int:
+    from extlearn.experiments.runner import run_grid
+    from extlearn.experiments.spec import load_spec
+
+    spec = load_spec(args.spec)
+    counts = run_grid(spec, args.out, backend=args.backend, workers=args.workers, address=args.address)
+    print(f"{args.out}: {counts['done']}/{counts['total']} runs done, {counts['failed']} failed "
+          f"(ran {counts['ran']} this time)")
+    if not args.no_report and counts["done"]:
+        from extlearn.experiments.report import write_report
+
+        print(f"report: {write_report(args.out)}")
+    return 1 if counts["failed"] else 0
+
+
+def cmd_experiments_report(args) -> int:
+    from extlearn.experiments.report import write_report
+    from extlearn.experiments.stats import summarize
+
+    path = write_report(args.out)
+    if args.json:
+        print(json.dumps(summarize(args.out)))
+    else:
+        print(f"report: {path}")
+    return 0
+
+
+def add_commands(sub) -> None:
+    ex = sub.add_parser("experiments", help="grids of PPO runs: run (local pool or Ray), report")
+    esub = ex.add_subparsers(dest="command", required=True)
+    q = esub.add_parser("run", help="run every run of a grid spec not yet finished, then write the report")
+    q.add_argument("spec", help="grid spec (TOML; see extlearn/experiments/spec.py)")
+    q.add_argument("--out", required=True, help="grid folder (resumed if it holds this grid)")
+    q.add_argument("--backend", default="local", help="local (process pool, default) or ray")
+    q.add_argument("--workers", type=int, help="parallel runs (default: all cores; one torch thread each)")
+    q.add_argument("--address", help="Ray cluster address (e.g. 10.0.0.1:6379 or 'auto'); default: a local Ray")
+    q.add_argument("--no-report", action="store_true")
+    q.set_defaults(func=cmd_experiments_run)
+    q = esub.add_parser("report", help="statistics, plots and report.html from a grid's stored results")
+    q.add_argument("out", help="grid folder")
+    q.add_argument("--json", action="store_true", help="print the summary as one JSON object (last line)")
+    q.set_defaults(func=cmd_experiments_report)
