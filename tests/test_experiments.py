@@ -88,6 +88,23 @@ def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny
     assert {"auc_ratio", "ci", "auc_diff", "final_successes_ratio", "final_successes_ci"} <= set(p)
     assert "AUC / ExtOnly" in page
 
+    from extlearn.experiments.pack import pack_grid
+
+    packed = tmp_path / "packed"
+    r = pack_grid(grid, packed)
+    assert r["packed"] == 8 and r["unfinished"] == 0
+    assert not list(packed.rglob("checkpoint")) and not list(packed.rglob("tb")) and not list(packed.rglob("*.jsonl"))
+    assert summarize(packed) == s, "the packed copy alone gives every figure"
+    first_bytes = {p: p.read_bytes() for p in packed.rglob("*.gz")}
+    pack_grid(grid, packed)
+    assert {p: p.read_bytes() for p in packed.rglob("*.gz")} == first_bytes
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("mine")
+    with pytest.raises(ExtlearnError, match="not a packed grid"):
+        pack_grid(grid, mine)
+    assert [p.name for p in mine.iterdir()] == ["notes.txt"]
+
     other = load_spec(_spec(tmp_path, tiny_runs, learn_dir, seeds="[5]"))
     with pytest.raises(ExtlearnError, match="results of another grid"):
         run_grid(other, grid, progress=False)

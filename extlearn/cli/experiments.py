@@ -32,6 +32,15 @@ def cmd_experiments_report(args) -> int:
     return 0
 
 
+def cmd_experiments_pack(args) -> int:
+    from extlearn.experiments.pack import pack_grid
+
+    r = pack_grid(args.grid, args.out)
+    print(f"{args.out}: {r['packed']} finished runs packed ({r['unfinished']} unfinished left out), "
+          f"{r['bytes'] / 1e6:.2f} MB with the report")
+    return 0
+
+
 def add_commands(sub) -> None:
     ex = sub.add_parser("experiments", help="grids of PPO runs: run (local pool or Ray), report")
     esub = ex.add_subparsers(dest="command", required=True)
@@ -47,3 +56,7 @@ def add_commands(sub) -> None:
     q.add_argument("out", help="grid folder")
     q.add_argument("--json", action="store_true", help="print the summary as one JSON object (last line)")
     q.set_defaults(func=cmd_experiments_report)
+    q = esub.add_parser("pack", help="a grid's results to commit: configs, results, gzipped episodes, the report")
+    q.add_argument("grid", help="grid folder")
+    q.add_argument("--out", required=True, help="folder to write (e.g. results/NAME)")
+    q.set_defaults(func=cmd_experiments_pack)

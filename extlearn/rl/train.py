@@ -38,10 +38,19 @@ def _atomic_json(path: Path, obj) -> None:
 
 
 def read_episodes(path: Path, limit: int | None = None) -> list[dict]:
-    if not path.is_file():
+    """A run's episode records; from ``episodes.jsonl.gz`` beside it in a packed grid."""
+    path = Path(path)
+    packed = path.with_name(path.name + ".gz")
+    if path.is_file():
+        text = path.read_text()
+    elif packed.is_file():
+        import gzip
+
+        text = gzip.decompress(packed.read_bytes()).decode()
+    else:
         return []
     out = []
-    for line in path.read_text().splitlines():
+    for line in text.splitlines():
         if line.strip():
             try:
                 out.append(json.loads(line))

@@ -1,0 +1,47 @@
+"""A grid's results in a form to commit: what the report needs and nothing else.
+
+``pack_grid(GRID, OUT)`` writes ``OUT/grid.json`` and, for every finished run,
+``OUT/runs/<id>/{config.json, result.json, episodes.jsonl.gz}`` (no checkpoints, no
+TensorBoard logs; the gzip streams carry no time stamp, so packing twice gives the same
+bytes), then the report (``summary.json``, figures, ``report.html``) from the packed copy.
+``extlearn experiments report OUT`` recomputes every figure from it alone.
+"""
+
+from __future__ import annotations
+
+import gzip
+import shutil
+from pathlib import Path
+
+from extlearn.errors import ExtlearnError
+
+
+def pack_grid(grid_dir: str | Path, out: str | Path) -> dict:
+    grid_dir, out = Path(grid_dir), Path(out)
+    if not (grid_dir / "grid.json").is_file():
+        raise ExtlearnError(f"{grid_dir}: not a grid folder (no grid.json)")
+    if out.resolve() == grid_dir.resolve():
+        raise ExtlearnError(f"{out}: is the grid itself; pack into another folder")
+    if out.exists() and any(out.iterdir()) and not (out / "grid.json").is_file():
+        raise ExtlearnError(f"{out}: a folder that is not a packed grid; choose another")
+    if (out / "grid.json").is_file() and (out / "grid.json").read_bytes() != (grid_dir / "grid.json").read_bytes():
+        raise ExtlearnError(f"{out}: holds another grid's pack; choose another folder")
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(grid_dir / "grid.json", out / "grid.json")
+    packed = skipped = 0
+    for run in sorted((grid_dir / "runs").glob("*")):
+        if not (run / "result.json").is_file():
+            skipped += 1
+            continue
+        dest = out / "runs" / run.name
+        dest.mkdir(exist_ok=True)
+        for name in ("config.json", "result.json"):
+            shutil.copyfile(run / name, dest / name)
+        episodes = run / "episodes.jsonl"
+        (dest / "episodes.jsonl.gz").write_bytes(gzip.compress(episodes.read_bytes(), compresslevel=9, mtime=0))
+        packed += 1
+    from extlearn.experiments.report import write_report
+
+    write_report(out)
+    size = sum(p.stat().st_size for p in out.rglob("*") if p.is_file())
+    return {"packed": packed, "unfinished": skipped, "bytes": size}
