@@ -1,0 +1,66 @@
+"""The shaping-recipe tuning table: several grids (one recipe each) on the tuning tasks, every
+shaped run paired with the ExtOnly run of the same task and seed (from whichever grid holds
+it), AUC and final-policy successes as paired ratios with 95% intervals (extlearn's
+experiments statistics).
+
+    python bench/tuning_table.py GRID [GRID ...] [--base GRID] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from extlearn.experiments.stats import load_runs, mean_interval, paired  # noqa: E402
+
+SHAPING = ("lam", "form", "phi_floor", "full_window", "zero_at_termination", "normalize_advantage", "preset")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("grids", nargs="+", type=Path)
+    ap.add_argument("--base", type=Path, help="grid whose ExtOnly runs are the partners (default: every grid's)")
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args()
+    loaded = {g: load_runs(g) for g in a.grids}
+    base_runs = load_runs(a.base)[1] if a.base else [r for _, rs in loaded.values() for r in rs]
+    # ExtOnly partners with the default PPO settings of the shaped runs (same preset, same advantage normalisation)
+    rows = []
+    for g, (spec, runs) in loaded.items():
+        for kind in sorted({r["reward"] for r in runs}):
+            mine = [r for r in runs if r["reward"] == kind]
+            key = (mine[0]["preset"], mine[0].get("normalize_advantage", True))
+            partners = [r for r in base_runs if r["reward"] == "none"
+                        and (r["preset"], r.get("normalize_advantage", True)) == key]
+            tasks = sorted({r["task"] for r in mine})
+            row = {"grid": g.name, "reward": kind, "runs": len(mine), "tasks": tasks,
+                   "recipe": {k: mine[0].get(k) for k in SHAPING if mine[0].get(k) is not None}}
+            for m in ("auc", "final_successes"):
+                row[m] = {str(t): round(mean_interval([[r[m] for r in mine if r["task"] == t]])["mean"], 2) for t in tasks}
+            if kind != "none":
+                p = paired(mine + partners, kind, "none")
+                row["paired"] = {"pairs": p["pairs"], "auc_ratio": p.get("auc_ratio"), "auc_ci": p.get("ci"),
+                                 "final_ratio": p.get("final_successes_ratio"), "final_ci": p.get("final_successes_ci")}
+            rows.append(row)
+    if a.json:
+        print(json.dumps(rows))
+        return
+
+    def fmt(r, ci):
+        return "-" if r is None else f"{r:.2f}" + ("" if ci is None else f" [{ci[0]:.2f}, {ci[1]:.2f}]")
+
+    print(f"{'grid':<12} {'reward':<10} {'runs':>4}  {'AUC per task':<28} {'final per task':<26} "
+          f"{'AUC / ExtOnly':<22} {'final / ExtOnly':<22}")
+    for r in rows:
+        p = r.get("paired", {})
+        print(f"{r['grid']:<12} {r['reward']:<10} {r['runs']:>4}  {json.dumps(r['auc']):<28} "
+              f"{json.dumps(r['final_successes']):<26} {fmt(p.get('auc_ratio'), p.get('auc_ci')):<22} "
+              f"{fmt(p.get('final_ratio'), p.get('final_ci')):<22}")
+
+
+if __name__ == "__main__":
+    main()
