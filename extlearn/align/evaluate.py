@@ -31,7 +31,7 @@ import torch
 from extlearn.align.run import AlignmentRun
 from extlearn.align.features import Inputs
 from extlearn.align.metrics import judge, judged_draws, text_prior
-from extlearn.data.clip import SAMPLE_EVERY, ClipPlayer
+from extlearn.data.clip import ClipPlayer, MODEL_FRAMES, SAMPLE_EVERY
 from extlearn.data.learn_format import action_frequencies
 from extlearn.data.splits import SELECT_ROOMS, TEST_ROOMS, TRAIN_ROOMS
 from extlearn.data.store import load_dataset
@@ -40,7 +40,7 @@ from extlearn.game.solutions import load_solution
 from extlearn.game.tasks import TASKS, load_instructions, start_ram
 from extlearn.shaping.trace import rise
 
-WINDOW = 15
+WINDOW = MODEL_FRAMES
 RANDOM_EPISODES = 3  # per task, for phi rise
 
 

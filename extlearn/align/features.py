@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from extlearn.data.clip import MODEL_FRAMES
 from extlearn.data.learn_format import action_frequencies
 from extlearn.data.pairs import Pairs
 from extlearn.data.store import Dataset
@@ -31,7 +32,7 @@ class Inputs:
             image_name = "+".join(n for _, n in parts)
             frames = torch.from_numpy(np.concatenate([np.asarray(a) for a, _ in parts], axis=2))
         else:
-            frames, image_name = torch.zeros((len(ds), 15, 1), dtype=torch.float16), "none"
+            frames, image_name = torch.zeros((len(ds), MODEL_FRAMES, 1), dtype=torch.float16), "none"
         return cls(frames, torch.from_numpy(np.array(tok)), torch.from_numpy(mask),
                    torch.from_numpy(np.ascontiguousarray(pooled)), torch.from_numpy(action_frequencies(np.asarray(ds.actions))),
                    image_name, text_name)

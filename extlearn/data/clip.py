@@ -14,6 +14,7 @@ from extlearn.game.emulator import make_ale, write_ram
 CLIP_FRAMES = 150
 SAMPLE_EVERY = 10
 FRAME_INDICES = tuple(range(0, CLIP_FRAMES, SAMPLE_EVERY))  # 0, 10, ..., 140: the 15 model frames
+MODEL_FRAMES = len(FRAME_INDICES)  # the window an image-reading model sees
 
 
 class ClipPlayer:
