@@ -56,9 +56,9 @@ def solution_actions(task_id: int) -> tuple[np.ndarray, int]:
 def random_actions(task_id: int, ckpt_dir: str | Path, seed: int, max_steps: int) -> np.ndarray:
     """A uniformly random episode of the task in the deterministic preset, up to ``max_steps``
     agent steps, as one action per emulator frame (set-up NOOPs included)."""
-    from extlearn.game.env import get_preset, make_env
+    from extlearn.game.env import make_env, replay_preset
 
-    preset = get_preset("learn", deterministic=True)
+    preset = replay_preset()
     env = make_env(task_id, ckpt_dir, preset)
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)

@@ -86,7 +86,7 @@ def cmd_tasks_verify(args) -> int:
 
 
 def cmd_tasks_solve(args) -> int:
-    from extlearn.game.env import get_preset
+    from extlearn.game.env import replay_preset
     from extlearn.game.solutions import replay_solution, save_solution, solution_path
     from extlearn.game.solver import SolverConfig, solve
     from extlearn.game.tasks import MAX_EPISODE_STEPS, get_task, start_ram
@@ -94,7 +94,7 @@ def cmd_tasks_solve(args) -> int:
     from tqdm import tqdm
 
     ckpt, out_dir = args_ckpt_dir(args), args_solutions_dir(args)
-    preset = get_preset("learn", deterministic=True)
+    preset = replay_preset()
     failed = []
     for tid in args_task_ids(args.task):
         task = get_task(tid)

@@ -53,6 +53,17 @@ def get_preset(name: str, deterministic: bool = False) -> Preset:
     return preset.deterministic() if deterministic else preset
 
 
+def replay_preset(frameskip: int | None = None, noops: int | None = None) -> Preset:
+    """The preset stored solutions, traces and evaluation episodes play under: LEARN's env made
+    deterministic (no sticky actions, a fixed frame skip and set-up), with a record's own frame
+    skip and set-up NOOPs where it has them."""
+    from dataclasses import replace
+
+    preset = get_preset("learn", deterministic=True)
+    return replace(preset, frameskip=preset.frameskip if frameskip is None else frameskip,
+                   noops=preset.noops if noops is None else noops)
+
+
 def make_env(
     task: int | None = None,
     ckpt_dir: str | Path | None = None,

@@ -54,10 +54,9 @@ class Replay:
 
 def replay_solution(task: Task, record: dict, ckpt_dir: str | Path, keep_frames: bool = False) -> Replay:
     """Play a stored solution in a fresh deterministic environment; success as the env reports it."""
-    from extlearn.game.env import get_preset
-    from dataclasses import replace
+    from extlearn.game.env import replay_preset
 
-    preset = replace(get_preset("learn", deterministic=True), frameskip=record["frameskip"], noops=record["noops"])
+    preset = replay_preset(record["frameskip"], record["noops"])
     env = make_env(task.id, ckpt_dir, preset=preset, max_steps=MAX_EPISODE_STEPS)
     _, info = env.reset(seed=0)
     ale = env.unwrapped.ale

@@ -3,7 +3,7 @@ as a picture (curves over a strip of the frames they were computed on)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -21,10 +21,10 @@ class Trace:
 def play(task_id: int, ckpt_dir, potential, actions=None, frameskip: int = 4, noops: int = 9, seed: int = 0,
          max_steps: int = 400, lam: float = 1.0, gamma: float = 0.99, title: str = "") -> Trace:
     """An episode under the deterministic preset: ``actions`` replayed, or uniform random ones."""
-    from extlearn.game.env import get_preset, make_env
+    from extlearn.game.env import make_env, replay_preset
     from extlearn.shaping.shaping import LanguageShaping, ShapingConfig
 
-    preset = replace(get_preset("learn", deterministic=True), frameskip=frameskip, noops=noops)
+    preset = replay_preset(frameskip, noops)
     env = LanguageShaping(make_env(task_id, ckpt_dir, preset), potential, ShapingConfig(lam=lam, gamma=gamma))
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
