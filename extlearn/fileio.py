@@ -53,3 +53,30 @@ def read_json(path: str | Path, what: str = "a JSON file"):
     if not isinstance(obj, dict):
         raise ExtlearnError(f"{path}: expected a JSON object ({what}), not {type(obj).__name__}")
     return obj
+
+
+@contextlib.contextmanager
+def exclusive(path: str | Path, what: str):
+    """Holds an exclusive lock on the lock file ``path`` (created if need be) for the block: one
+    writer per run, data set or grid folder. A second one gets a one-line error naming the
+    holder's pid, at once (no waiting). The lock dies with its process, so a killed writer
+    never leaves a folder locked."""
+    import fcntl
+
+    from extlearn.errors import ExtlearnError
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+        os.close(fd)
+        raise ExtlearnError(f"{what}: in use by another extlearn process (pid {holder}); let it finish or stop it") from None
+    try:
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, str(os.getpid()).encode(), 0)
+        yield
+    finally:
+        os.close(fd)  # releases the lock

@@ -263,7 +263,7 @@ def test_interrupted_build_leaves_nothing_that_loads(tmp_path, monkeypatch):
     monkeypatch.setattr(narrator, "events", ctrl_c_midway)
     with pytest.raises(KeyboardInterrupt):
         build(DEMO, tmp_path / "ds", BuildConfig(explore=0, explore_train=0, demo_frames=3000))
-    assert os.listdir(tmp_path) == []
+    assert os.listdir(tmp_path) in ([], [".ds.lock"])  # at most the build's lock file (free once it ended)
     with pytest.raises(ExtlearnError, match="not a data-set folder"):
         load_dataset(tmp_path / "ds")
 

@@ -21,7 +21,7 @@ from extlearn.data.pairs import SCHEMES as PAIR_SCHEMES
 from extlearn.data.pairs import PairSampler
 from extlearn.data.store import load_dataset
 from extlearn.errors import ExtlearnError
-from extlearn.fileio import atomic_path, atomic_write_text
+from extlearn.fileio import atomic_path, atomic_write_text, exclusive, read_json
 from extlearn.models import MODELS
 
 assert set(MODELS) == set(MODEL_NAMES) and set(SCHEMES) == set(PAIR_SCHEMES)
@@ -91,6 +91,17 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: 
     data_ref = {"path": str(Path(ds.path).resolve()), "created": ds.card["created"]}
     config = run_config(cfg.model, model_cfg, cfg, inp.image_encoder, inp.text_encoder, data_ref)
 
+    if out.is_dir() and any(p.name != ".lock" for p in out.iterdir()):
+        cfg_path = out / "config.json"
+        theirs = read_json(cfg_path, "an alignment run's config") if cfg_path.is_file() else {}
+        if theirs.get("model") not in MODELS or "train_config" not in theirs:
+            raise ExtlearnError(f"{out}: a folder that is not an alignment run and not empty; choose another (nothing of it "
+                                "is touched)", setting="out")
+    with exclusive(out / ".lock", str(out)):
+        return _train(ds, inp, out, cfg, config, log)
+
+
+def _train(ds, inp: Inputs, out: Path, cfg: TrainConfig, config: dict, log) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     state_path = out / "state.json"
     model = build_model(config)
@@ -98,8 +109,8 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: 
     state = {"epoch": 0, "best_select_accuracy": -1.0, "best_epoch": 0, "history": [], "done": False}
     if state_path.is_file():
         old = read_config(out)
-        same_data = (old["data"].get("created") == data_ref["created"]
-                     and Path(old["data"].get("path", "")).resolve() == Path(data_ref["path"]))
+        same_data = (old["data"].get("created") == config["data"]["created"]
+                     and Path(old["data"].get("path", "")).resolve() == Path(config["data"]["path"]))
         if old["train_config"] != config["train_config"] or old["model_config"] != config["model_config"] or not same_data:
             raise ExtlearnError(f"{out}: holds a different run (other settings or data); choose another folder")
         state = json.loads(state_path.read_text())

@@ -75,6 +75,17 @@ def training_room_exploration(demo_rams: np.ndarray, n: int, seed: int) -> ClipB
 
 
 def build(demo_path: str | Path, out: str | Path, cfg: BuildConfig = BuildConfig(), force: bool = False, log=print) -> dict:
+    """Build a data set into ``out``; one build per folder at a time (a lock file beside it)."""
+    from extlearn.data.store import check_out
+    from extlearn.fileio import exclusive
+
+    out = Path(out)
+    check_out(out, force)  # before minutes of work
+    with exclusive(out.with_name(f".{out.name}.lock"), str(out)):
+        return _build(demo_path, out, cfg, force, log)
+
+
+def _build(demo_path: str | Path, out: Path, cfg: BuildConfig, force: bool, log) -> dict:
     t0 = time.monotonic()
     demo = load_demo(demo_path, cfg.demo_frames)
     with tqdm(total=demo.frames, desc="replay demo", unit="frame", unit_scale=True, disable=None) as bar:

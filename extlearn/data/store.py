@@ -54,11 +54,34 @@ class Dataset:
         return [self.desc_text[i] for i in np.nonzero(self.desc_clip == clip)[0]]
 
 
+def check_out(out: str | Path, force: bool) -> None:
+    """Where a data set may be written: a new path, an empty folder, or (with ``force``) a data
+    set of this project, which is replaced. Anything else is never deleted."""
+    out = Path(out)
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise ExtlearnError(f"{out}: a file, not a folder", setting="out")
+    if not any(out.iterdir()):
+        return
+    card = out / CARD
+    ours = False
+    if card.is_file():
+        try:
+            ours = json.loads(card.read_text()).get("format") == FORMAT
+        except (ValueError, AttributeError, OSError, UnicodeDecodeError):
+            ours = False
+    if not ours:
+        raise ExtlearnError(f"{out}: a folder that is not an extlearn data set and not empty: never replaced, even with "
+                            "force; choose another", setting="out")
+    if not force:
+        raise ExtlearnError(f"{out}: already exists (force replaces it)", setting="out")
+
+
 def write_dataset(out: str | Path, card: dict, clips: dict, desc_clip, desc_text, arrays: dict, force: bool = False) -> Path:
     """Write a complete data set to ``out`` atomically (a temporary folder renamed into place)."""
     out = Path(out)
-    if out.exists() and not force:
-        raise ExtlearnError(f"{out}: already exists (force replaces it)", setting="out")
+    check_out(out, force)
     tmp = out.with_name(f".{out.name}.partial-{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)

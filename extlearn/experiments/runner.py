@@ -59,6 +59,9 @@ def prepare_grid(spec: GridSpec, grid_dir: str | Path) -> list[dict]:
     else:
         from extlearn.fileio import atomic_write_text
 
+        if grid_dir.is_dir() and any(p.name != ".lock" for p in grid_dir.iterdir()):
+            raise ExtlearnError(f"{grid_dir}: a folder that is not a grid and not empty; choose another (nothing of it is "
+                                "touched)", setting="out")
         grid_dir.mkdir(parents=True, exist_ok=True)
         atomic_write_text(meta, json.dumps({"digest": digest, "spec": spec.as_dict()}, indent=2))
     todo = []
@@ -82,6 +85,16 @@ def run_grid(spec: GridSpec, grid_dir: str | Path, backend: str = "local", worke
         raise ExtlearnError(f"{backend!r}: expected one of {', '.join(BACKENDS)}", setting="backend")
     if backend == "ray" and address and address != "auto":
         _check_reachable(address)  # before anything is written or started
+    from extlearn.fileio import exclusive
+
+    grid_dir = Path(grid_dir)
+    if grid_dir.is_dir() and not (grid_dir / "grid.json").is_file() and any(grid_dir.iterdir()):
+        prepare_grid(spec, grid_dir)  # the one-line refusal, before a lock file is left in someone's folder
+    with exclusive(grid_dir / ".lock", str(grid_dir)):
+        return _run_grid(spec, grid_dir, backend, workers, address, progress)
+
+
+def _run_grid(spec, grid_dir, backend, workers, address, progress) -> dict:
     todo = prepare_grid(spec, grid_dir)
     total = len(spec.runs())
     bar = _progress(total, total - len(todo)) if progress else None
@@ -105,19 +118,51 @@ def run_grid(spec: GridSpec, grid_dir: str | Path, backend: str = "local", worke
     return {"total": total, "done": total - len(failed), "failed": len(failed), "ran": len(todo)}
 
 
+def _worker_setup() -> None:
+    """A pool worker: dies with its parent (a killed grid leaves no run training on), and
+    leaves Ctrl-C to the parent, which stops every worker at once."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG (Linux)
+    except (OSError, AttributeError):
+        pass
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def _run_local(todo, workers, address, finished, state):
     import multiprocessing as mp
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    import signal
+    import threading
 
     if address:
         raise ExtlearnError("is for the ray backend", setting="address")
-    with ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=mp.get_context("spawn")) as pool:
-        pending = {pool.submit(run_one, a) for a in todo}
-        while pending:
-            state["running"] = min(workers, len(pending))
-            done, pending = wait(pending, timeout=5, return_when=FIRST_COMPLETED)
-            for f in done:
-                finished(f.result())
+    n = min(workers, len(todo))
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGTERM, _interrupt) if main else None  # SIGTERM stops the grid as Ctrl-C does
+    pool = mp.get_context("spawn").Pool(n, initializer=_worker_setup)
+    try:
+        left = len(todo)
+        state["running"] = n
+        for res in pool.imap_unordered(run_one, todo):
+            left -= 1
+            state["running"] = min(n, left)
+            finished(res)
+        pool.close()
+        pool.join()
+    except BaseException:  # Ctrl-C, SIGTERM: every worker now; each unfinished run resumes from its checkpoint
+        pool.terminate()
+        pool.join()
+        raise
+    finally:
+        if main:
+            signal.signal(signal.SIGTERM, old)
 
 
 def _check_reachable(address: str, timeout: float = 5.0) -> None:

@@ -27,7 +27,7 @@ from pathlib import Path
 import torch
 
 from extlearn.errors import ExtlearnError
-from extlearn.fileio import atomic_path, atomic_write_text, read_json
+from extlearn.fileio import atomic_path, atomic_write_text, exclusive, read_json
 from extlearn.rl.args import TrainArgs
 
 RESULT_VERSION = 1
@@ -192,11 +192,8 @@ def evaluate(model, prepared: Prepared, steps: int, seed: int) -> dict:
 
 
 def train(args: TrainArgs, progress: bool = True) -> dict:
-    """Train (or resume, or return the result of a finished run in ``args.out``)."""
-    from stable_baselines3 import PPO
-
-    from extlearn.rl.metrics import auc
-
+    """Train (or resume, or return the result of a finished run in ``args.out``); one process
+    at a time per run folder."""
     out = Path(args.out)
     identity = args.identity()
     if (out / "config.json").is_file():
@@ -206,6 +203,18 @@ def train(args: TrainArgs, progress: bool = True) -> dict:
         if (out / "result.json").is_file():
             return read_json(out / "result.json", "a PPO run's result")
     prepared = Prepared(args)  # all checks before any training
+    if out.is_dir() and not (out / "config.json").is_file() and any(p.name not in (".lock", "error.txt") for p in out.iterdir()):
+        raise ExtlearnError(f"{out}: a folder that is not a PPO run and not empty; choose another (nothing of it is touched)",
+                            setting="out")
+    with exclusive(out / ".lock", str(out)):
+        return _train(args, prepared, out, identity, progress)
+
+
+def _train(args: TrainArgs, prepared: Prepared, out: Path, identity: dict, progress: bool) -> dict:
+    from stable_baselines3 import PPO
+
+    from extlearn.rl.metrics import auc
+
     torch.set_num_threads(1)
     out.mkdir(parents=True, exist_ok=True)
     _atomic_json(out / "config.json", {"version": RESULT_VERSION, "identity": identity, "args": asdict(args)})
