@@ -75,7 +75,10 @@ def test_killed_run_resumes_its_step_count(learn_dir, tmp_path):
 def test_errors_come_before_training(tiny_runs, learn_dir, tmp_path):
     base = dict(task=4, reward="ext-learn", align_model=str(tiny_runs["ext-learn"]), steps=64, learn_dir=str(learn_dir))
     cases = [
-        (dict(instruction=4), "task 4 has instructions 1..3"),
+        (dict(instruction=4), "instruction 4: expected one of 1, 2, 3"),
+        (dict(seed=-1), "seed -1: expected an integer in 0..4,294,967,295"),
+        (dict(steps=10**20), "steps 100000000000000000000: expected an integer in 1..1,000,000,000"),
+        (dict(lam=-1.0), "lam -1.0: expected a number in 0..1000"),
         (dict(reward="lang"), "expected one of none, random, learn, ext-learn"),
         (dict(task=16), "unknown task 16"),
         (dict(lam=float("inf")), "lam must be a finite number"),

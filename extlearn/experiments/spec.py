@@ -99,6 +99,11 @@ class GridSpec:
         for r in self.rewards:
             if KINDS[r].language:
                 check_text(self.setting("text"), r, f"{where}: text")
+        for run in self.runs():  # every run's ranges, before anything is written
+            try:
+                run.check()
+            except ExtlearnError as e:
+                fail(str(e))
         return self
 
     def runs(self) -> list[TrainArgs]:

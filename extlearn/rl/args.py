@@ -36,6 +36,23 @@ class TrainArgs:
     eval_steps: int = option(10_000, "final-policy evaluation length (0: none)")
     checkpoint_every: int = option(25_000, "steps between checkpoints")
 
+    def check(self) -> "TrainArgs":
+        """Every field's type and range, one line naming the field on the first that is wrong."""
+        from extlearn.config import check_value
+        from extlearn.errors import ExtlearnError
+
+        for f in fields(self):
+            if f.name not in ("out", "learn_dir"):
+                check_value(TrainArgs, f.name, getattr(self, f.name), "run settings")
+        for name, low, high in (("task", 1, 10**3), ("steps", 1, MAX_STEPS), ("seed", 0, 2**32 - 1),
+                                ("eval_steps", 0, MAX_STEPS), ("checkpoint_every", 1, MAX_STEPS)):
+            value = getattr(self, name)
+            if not low <= value <= high:
+                raise ExtlearnError(f"{value!r}: expected an integer in {low}..{high:,}", setting=name)
+        if not 0 <= self.lam <= 1000:
+            raise ExtlearnError(f"{self.lam!r}: expected a number in 0..1000", setting="lam")
+        return self
+
     def identity(self) -> dict:
         """What makes two runs the same run (where they are written is not part of it)."""
         d = asdict(self)
@@ -62,6 +79,7 @@ class TrainArgs:
 
 
 _OMITTED_AT_DEFAULT = ("text", "phi_floor", "full_window", "zero_at_termination", "normalize_advantage")
+MAX_STEPS = 10**9  # agent steps of one run (the paper's runs are 5 * 10**5)
 MAX_TEXT = 500  # characters of an own instruction (the text encoders read at most 32 tokens)
 _DEFAULTS = {f.name: f.default for f in fields(TrainArgs)}
 # Settings a grid spec gives for all its runs (the rest are the grid's axes or where it writes).

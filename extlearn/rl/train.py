@@ -68,8 +68,9 @@ class Prepared:
         from extlearn.kinds import reward_kind
         from extlearn.shaping import ShapingConfig, load_potential
 
-        self.task = get_task(args.task)
         kind = reward_kind(args.reward)
+        args.check()
+        self.task = get_task(args.task)
         for name in ("steps", "eval_steps", "checkpoint_every"):
             if int(getattr(args, name)) < (1 if name != "eval_steps" else 0):
                 raise ExtlearnError(f"{name} must be a positive integer, not {getattr(args, name)!r}")
