@@ -16,7 +16,7 @@ class TrainArgs:
 
     task: int = option(help="task id 1..15")
     out: str = option(help="run folder (resumed if it holds this run's checkpoint)")
-    reward: str = option("none", "none (ExtOnly), learn (Ext+Lang), ext-learn, or random (a control)", choices=REWARD_KINDS)
+    reward: str = option("none", "; ".join(f"{k.name}: {k.label}" for k in KINDS.values()), choices=REWARD_KINDS)
     align_model: str | None = option(None, "alignment run folder (extlearn align train) for learn / ext-learn")
     instruction: int = option(1, "which of the task's three human instructions (1..3)", choices=(1, 2, 3))
     text: str | None = option(None, "your own instruction, in words (instead of a human one by --instruction)")
