@@ -55,7 +55,10 @@ def run_demo(demo_path: str | Path, learn_dir: str | Path, out: str | Path, cfg:
     demo_path, learn_dir, out = Path(demo_path), Path(learn_dir), Path(out)
     if not demo_path.is_file():
         raise ExtlearnError(f"{demo_path}: no such file (the atari-demo MontezumaRevenge.demo)", setting="demo")
-    if not (learn_dir / "game_state_ckpts").is_dir() or not (learn_dir / "test_lang_data.pkl").is_file():
+    from extlearn.game.tasks import learn_files
+
+    ckpt_dir, instructions = learn_files(learn_dir)
+    if not ckpt_dir.is_dir() or not instructions.is_file():
         raise ExtlearnError(f"{learn_dir}: expected LEARN's game_state_ckpts/ and test_lang_data.pkl", setting="learn_dir")
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()

@@ -37,7 +37,7 @@ from extlearn.data.splits import SELECT_ROOMS, TEST_ROOMS, TRAIN_ROOMS
 from extlearn.data.store import load_dataset
 from extlearn.errors import ExtlearnError
 from extlearn.game.solutions import load_solution
-from extlearn.game.tasks import TASKS, load_instructions, start_ram
+from extlearn.game.tasks import TASKS, learn_files, load_instructions, start_ram
 from extlearn.shaping.trace import rise
 
 WINDOW = MODEL_FRAMES
@@ -112,8 +112,8 @@ class WindowScorer:
 def task_measures(run: AlignmentRun, learn_dir: str | Path, random_episodes: int = RANDOM_EPISODES) -> dict:
     """Task retrieval and phi rise on the 45 human instructions."""
     learn_dir = Path(learn_dir)
-    ckpt_dir = learn_dir / "game_state_ckpts"
-    instr = load_instructions(learn_dir / "test_lang_data.pkl")
+    ckpt_dir, instructions = learn_files(learn_dir)
+    instr = load_instructions(instructions)
     sentences = [s for t in TASKS for s in instr[t]]
     own = np.array([t for t in TASKS for _ in instr[t]])
     scorer = WindowScorer(run, sentences)

@@ -25,13 +25,15 @@ def args_learn_dir(args) -> Path:
 
 
 def args_ckpt_dir(args) -> Path:
-    return Path(args.ckpt_dir) if args.ckpt_dir else args_learn_dir(args) / "game_state_ckpts"
+    from extlearn.game.tasks import learn_files
+
+    return Path(args.ckpt_dir) if args.ckpt_dir else learn_files(args_learn_dir(args))[0]
 
 
 def args_instructions(args) -> dict[int, list[str]]:
-    from extlearn.game.tasks import load_instructions
+    from extlearn.game.tasks import learn_files, load_instructions
 
-    path = Path(args.instructions) if args.instructions else args_learn_dir(args) / "test_lang_data.pkl"
+    path = Path(args.instructions) if args.instructions else learn_files(args_learn_dir(args))[1]
     if not path.is_file():
         raise ExtlearnError(f"{path}: no such instruction file (LEARN's test_lang_data.pkl)")
     return load_instructions(path)

@@ -31,7 +31,7 @@ def cmd_rl_train(args) -> int:
 
 
 def cmd_shaping_trace(args) -> int:
-    from extlearn.game.tasks import get_task, task_instruction
+    from extlearn.game.tasks import get_task, learn_files, task_instruction
     from extlearn.shaping import load_potential
     from extlearn.shaping.trace import play, plot, rise, solution_trace
 
@@ -41,9 +41,9 @@ def cmd_shaping_trace(args) -> int:
     from extlearn.rl.args import check_text
 
     kind = read_config(args.align_model)["model"]
-    text = check_text(args.text, kind, "--text") or task_instruction(learn_dir / "test_lang_data.pkl", task, args.instruction)
+    ckpt, instructions = learn_files(learn_dir)
+    text = check_text(args.text, kind, "--text") or task_instruction(instructions, task, args.instruction)
     pot = load_potential(kind, args.align_model, text, 1, args.form)
-    ckpt = learn_dir / "game_state_ckpts"
     sol = solution_trace(task.id, ckpt, pot, lam=args.lam)
     rnd = play(task.id, ckpt, pot, None, seed=args.seed, max_steps=args.random_steps, lam=args.lam,
                title=f"task {task.id}: random actions (seed {args.seed})")

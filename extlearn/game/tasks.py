@@ -23,6 +23,17 @@ from extlearn.game import ram as R
 from extlearn.game.state import load_state_file
 
 GOAL_TOLERANCE = 5  # |x - gx| <= 5 and |y - gy| <= 5, as LEARN
+# LEARN's public folder (github.com/prasoongoyal/rl-learn): the task start states and the
+# 45 human instructions. The only place its layout is written.
+CKPT_DIR = "game_state_ckpts"
+INSTRUCTIONS_FILE = "test_lang_data.pkl"
+
+
+def learn_files(learn_dir: str | Path) -> tuple[Path, Path]:
+    """(start-state folder, instruction file) of LEARN's folder."""
+    return Path(learn_dir) / CKPT_DIR, Path(learn_dir) / INSTRUCTIONS_FILE
+
+
 MAX_EPISODE_STEPS = 1000  # agent steps per episode, set-up NOOPs included, as LEARN
 
 # Public source of the start states, for users who need to fetch them.

@@ -80,9 +80,9 @@ class Prepared:
         if learn_dir is None or not learn_dir.is_dir():
             raise ExtlearnError(f"learn_dir {args.learn_dir or '(not given)'}: expected LEARN's data folder "
                                 "(game_state_ckpts/ and test_lang_data.pkl)")
-        self.ckpt_dir = learn_dir / "game_state_ckpts"
-        from extlearn.game.tasks import start_ram
+        from extlearn.game.tasks import learn_files, start_ram
 
+        self.ckpt_dir, instructions = learn_files(learn_dir)
         start_ram(self.task, self.ckpt_dir)  # the start state exists and is the task's
         self.instruction = None
         from extlearn.rl.args import check_text
@@ -90,7 +90,7 @@ class Prepared:
         if check_text(args.text, args.reward) is not None:
             self.instruction = args.text.strip()
         elif kind.language:
-            self.instruction = task_instruction(learn_dir / "test_lang_data.pkl", self.task, args.instruction)
+            self.instruction = task_instruction(instructions, self.task, args.instruction)
         self.potential = load_potential(args.reward, args.align_model, self.instruction or "", self.ppo.n_envs, args.form,
                                         floor=args.phi_floor, full_window=args.full_window, seed=args.seed)
 
