@@ -105,3 +105,15 @@ def test_errors_name_settings_and_the_command_line_names_flags():
 
     with pytest.raises(ExtlearnError, match="^backend 'slurm': expected one of local, ray$"):
         run_grid(GridSpec(tasks=[4], rewards=["none"], seeds=[0], steps=1), "/nonexistent", backend="slurm")
+
+
+def test_alignment_settings_are_checked():
+    from extlearn.align.config import TrainConfig
+
+    assert TrainConfig().check() == TrainConfig()
+    for change, message in [(dict(epochs=0), "epochs 0: expected a positive integer"),
+                            (dict(lr=float("inf")), "lr must be a finite number"),
+                            (dict(lr=0.0), "lr 0.0: expected a learning rate"), (dict(batch=True), "batch must be"),
+                            (dict(seed=-2), "seed -2: expected a non-negative integer")]:
+        with pytest.raises(ExtlearnError, match=message):
+            TrainConfig(**change).check()

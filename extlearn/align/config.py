@@ -40,6 +40,26 @@ class TrainConfig:
     image_encoder: str = option(DEFAULT_IMAGE_FEATURES, "frame features: one encoder or several joined by commas")
     text_encoder: str = option("minilm", "text encoder: minilm or a Hugging Face BERT-family model")
 
+    def check(self) -> "TrainConfig":
+        """Every field's type and range; a one-line error naming the first that is wrong."""
+        from dataclasses import fields
+
+        from extlearn.config import check_value
+        from extlearn.errors import ExtlearnError
+
+        for f in fields(self):
+            check_value(TrainConfig, f.name, getattr(self, f.name), "alignment settings")
+        for name in ("epochs", "pairs_per_epoch", "eval_pairs", "batch", "patience", "nce_pairs"):
+            if not 1 <= getattr(self, name) <= 10**9:
+                raise ExtlearnError(f"{getattr(self, name)!r}: expected a positive integer", setting=name)
+        if not 0 < self.lr <= 10:
+            raise ExtlearnError(f"{self.lr!r}: expected a learning rate in (0, 10]", setting="lr")
+        if not 0 <= self.weight_decay <= 10:
+            raise ExtlearnError(f"{self.weight_decay!r}: expected a number in 0..10", setting="weight_decay")
+        if self.seed < 0:
+            raise ExtlearnError(f"{self.seed!r}: expected a non-negative integer", setting="seed")
+        return self
+
     def resolved(self) -> "TrainConfig":
         """With the model's own defaults filled in (what a run records)."""
         from dataclasses import replace

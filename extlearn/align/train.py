@@ -69,7 +69,7 @@ def training_subset(ds, n: int, seed: int = 0) -> np.ndarray:
 def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: dict | None = None, log=print) -> dict:
     if cfg.model not in MODELS:
         raise ExtlearnError(f"model {cfg.model!r}: expected one of {', '.join(MODELS)}")
-    cfg = cfg.resolved()
+    cfg = cfg.check().resolved()
     if cfg.loss not in LOSSES:
         raise ExtlearnError(f"loss {cfg.loss!r}: expected one of {', '.join(LOSSES)}")
     kind = MODELS[cfg.model]
