@@ -1,7 +1,10 @@
 """The shaping-recipe tuning table: several grids (one recipe each) on the tuning tasks, every
 shaped run paired with the ExtOnly run of the same task and seed (from whichever grid holds
-it), AUC and final-policy successes as paired ratios with 95% intervals (extlearn's
-experiments statistics).
+it, with the same PPO preset and advantage normalisation), AUC and final-policy successes as
+paired ratios with 95% intervals (extlearn's experiments statistics), and per task the ratio
+of mean AUCs. The choosing figure is the geometric mean over the tuning tasks of that
+per-task ratio: each task counts alike whatever its AUC scale (the paired ratio of means is
+dominated by the task with the largest AUCs).
 
     python bench/tuning_table.py GRID [GRID ...] [--base GRID] [--json]
 """
@@ -42,6 +45,15 @@ def main() -> None:
             for m in ("auc", "final_successes"):
                 row[m] = {str(t): round(mean_interval([[r[m] for r in mine if r["task"] == t]])["mean"], 2) for t in tasks}
             if kind != "none":
+                base_auc = {t: [r["auc"] for r in partners if r["task"] == t] for t in tasks}
+                per_task = {str(t): round(row["auc"][str(t)] / (sum(base_auc[t]) / len(base_auc[t])), 3)
+                            for t in tasks if base_auc[t] and sum(base_auc[t]) > 0}
+                row["auc_ratio_per_task"] = per_task
+                if per_task:  # the choosing figure: every tuning task counts alike, whatever its AUC scale
+                    import math
+
+                    row["auc_ratio_geomean"] = round(math.exp(sum(math.log(max(v, 1e-3)) for v in per_task.values())
+                                                              / len(per_task)), 3)
                 p = paired(mine + partners, kind, "none")
                 row["paired"] = {"pairs": p["pairs"], "auc_ratio": p.get("auc_ratio"), "auc_ci": p.get("ci"),
                                  "final_ratio": p.get("final_successes_ratio"), "final_ci": p.get("final_successes_ci")}
@@ -54,11 +66,12 @@ def main() -> None:
         return "-" if r is None else f"{r:.2f}" + ("" if ci is None else f" [{ci[0]:.2f}, {ci[1]:.2f}]")
 
     print(f"{'grid':<12} {'reward':<10} {'runs':>4}  {'AUC per task':<28} {'final per task':<26} "
-          f"{'AUC / ExtOnly':<22} {'final / ExtOnly':<22}")
+          f"{'AUC ratio per task':<26} {'geo-mean':>8}  {'AUC / ExtOnly (paired)':<24} {'final / ExtOnly':<22}")
     for r in rows:
         p = r.get("paired", {})
         print(f"{r['grid']:<12} {r['reward']:<10} {r['runs']:>4}  {json.dumps(r['auc']):<28} "
-              f"{json.dumps(r['final_successes']):<26} {fmt(p.get('auc_ratio'), p.get('auc_ci')):<22} "
+              f"{json.dumps(r['final_successes']):<26} {json.dumps(r.get('auc_ratio_per_task', {})):<26} "
+              f"{r.get('auc_ratio_geomean', '-'):>8}  {fmt(p.get('auc_ratio'), p.get('auc_ci')):<24} "
               f"{fmt(p.get('final_ratio'), p.get('final_ci')):<22}")
 
 
