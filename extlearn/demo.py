@@ -39,6 +39,26 @@ class DemoConfig:
     workers: int | None = option(None, "parallel PPO runs (default: all cores)")
 
 
+def check_demo_config(cfg: DemoConfig) -> DemoConfig:
+    """Every size in range, before the first stage (not 15 minutes in)."""
+    from extlearn.game.tasks import TASKS
+
+    for name, low in (("explore", 0), ("stride", 1), ("epochs", 1), ("pairs_per_epoch", 1), ("steps", 1),
+                      ("eval_steps", 0)):
+        value = getattr(cfg, name)
+        if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= 10**9:
+            raise ExtlearnError(f"{value!r}: expected an integer in {low}..1,000,000,000", setting=name)
+    if cfg.demo_frames is not None and cfg.demo_frames < 200:
+        raise ExtlearnError(f"{cfg.demo_frames}: expected at least 200 (two demo segments)", setting="demo_frames")
+    if cfg.workers is not None and cfg.workers < 1:
+        raise ExtlearnError(f"{cfg.workers}: expected at least 1", setting="workers")
+    if not cfg.tasks or any(t not in TASKS for t in cfg.tasks) or len(set(cfg.tasks)) != len(cfg.tasks):
+        raise ExtlearnError(f"{list(cfg.tasks)}: expected distinct task ids in 1..{len(TASKS)}", setting="tasks")
+    if not cfg.seeds or any(s < 0 for s in cfg.seeds) or len(set(cfg.seeds)) != len(cfg.seeds):
+        raise ExtlearnError(f"{list(cfg.seeds)}: expected distinct non-negative seeds", setting="seeds")
+    return cfg
+
+
 def _stage(log, n: int, text: str):
     log(f"[demo {n}/4] {text}")
 
@@ -52,6 +72,7 @@ def run_demo(demo_path: str | Path, learn_dir: str | Path, out: str | Path, cfg:
     from extlearn.experiments.runner import run_grid
     from extlearn.experiments.spec import load_spec
 
+    check_demo_config(cfg)
     demo_path, learn_dir, out = Path(demo_path), Path(learn_dir), Path(out)
     if not demo_path.is_file():
         raise ExtlearnError(f"{demo_path}: no such file (the atari-demo MontezumaRevenge.demo)", setting="demo")

@@ -140,3 +140,144 @@ def test_a_stopped_grid_leaves_no_worker_and_resumes(tmp_path, learn_dir, how):
     from extlearn.experiments.spec import load_spec
 
     assert len(prepare_grid(load_spec(spec), grid)) == 2
+
+
+DEMO = ROOT / ".." / "shared" / "data" / "atari-demo" / "MontezumaRevenge.demo"
+
+
+@pytest.fixture(scope="module")
+def bad_input_world(tmp_path_factory, learn_dir, tiny_runs):
+    """Inputs for the bad-input corpus: a tiny data set, the tiny alignment runs, odd files."""
+    from extlearn.data.build import BuildConfig, build
+
+    root = tmp_path_factory.mktemp("world")
+    build(DEMO, root / "ds", BuildConfig(explore=0, explore_train=0, demo_frames=400), log=lambda m: None)
+    files = root / "files"
+    files.mkdir()
+    (files / "empty.toml").write_text("")
+    (files / "broken.toml").write_text("tasks = [4\n")
+    (files / "bool.toml").write_text(f'tasks = [true]\nrewards = ["none"]\nseeds = [0]\nsteps = 64\nlearn_dir = "{learn_dir}"\n')
+    (files / "huge.toml").write_text(f'tasks = [4]\nrewards = ["none"]\nseeds = [0]\nsteps = {10**12}\n'
+                                     f'learn_dir = "{learn_dir}"\n')
+    (files / "twice.toml").write_text(f'tasks = [4, 4]\nrewards = ["none"]\nseeds = [0]\nsteps = 64\nlearn_dir = "{learn_dir}"\n')
+    (files / "pairs.bin").write_bytes(b"\xff\xfe garbage\n")
+    (files / "pairs_range.jsonl").write_text('{"start_frame": -4, "text": "go"}\n')
+    (files / "pairs_shape.jsonl").write_text('{"frame": 0}\n')
+    (files / "a_file").write_text("x")
+    (files / "not_json").mkdir()
+    (files / "not_json" / "config.json").write_text("{nope")
+    return {"root": root, "ds": root / "ds", "files": files, "learn": learn_dir, "ext": tiny_runs["ext-learn"],
+            "lrn": tiny_runs["learn"]}
+
+
+def _corpus(w) -> list[tuple[list[str], str]]:
+    L, f, ds, out = str(w["learn"]), w["files"], str(w["ds"]), w["root"] / "out"
+    rl = ["rl", "train", "--task", "4", "--learn-dir", L, "--steps", "64"]
+    lrn = ["--reward", "learn", "--align-model", str(w["lrn"])]
+    trace = ["shaping", "trace", "--align-model", str(w["lrn"]), "--task", "4", "--learn-dir", L]
+    at = ["align", "train", "--data", ds]
+    build = ["data", "build", "--demo", str(DEMO)]
+    demo = ["demo", "--demo", str(DEMO), "--learn-dir", L, "--out", str(out / "demo")]
+    return [
+        (["tasks", "list", "--learn-dir", str(f / "nowhere")], "not a directory"),
+        (["tasks", "show", "99", "--out", str(out / "x.png"), "--learn-dir", L], "unknown task"),
+        (["tasks", "show", "4", "--out", str(out / "x.jpg"), "--learn-dir", L], ".png"),
+        (["tasks", "show", "4", "--out", "/proc/x.png", "--learn-dir", L], "cannot write"),
+        (["tasks", "gallery", "--out", str(f / "a_file" / "x.png"), "--learn-dir", L], "cannot write"),
+        (["tasks", "verify", "--task", "0", "--learn-dir", L], "unknown task"),
+        (["tasks", "solve", "--task", "4", "--seconds", "-1", "--learn-dir", L, "--solutions", str(out / "s")], "--seconds"),
+        (["tasks", "solve", "--task", "4", "--seconds", "nan", "--learn-dir", L, "--solutions", str(out / "s")], "--seconds"),
+        (["tasks", "list", "--instructions", str(f / "pairs.bin"), "--learn-dir", L], "pairs.bin"),
+        (build + ["--out", str(out / "d1"), "--demo-frames", "50"], "--demo-frames 50"),
+        (build + ["--out", str(out / "d2"), "--explore", "-5"], "--explore -5"),
+        (build + ["--out", str(out / "d3"), "--human-descriptions", "0"], "--human-descriptions 0"),
+        (build + ["--out", str(f / "a_file")], "a file, not a folder"),
+        (["data", "build", "--demo", str(f / "a_file"), "--out", str(out / "d4")], "a_file"),
+        (["data", "build", "--demo", str(f / "nowhere.demo"), "--out", str(out / "d5")], "no such file"),
+        (build + ["--out", ds, "--demo-frames", "400"], "already exists"),
+        (["data", "stats", str(f / "nowhere")], "not a data-set folder"),
+        (["data", "stats", str(f)], "missing card"),
+        (["data", "sheet", ds, "--out", str(out / "s.png"), "-n", "0"], "-n 0"),
+        (["data", "sheet", ds, "--out", str(out / "s.png"), "--clip", "999999"], "--clip 999999"),
+        (["data", "sheet", ds, "--out", str(out / "s.png"), "--clip", "-1"], "--clip -1"),
+        (["align", "features", "--data", str(f / "nowhere")], "not a data-set folder"),
+        (["align", "features", "--data", ds, "--workers", "0"], "--workers 0"),
+        (["align", "features", "--data", ds, "--image-encoder", "resnet-50"], "resnet-50"),
+        (at + ["--out", str(out / "a1"), "--epochs", "0"], "--epochs 0"),
+        (at + ["--out", str(out / "a2"), "--lr", "nan"], "lr must be a finite number"),
+        (at + ["--out", str(out / "a3"), "--lr", "inf"], "lr must be a finite number"),
+        (at + ["--out", str(out / "a4"), "--batch", "0"], "--batch 0"),
+        (at + ["--out", str(out / "a5"), "--train-clips", "1"], "--train-clips 1"),
+        (at + ["--out", str(out / "a6"), "--seed", "-1"], "--seed -1"),
+        (at + ["--out", str(out / "a7"), "--set", "width=abc"], "width='abc': expected int"),
+        (at + ["--out", str(out / "a8"), "--model", "learn", "--loss", "bce+nce"], "contrastive"),
+        (at + ["--out", str(f / "not_json")], "not valid JSON"),
+        (["align", "eval", str(f / "nowhere")], "not a run folder"),
+        (["align", "eval", str(f / "not_json")], "not valid JSON"),
+        (["align", "score", str(w["lrn"]), "--demo", str(DEMO), "--pairs", str(f / "pairs.bin")], "not UTF-8"),
+        (["align", "score", str(w["lrn"]), "--demo", str(DEMO), "--pairs", str(f / "nowhere.jsonl")], "no such file"),
+        (["align", "score", str(w["lrn"]), "--demo", str(DEMO), "--pairs", str(f / "pairs_range.jsonl")], "outside"),
+        (["align", "score", str(w["lrn"]), "--demo", str(DEMO), "--pairs", str(f / "pairs_shape.jsonl")], "expected"),
+        (rl + ["--out", str(out / "r1"), "--steps", "0"], "--steps 0"),
+        (rl + ["--out", str(out / "r2"), "--seed", "-1"], "--seed -1"),
+        (rl + ["--out", str(out / "r3"), "--lam", "nan"], "lam must be a finite number"),
+        (rl + ["--out", str(out / "r4"), "--steps", str(10**20)], "1..1,000,000,000"),
+        (rl + ["--out", str(out / "r5"), "--reward", "learn"], "needs an alignment run"),
+        (rl + ["--out", str(out / "r6"), "--reward", "ext-learn", "--align-model", str(w["lrn"])], "a 'learn' alignment run"),
+        (rl + ["--out", str(out / "r7"), "--phi-floor", "1.5"] + lrn, "[0, 1)"),
+        (rl + ["--out", str(out / "r8"), "--eval-steps", "-3"], "--eval-steps -3"),
+        (rl + ["--out", str(f / "a_file")], "a_file"),
+        (rl + ["--out", str(out / "r9"), "--checkpoint-every", "0"], "--checkpoint-every 0"),
+        (rl + ["--out", str(out / "r10"), "--text", "x" * 600] + lrn, "at most 500"),
+        (rl + ["--out", str(out / "r11"), "--text", "go left"], "reads no instruction"),
+        (rl + ["--out", str(out / "r12"), "--instruction", "4"], "invalid choice: 4"),
+        (rl + ["--out", str(out / "r13"), "--task", "16"], "unknown task"),
+        (rl + ["--out", str(out / "r14"), "--align-model", str(f / "not_json")] + lrn[:2], "not valid JSON"),
+        (trace + ["--out", str(out / "t.jpg")], ".png"),
+        (["shaping", "trace", "--align-model", str(f / "nowhere"), "--task", "4", "--out", str(out / "t.png"),
+          "--learn-dir", L], "not a run folder"),
+        (trace + ["--out", str(out / "t.png"), "--random-steps", "-1"], "--random-steps -1"),
+        (trace + ["--out", str(out / "t.png"), "--form", "odd"], "potential form 'odd'"),
+        (trace + ["--out", str(out / "t.png"), "--text", " "], "expected words"),
+        (["experiments", "run", str(f / "empty.toml"), "--out", str(out / "g1")], "missing key"),
+        (["experiments", "run", str(f / "broken.toml"), "--out", str(out / "g2")], "not valid TOML"),
+        (["experiments", "run", str(f / "nowhere.toml"), "--out", str(out / "g3")], "no such grid spec"),
+        (["experiments", "run", str(f / "bool.toml"), "--out", str(out / "g4")], "booleans"),
+        (["experiments", "run", str(f / "huge.toml"), "--out", str(out / "g5")], "1..1,000,000,000"),
+        (["experiments", "run", str(f / "twice.toml"), "--out", str(out / "g6")], "twice"),
+        (["experiments", "run", str(f / "empty.toml"), "--out", str(out / "g7"), "--workers", "-2"], "--workers -2"),
+        (["experiments", "report", str(f / "nowhere")], "not a grid folder"),
+        (["experiments", "pack", str(f / "nowhere"), "--out", str(out / "p")], "not a grid folder"),
+        (demo + ["--steps", "-5"], "--steps -5"),
+        (demo + ["--tasks", "99"], "--tasks"),
+        (demo + ["--epochs", "0"], "--epochs 0"),
+        (["demo", "--demo", str(f / "nowhere.demo"), "--learn-dir", L, "--out", str(out / "d")], "no such file"),
+    ]
+
+
+def _snapshot(root: Path) -> dict:
+    return {p: p.read_bytes() for p in root.rglob("*") if p.is_file() and "out" not in p.relative_to(root).parts[:1]}
+
+
+def test_bad_input_corpus_gets_one_line_each_and_changes_nothing(bad_input_world, tiny_runs):
+    """Each bad input of every command: exit 2, one line `error: …` naming what is wrong, no
+    traceback, within seconds (before any long work), and the inputs byte-for-byte unchanged."""
+    w = bad_input_world
+    cases = _corpus(w)
+    assert len(cases) >= 60
+    before = {**_snapshot(w["root"]), **_snapshot(tiny_runs["ext-learn"].parent)}
+    failures = []
+    for args, needle in cases:
+        t = time.time()
+        p = subprocess.run([sys.executable, "-m", "extlearn", *args], cwd=ROOT, env=ENV, capture_output=True, text=True,
+                           timeout=120)
+        lines = p.stderr.strip().splitlines()
+        ok = (p.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: ") and needle in lines[0]
+              and "Traceback" not in p.stderr and time.time() - t < 60)
+        if not ok:
+            failures.append((" ".join(args)[-120:], p.returncode, p.stderr.strip()[-300:]))
+    for f in failures:
+        print("FAIL", *f, sep=" | ")
+    assert not failures, failures
+    after = {**_snapshot(w["root"]), **_snapshot(tiny_runs["ext-learn"].parent)}
+    assert after == before, "an input changed"

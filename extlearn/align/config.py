@@ -56,6 +56,8 @@ class TrainConfig:
             raise ExtlearnError(f"{self.lr!r}: expected a learning rate in (0, 10]", setting="lr")
         if not 0 <= self.weight_decay <= 10:
             raise ExtlearnError(f"{self.weight_decay!r}: expected a number in 0..10", setting="weight_decay")
+        if self.train_clips is not None and not 2 <= self.train_clips <= 10**9:
+            raise ExtlearnError(f"{self.train_clips!r}: expected at least 2 clips", setting="train_clips")
         if self.seed < 0:
             raise ExtlearnError(f"{self.seed!r}: expected a non-negative integer", setting="seed")
         return self

@@ -20,7 +20,11 @@ def read_pairs(path: str | Path, frames: int) -> list[tuple[int, str]]:
     if not path.is_file():
         raise ExtlearnError(f"{path}: no such file", setting="pairs")
     out = []
-    for n, line in enumerate(path.read_text().splitlines(), 1):
+    try:
+        text = path.read_text()
+    except UnicodeDecodeError:
+        raise ExtlearnError(f"{path}: not UTF-8 text (expected JSON lines)") from None
+    for n, line in enumerate(text.splitlines(), 1):
         if not line.strip():
             continue
         try:

@@ -78,11 +78,24 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: 
     torch.manual_seed(cfg.seed)
     ds = load_dataset(data)
     out = Path(out)
-    inp = Inputs.load(ds, cfg.image_encoder, cfg.text_encoder, need_frames=kind.frames)
     try:
         model_cfg = kind.config(**(model_overrides or {}))
     except TypeError as e:
         raise ExtlearnError(f"model setting: not a field of the {cfg.model} model config ({e})") from None
+    from dataclasses import fields as dc_fields
+
+    for f in dc_fields(model_cfg):  # a value of the field's own type (an integer may stand for a float)
+        default, value = f.default, getattr(model_cfg, f.name)
+        if f.name in (model_overrides or {}) and not (
+                type(value) is type(default) or (isinstance(default, float) and type(value) is int)):
+            raise ExtlearnError(f"model setting {f.name}={value!r}: expected {type(default).__name__} like {default!r}")
+    if out.is_dir() and any(p.name != ".lock" for p in out.iterdir()):
+        cfg_path = out / "config.json"
+        theirs = read_json(cfg_path, "an alignment run's config") if cfg_path.is_file() else {}
+        if theirs.get("model") not in MODELS or "train_config" not in theirs:
+            raise ExtlearnError(f"{out}: a folder that is not an alignment run and not empty; choose another (nothing of it "
+                                "is touched)", setting="out")
+    inp = Inputs.load(ds, cfg.image_encoder, cfg.text_encoder, need_frames=kind.frames)
     if kind.frames:
         model_cfg.frame_dim, model_cfg.token_dim, model_cfg.max_tokens = inp.frames.shape[2], inp.tokens.shape[2], inp.tokens.shape[1]
     else:
@@ -91,12 +104,6 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: 
     data_ref = {"path": str(Path(ds.path).resolve()), "created": ds.card["created"]}
     config = run_config(cfg.model, model_cfg, cfg, inp.image_encoder, inp.text_encoder, data_ref)
 
-    if out.is_dir() and any(p.name != ".lock" for p in out.iterdir()):
-        cfg_path = out / "config.json"
-        theirs = read_json(cfg_path, "an alignment run's config") if cfg_path.is_file() else {}
-        if theirs.get("model") not in MODELS or "train_config" not in theirs:
-            raise ExtlearnError(f"{out}: a folder that is not an alignment run and not empty; choose another (nothing of it "
-                                "is touched)", setting="out")
     with exclusive(out / ".lock", str(out)):
         return _train(ds, inp, out, cfg, config, log)
 
@@ -120,6 +127,10 @@ def _train(ds, inp: Inputs, out: Path, cfg: TrainConfig, config: dict, log) -> d
         opt.load_state_dict(torch.load(out / "last_optim.pt", weights_only=True))
         log(f"resuming {out} after epoch {state['epoch']}")
     else:
+        if (out / "config.json").is_file():  # a run killed before its first epoch: ours only if the same run
+            old = read_config(out)
+            if old["train_config"] != config["train_config"] or old["model_config"] != config["model_config"]:
+                raise ExtlearnError(f"{out}: holds a different run (other settings or data); choose another folder")
         atomic_write_text(out / "config.json", json.dumps(config, indent=2) + "\n")
     if state["done"]:
         log(f"{out}: already finished (best select accuracy {state['best_select_accuracy']:.4f} at epoch {state['best_epoch']})")
@@ -128,8 +139,6 @@ def _train(ds, inp: Inputs, out: Path, cfg: TrainConfig, config: dict, log) -> d
     from torch.utils.tensorboard import SummaryWriter
 
     writer = SummaryWriter(str(out / "tb"))
-    if cfg.train_clips is not None and cfg.train_clips < 2:
-        raise ExtlearnError(f"train_clips {cfg.train_clips}: expected at least 2 clips")
     only = None if cfg.train_clips is None else training_subset(ds, cfg.train_clips, cfg.seed)
     train_sampler = PairSampler(ds, "train", cfg.scheme, only)
     if only is not None:

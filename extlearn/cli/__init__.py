@@ -11,12 +11,19 @@ from extlearn.errors import ExtlearnError
 GROUPS = ("tasks", "data", "align", "rl", "experiments", "demo")  # extlearn/cli/<group>.py
 
 
+class Parser(argparse.ArgumentParser):
+    """Usage mistakes are one line too (the full usage is one --help away)."""
+
+    def error(self, message: str):
+        self.exit(2, f"error: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     import importlib
 
     from extlearn import __version__
 
-    p = argparse.ArgumentParser(prog="extlearn", description="Language-shaped rewards for RL on Montezuma's Revenge.")
+    p = Parser(prog="extlearn", description="Language-shaped rewards for RL on Montezuma's Revenge.")
     p.add_argument("--version", action="version", version=f"extlearn {__version__}")
     sub = p.add_subparsers(dest="group", required=True)
     for group in GROUPS:

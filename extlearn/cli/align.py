@@ -16,6 +16,13 @@ def cmd_align_features(args) -> int:
     from extlearn.data.store import load_dataset
     from extlearn.encoders.cache import frame_features, text_features
 
+    if args.workers is not None and args.workers < 1:
+        raise ExtlearnError(f"--workers {args.workers}: expected at least 1")
+    from extlearn.encoders.image import IMAGE_ENCODERS
+
+    unknown = [n.strip() for n in args.image_encoder.split(",") if n.strip() not in IMAGE_ENCODERS]
+    if unknown:  # a typo fails here, not after the text features
+        raise ExtlearnError(f"--image-encoder {unknown[0]!r}: unknown (available: {', '.join(IMAGE_ENCODERS)})")
     one_thread()
     ds = load_dataset(args.data)
     _, text_name = text_features(ds, args.text_encoder)

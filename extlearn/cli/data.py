@@ -11,12 +11,6 @@ from extlearn.errors import ExtlearnError
 def cmd_data_build(args) -> int:
     from extlearn.data.build import BuildConfig, build
 
-    if args.explore < 0:
-        raise ExtlearnError(f"--explore {args.explore}: expected a number of clips >= 0")
-    if args.explore_train < 0:
-        raise ExtlearnError(f"--explore-train {args.explore_train}: expected a number of clips >= 0")
-    if args.demo_frames is not None and args.demo_frames < 200:
-        raise ExtlearnError(f"--demo-frames {args.demo_frames}: expected at least 200 (two demo segments)")
     given = {"human_descriptions": args.human_descriptions, "explore_descriptions": args.explore_descriptions}
     cfg = BuildConfig(explore=args.explore, explore_train=args.explore_train, seed=args.seed, demo_frames=args.demo_frames,
                       **{k: v for k, v in given.items() if v is not None})
@@ -75,6 +69,8 @@ def cmd_data_sheet(args) -> int:
             raise ExtlearnError(f"--clip {bad[0]}: expected a clip index in 0..{len(ds) - 1}")
         clips = args.clip
     else:
+        if not 1 <= args.n <= 1000:
+            raise ExtlearnError(f"-n {args.n}: expected 1..1000 clips")
         clips = pick_clips(ds, args.n, args.seed, args.source)
     out = save_png(contact_sheet(ds, clips), args.out)
     print(f"wrote {out} ({len(clips)} clips)")

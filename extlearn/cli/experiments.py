@@ -9,6 +9,10 @@ def cmd_experiments_run(args) -> int:
     from extlearn.experiments.runner import run_grid
     from extlearn.experiments.spec import load_spec
 
+    if args.workers is not None and args.workers < 1:
+        from extlearn.errors import ExtlearnError
+
+        raise ExtlearnError(f"--workers {args.workers}: expected at least 1")
     spec = load_spec(args.spec)
     counts = run_grid(spec, args.out, backend=args.backend, workers=args.workers, address=args.address)
     print(f"{args.out}: {counts['done']}/{counts['total']} runs done, {counts['failed']} failed "

@@ -7,6 +7,7 @@ import os
 
 from extlearn.cli.common import LEARN_DIR_ENV, args_learn_dir
 from extlearn.config import add_arguments
+from extlearn.errors import ExtlearnError
 
 
 def train_args(args):
@@ -36,6 +37,12 @@ def cmd_shaping_trace(args) -> int:
     from extlearn.shaping.trace import play, plot, rise, solution_trace
 
     task = get_task(args.task)
+    if not str(args.out).lower().endswith(".png"):
+        raise ExtlearnError(f"--out {args.out}: expected a .png file name")
+    if not 1 <= args.random_steps <= 100_000:
+        raise ExtlearnError(f"--random-steps {args.random_steps}: expected 1..100,000 agent steps")
+    if args.seed < 0:
+        raise ExtlearnError(f"--seed {args.seed}: expected a non-negative integer")
     learn_dir = args_learn_dir(args)
     from extlearn.align.checkpoint import read_config
     from extlearn.rl.args import check_text

@@ -93,6 +93,10 @@ def cmd_tasks_solve(args) -> int:
 
     from tqdm import tqdm
 
+    import math
+
+    if not (math.isfinite(args.seconds) and 0 < args.seconds <= 10**6):
+        raise ExtlearnError(f"--seconds {args.seconds}: expected a search time in seconds, above 0")
     ckpt, out_dir = args_ckpt_dir(args), args_solutions_dir(args)
     preset = replay_preset()
     failed = []

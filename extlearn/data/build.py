@@ -16,6 +16,7 @@ from extlearn.data import narrator
 from extlearn.data.clip import CLIP_FRAMES, FRAME_INDICES
 from extlearn.data.demo import DEMO_SOURCE, load_demo, replay_demo
 from extlearn.data.sources import STRIDE, ClipBatch, exploration_clips, human_clips
+from extlearn.errors import ExtlearnError
 from extlearn.data.splits import SELECT_ROOMS, SPLITS, TEST_ROOMS, TRAIN_ROOMS, VAL_ROOMS, clip_split
 from extlearn.data.store import FORMAT, VERSION, write_dataset
 from extlearn.game import ram as R
@@ -34,6 +35,18 @@ class BuildConfig:
     seed: int = 0
     demo_frames: int | None = None  # only the start of the demo (tests, quick builds)
     stride: int = STRIDE  # frames between human clip starts (LEARN's 50; larger for quick builds)
+
+
+def check_config(cfg: BuildConfig) -> BuildConfig:
+    """Ranges of a build's sizes; a one-line error naming the first that is wrong."""
+    for name, low in (("explore", 0), ("explore_train", 0), ("human_descriptions", 1), ("explore_descriptions", 1),
+                      ("seed", 0), ("stride", 1)):
+        value = getattr(cfg, name)
+        if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= 10**7:
+            raise ExtlearnError(f"{value!r}: expected an integer in {low}..10,000,000", setting=name)
+    if cfg.demo_frames is not None and (not isinstance(cfg.demo_frames, int) or cfg.demo_frames < 200):
+        raise ExtlearnError(f"{cfg.demo_frames!r}: expected at least 200 (two demo segments)", setting="demo_frames")
+    return cfg
 
 
 def vocabulary(texts) -> set[str]:
@@ -80,6 +93,7 @@ def build(demo_path: str | Path, out: str | Path, cfg: BuildConfig = BuildConfig
     from extlearn.fileio import exclusive
 
     out = Path(out)
+    check_config(cfg)
     check_out(out, force)  # before minutes of work
     with exclusive(out.with_name(f".{out.name}.lock"), str(out)):
         return _build(demo_path, out, cfg, force, log)
