@@ -150,3 +150,13 @@ def test_instructions(learn_dir):
     assert sorted(instr) == list(TASKS) and all(len(v) == 3 for v in instr.values())
     assert instr[4][0] == "climb down the ladder"
     assert instr[13][2] == "go up the ladder and jump to get the key"
+
+
+def test_an_action_outside_the_set_is_refused_not_a_native_abort(ckpt_dir):
+    env = make_env(4, ckpt_dir, "default")
+    env.reset(seed=0)
+    for bad in (200, -1, 2**70, 3.0, True):
+        with pytest.raises(ExtlearnError, match="expected an integer in 0..17"):
+            env.step(bad)
+    env.step(np.int64(3))
+    env.step(np.array(3))

@@ -117,3 +117,10 @@ def test_alignment_settings_are_checked():
                             (dict(seed=-2), "seed -2: expected a non-negative integer")]:
         with pytest.raises(ExtlearnError, match=message):
             TrainConfig(**change).check()
+
+
+def test_summaries_are_strict_json():
+    from extlearn.experiments.report import finite
+
+    s = {"a": float("nan"), "b": [1.0, float("inf")], "c": {"d": 2}}
+    assert json.dumps(finite(s), allow_nan=False) == '{"a": null, "b": [1.0, null], "c": {"d": 2}}'

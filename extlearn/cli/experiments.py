@@ -30,7 +30,9 @@ def cmd_experiments_report(args) -> int:
 
     path = write_report(args.out)
     if args.json:
-        print(json.dumps(summarize(args.out)))
+        from extlearn.experiments.report import finite
+
+        print(json.dumps(finite(summarize(args.out)), allow_nan=False))
     else:
         print(f"report: {path}")
     return 0

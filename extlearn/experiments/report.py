@@ -15,6 +15,19 @@ LABELS = {name: k.label for name, k in KINDS.items()}
 COLORS = {name: k.color for name, k in KINDS.items()}
 
 
+def finite(obj):
+    """The summary with every NaN or infinity as null: valid JSON for any reader."""
+    import math
+
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite(v) for v in obj]
+    return obj
+
+
 def _plt():
     import matplotlib
 
@@ -95,7 +108,7 @@ def write_report(grid_dir: str | Path) -> Path:
     s = summarize(grid_dir)
     fig3 = plot_overall(grid_dir, grid_dir / "fig_overall.png")
     fig4 = plot_per_task(grid_dir, grid_dir / "fig_per_task.png")
-    (grid_dir / "summary.json").write_text(json.dumps(s, indent=2))
+    (grid_dir / "summary.json").write_text(json.dumps(finite(s), indent=2, allow_nan=False))
     kinds = list(s["overall"])
     overall = [[LABELS.get(k, k), s["runs"][k], _fmt(s["overall"][k]["auc"], 2),
                 _fmt(s["overall"][k]["final_successes"], 1)]

@@ -11,6 +11,7 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 
+from extlearn.errors import ExtlearnError
 from extlearn.game import ram as R
 from extlearn.game.emulator import make_ale, survives, write_ram
 from extlearn.game.tasks import MAX_EPISODE_STEPS, Task
@@ -35,6 +36,12 @@ class FrameSkip(gym.Wrapper):
         self.frame_hooks: list[FrameHook] = []
 
     def step(self, action):
+        n = self.action_space.n
+        if isinstance(action, np.ndarray) and action.shape in ((), (1,)):
+            action = action.reshape(()).item()
+        if isinstance(action, bool) or not (isinstance(action, (int, np.integer)) and 0 <= action < n):
+            # ALE aborts the process natively on an action outside its set: refuse it here
+            raise ExtlearnError(f"action {action!r}: expected an integer in 0..{n - 1}")
         skip = self._lo if self._lo == self._hi else int(self.np_random.integers(self._lo, self._hi + 1))
         ale = self.unwrapped.ale
         total = 0.0
