@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from extlearn.errors import ExtlearnError
@@ -281,3 +282,23 @@ def test_bad_input_corpus_gets_one_line_each_and_changes_nothing(bad_input_world
     assert not failures, failures
     after = {**_snapshot(w["root"]), **_snapshot(tiny_runs["ext-learn"].parent)}
     assert after == before, "an input changed"
+
+
+def test_a_damaged_feature_cache_is_built_again(bad_input_world, tmp_path):
+    """A truncated cached array is not a traceback: a build rebuilds it; a read-only use says
+    the one command that does."""
+    import shutil
+
+    from extlearn.data.store import load_dataset
+    from extlearn.encoders.cache import frame_features
+
+    shutil.copytree(bad_input_world["ds"], tmp_path / "ds")
+    ds = load_dataset(tmp_path / "ds")
+    first, name = frame_features(ds, "agent-track", workers=1)
+    first = np.array(first)
+    path = next((tmp_path / "ds" / "features").glob("*agent-track*")) / "frames.npy"
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    with pytest.raises(ExtlearnError, match="or damaged ones .run `extlearn align features"):
+        frame_features(ds, "agent-track", build=False)
+    again, _ = frame_features(ds, "agent-track", workers=1)
+    np.testing.assert_array_equal(np.array(again), first)

@@ -33,7 +33,9 @@ def _folder(ds: Dataset, encoder_name: str) -> Path:
     return ds.path / "features" / encoder_name
 
 
-def _complete(folder: Path, ds: Dataset) -> bool:
+def _complete(folder: Path, ds: Dataset, arrays: dict[str, int]) -> bool:
+    """A finished cache of this data set whose arrays all load with their row counts; a
+    damaged one (a truncated or foreign file) counts as missing, so it is built again."""
     meta = folder / "meta.json"
     if not meta.is_file():
         return False
@@ -41,7 +43,15 @@ def _complete(folder: Path, ds: Dataset) -> bool:
         m = json.loads(meta.read_text())
     except ValueError:
         return False
-    return m.get("dataset_created") == ds.card.get("created")
+    if not isinstance(m, dict) or m.get("dataset_created") != ds.card.get("created"):
+        return False
+    for name, rows in arrays.items():
+        try:
+            if np.load(folder / name, mmap_mode="r", allow_pickle=False).shape[0] != rows:
+                return False
+        except (OSError, ValueError, EOFError, IndexError):
+            return False
+    return True
 
 
 def _write_meta(folder: Path, ds: Dataset, encoder_name: str, rows: int) -> None:
@@ -87,9 +97,10 @@ def frame_features(ds: Dataset, image_name: str = "efficientnet-lite0", workers:
 
     encoder = make_image_encoder(image_name)
     folder = _folder(ds, encoder.name)
-    if not _complete(folder, ds):
+    if not _complete(folder, ds, {"frames.npy": len(ds)}):
         if not build:
-            raise ExtlearnError(f"{ds.path}: no frame features for {encoder.name} (run `extlearn align features --data {ds.path}`)")
+            raise ExtlearnError(f"{ds.path}: no frame features for {encoder.name}, or damaged ones (run `extlearn align "
+                                f"features --data {ds.path}`: it builds them again)")
         _build_frames(ds, image_name, encoder, folder, workers)
     return np.load(folder / "frames.npy", mmap_mode="r"), encoder.name
 
@@ -140,9 +151,11 @@ def text_features(ds: Dataset, text_name: str = "minilm", max_tokens: int = 32, 
 
     encoder = make_text_encoder(text_name, max_tokens)
     folder = _folder(ds, encoder.name)
-    if not _complete(folder, ds):
+    rows = len(ds.desc_text)
+    if not _complete(folder, ds, {"tokens.npy": rows, "mask.npy": rows, "pooled.npy": rows}):
         if not build:
-            raise ExtlearnError(f"{ds.path}: no text features for {encoder.name} (run `extlearn align features --data {ds.path}`)")
+            raise ExtlearnError(f"{ds.path}: no text features for {encoder.name}, or damaged ones (run `extlearn align "
+                                f"features --data {ds.path}`: it builds them again)")
         if folder.exists():
             shutil.rmtree(folder)
         folder.mkdir(parents=True)
