@@ -29,7 +29,12 @@ def main() -> None:
     ap.add_argument("--base", type=Path, help="grid whose ExtOnly runs are the partners (default: every grid's)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
-    loaded = {g: load_runs(g) for g in a.grids}
+    from extlearn.errors import ExtlearnError
+
+    try:  # a file among the globbed folders (a README) is passed over
+        loaded = {g: load_runs(g) for g in a.grids if g.is_dir()}
+    except ExtlearnError as e:
+        sys.exit(f"error: {e}")
     base_runs = load_runs(a.base)[1] if a.base else [r for _, rs in loaded.values() for r in rs]
     # ExtOnly partners with the default PPO settings of the shaped runs (same preset, same advantage normalisation)
     rows = []
