@@ -108,6 +108,32 @@ def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny
     other = load_spec(_spec(tmp_path, tiny_runs, learn_dir, seeds="[5]"))
     with pytest.raises(ExtlearnError, match="results of another grid"):
         run_grid(other, grid, progress=False)
+
+    # A pack goes on in a later session: copied back as a grid folder, with the reward model
+    # at another path, nothing is left to run; a model with other weights is another grid.
+    import shutil
+
+    from safetensors.torch import load_file, save_file
+
+    restored, moved = tmp_path / "later" / "grid", tmp_path / "later" / "learn"
+    shutil.copytree(packed, restored)
+    shutil.copytree(tiny_runs["learn"], moved)
+    later = load_spec(_spec(tmp_path, {"learn": moved}, learn_dir))
+    assert later.digest() == spec.digest() and prepare_grid(later, restored) == []
+    assert run_grid(later, restored, progress=False)["ran"] == 0
+    assert pack_grid(restored, tmp_path / "repacked")["packed"] == 8
+    assert summarize(tmp_path / "repacked") == s
+    from extlearn.experiments.spec import run_id
+
+    lang_ids = {run_id(r) for r in later.runs() if r.reward == "learn"}
+    weights = load_file(str(moved / "best.safetensors"))
+    save_file({k: v + 1 for k, v in weights.items()}, str(moved / "best.safetensors"))
+    rebuilt = load_spec(_spec(tmp_path, {"learn": moved}, learn_dir))
+    assert {r.align_model for r in rebuilt.runs()} == {r.align_model for r in later.runs()}  # same paths ...
+    assert rebuilt.digest() != spec.digest()  # ... other weights
+    assert {run_id(r) for r in rebuilt.runs() if r.reward == "learn"}.isdisjoint(lang_ids)
+    with pytest.raises(ExtlearnError, match="results of another grid"):
+        run_grid(rebuilt, restored, progress=False)
     with pytest.raises(ExtlearnError, match="expected one of local, ray"):
         run_grid(spec, grid, backend="slurm", progress=False)
 
@@ -154,10 +180,15 @@ def test_spec_settings_reach_every_run_and_old_grids_keep_their_hash(tmp_path, t
 
     from extlearn.experiments.spec import run_id
 
+    from extlearn.align.checkpoint import model_digest
+
     plain = load_spec(_spec(tmp_path, tiny_runs, learn_dir))
-    # The hash as grids were hashed before settings became TrainArgs fields (their folders stay valid).
+    # The hash as grids were hashed before settings became TrainArgs fields (their folders stay
+    # valid), the reward models named by their content.
     old = {k: v for k, v in plain.as_dict().items() if k not in ("learn_dir", "text", "phi_floor", "full_window",
                                                                   "zero_at_termination", "normalize_advantage")}
+    old["align_models"] = {"learn": model_digest(tiny_runs["learn"])}
+    assert old["align_models"]["learn"].startswith("sha256:")
     assert plain.digest() == hashlib.sha256(json.dumps(old, sort_keys=True).encode()).hexdigest()[:16]
     assert set(plain.runs()[0].identity()) == {"task", "reward", "align_model", "instruction", "steps", "seed", "preset",
                                                "lam", "form", "eval_steps"}

@@ -44,6 +44,23 @@ def read_config(run_dir: str | Path) -> dict:
     return cfg
 
 
+def model_digest(run_dir: str | Path, which: str = "best") -> str | None:
+    """What a trained model is, not where it lies: a hash of its architecture, its encoders and
+    its weights' bytes (``sha256:`` + 16 hex digits). A rebuilt model with other weights gets
+    another digest, the same model copied elsewhere the same one. None where no model is."""
+    import hashlib
+    import json
+
+    run_dir = Path(run_dir)
+    weights = run_dir / f"{which}.safetensors"
+    if not (run_dir / "config.json").is_file() or not weights.is_file():
+        return None
+    cfg = read_config(run_dir)
+    h = hashlib.sha256(json.dumps({k: cfg[k] for k in ("model", "model_config", "encoders")}, sort_keys=True).encode())
+    h.update(weights.read_bytes())
+    return "sha256:" + h.hexdigest()[:16]
+
+
 def build_model(cfg: dict) -> torch.nn.Module:
     kind = MODELS[cfg["model"]]
     try:

@@ -4,7 +4,10 @@
 ``OUT/runs/<id>/{config.json, result.json, episodes.jsonl.gz}`` (no checkpoints, no
 TensorBoard logs; the gzip streams carry no time stamp, so packing twice gives the same
 bytes), then the report (``summary.json``, figures, ``report.html``) from the packed copy.
-``extlearn experiments report OUT`` recomputes every figure from it alone.
+``extlearn experiments report OUT`` recomputes every figure from it alone, and a pack is a
+grid folder: copied back (``cp -r OUT GRID``), ``extlearn experiments run SPEC --out GRID``
+runs only what it lacks (its finished runs are done), so a grid can go on in a later session
+on another machine.
 """
 
 from __future__ import annotations
@@ -38,7 +41,12 @@ def pack_grid(grid_dir: str | Path, out: str | Path) -> dict:
         for name in ("config.json", "result.json"):
             shutil.copyfile(run / name, dest / name)
         episodes = run / "episodes.jsonl"
-        (dest / "episodes.jsonl.gz").write_bytes(gzip.compress(episodes.read_bytes(), compresslevel=9, mtime=0))
+        if episodes.is_file():
+            (dest / "episodes.jsonl.gz").write_bytes(gzip.compress(episodes.read_bytes(), compresslevel=9, mtime=0))
+        elif (run / "episodes.jsonl.gz").is_file():  # a run restored from an earlier pack
+            shutil.copyfile(run / "episodes.jsonl.gz", dest / "episodes.jsonl.gz")
+        else:
+            raise ExtlearnError(f"{run}: a finished run without its episode records (episodes.jsonl)")
         packed += 1
     from extlearn.experiments.report import write_report
 

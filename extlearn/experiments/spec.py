@@ -109,12 +109,13 @@ class GridSpec:
     def runs(self) -> list[TrainArgs]:
         common = {name: self.setting(name) for name in GRID_SETTINGS if name != "steps"}
         out = []
-        for task in self.tasks:
-            for reward in self.rewards:
-                kind = KINDS[reward]
-                own = {**common, "text": common["text"] if kind.language else None}
-                for k in (self.instructions if kind.language and own["text"] is None else [None]):
-                    for seed in self.seeds:
+        # seed by seed, so a grid stopped part-way holds whole seeds: every task and kind paired
+        for seed in self.seeds:
+            for task in self.tasks:
+                for reward in self.rewards:
+                    kind = KINDS[reward]
+                    own = {**common, "text": common["text"] if kind.language else None}
+                    for k in (self.instructions if kind.language and own["text"] is None else [None]):
                         out.append(TrainArgs(task=task, out="", reward=reward, align_model=self.align_models.get(reward)
                                              if kind.model else None, instruction=k or 1, steps=self.steps,
                                              seed=seed, learn_dir=self.learn_dir, **own))
@@ -127,7 +128,12 @@ class GridSpec:
         return d
 
     def digest(self) -> str:
+        from extlearn.align.checkpoint import model_digest
+
         d = {k: v for k, v in asdict(self).items() if k not in ("settings", "learn_dir")}
+        # the reward models by content (as run ids have them): a model rebuilt with other weights
+        # makes another grid, and a packed grid moved to another checkout still resumes
+        d["align_models"] = {k: model_digest(v) or v for k, v in self.align_models.items()}
         d.update({name: self.setting(name) for name in _ALWAYS_HASHED})
         d.update({k: v for k, v in self.settings.items() if k not in _ALWAYS_HASHED and v != _RUN_DEFAULTS[k]})
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]

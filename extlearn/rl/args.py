@@ -66,6 +66,13 @@ class TrainArgs:
             return d
         if not kind.model:
             d["align_model"] = None
+        elif self.align_model:
+            from extlearn.align.checkpoint import model_digest
+
+            # the model's content, so a model rebuilt at the same path is another run and the
+            # same model elsewhere the same run; a folder without a model stays a path (refused
+            # before training starts)
+            d["align_model"] = model_digest(self.align_model) or self.align_model
         if not kind.language:
             d["instruction"] = None
             d.pop("text", None)
