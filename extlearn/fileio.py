@@ -80,3 +80,12 @@ def exclusive(path: str | Path, what: str):
         yield
     finally:
         os.close(fd)  # releases the lock
+
+
+def damaged(path, error: BaseException, remedy: str):
+    """The one-line error for a file we wrote atomically that no longer reads (so damaged from
+    outside): what failed, and what to do."""
+    from extlearn.errors import ExtlearnError
+
+    first = str(error).strip().splitlines()[0][:120] if str(error).strip() else ""
+    return ExtlearnError(f"{path}: damaged checkpoint ({type(error).__name__}{': ' + first if first else ''}); {remedy}")

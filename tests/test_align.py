@@ -208,6 +208,17 @@ def test_checkpoint_with_a_missing_tensor(tiny, tmp_path):
         load_model(tmp_path / "run")
 
 
+def test_a_damaged_checkpoint_on_resume_says_what_to_do(tiny, tmp_path):
+    _, ds, _ = tiny
+    cfg = quick_cfg(epochs=1, model="learn")
+    train(ds.path, tmp_path / "run", cfg, {"width": 32}, log=lambda m: None)
+    for name, damage in (("last_optim.pt", b"\x80\x04 not a checkpoint"), ("last.safetensors", b"\x00" * 16)):
+        (tmp_path / "run" / name).write_bytes(damage)
+        with pytest.raises(ExtlearnError, match=r"run: damaged checkpoint \(.*\); delete state.json, last.safetensors "
+                                                 "and last_optim.pt there to train it again from epoch 0"):
+            train(ds.path, tmp_path / "run", quick_cfg(epochs=2, model="learn"), {"width": 32}, log=lambda m: None)
+
+
 def test_wrong_encoder_and_missing_features(tiny, tmp_path):
     root, ds, _ = tiny
     train(ds.path, tmp_path / "run", quick_cfg(epochs=1), TINY, log=lambda m: None)

@@ -302,3 +302,22 @@ def test_a_damaged_feature_cache_is_built_again(bad_input_world, tmp_path):
         frame_features(ds, "agent-track", build=False)
     again, _ = frame_features(ds, "agent-track", workers=1)
     np.testing.assert_array_equal(np.array(again), first)
+
+
+
+def test_a_damaged_ppo_checkpoint_on_resume_is_one_line_that_says_what_to_do(tmp_path, learn_dir):
+    """Checkpoints are written atomically, so a damaged one was damaged from outside: the
+    re-run names the folder and how to start again, and touches nothing."""
+    ppo = tmp_path / "ppo"
+    cmd = _rl(tmp_path, learn_dir, ppo, "--checkpoint-every", "1024")
+    assert subprocess.run(cmd, cwd=ROOT, env=ENV, capture_output=True, timeout=600).returncode == 0
+    (ppo / "result.json").unlink()  # as if killed after its last checkpoint
+    policy = ppo / "checkpoint" / "policy.safetensors"
+    policy.write_bytes(policy.read_bytes()[:1000])
+    before = {p: p.read_bytes() for p in ppo.rglob("*") if p.is_file() and p.name != ".lock"}
+    p = subprocess.run(cmd, cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=600)
+    lines = p.stderr.strip().splitlines()
+    assert p.returncode == 2 and len(lines) == 1, p.stderr[-1500:]
+    assert lines[0].startswith(f"error: {ppo / 'checkpoint'}: damaged checkpoint (")
+    assert lines[0].endswith("delete that folder to train this run again from step 0")
+    assert {p: p.read_bytes() for p in ppo.rglob("*") if p.is_file() and p.name != ".lock"} == before

@@ -21,7 +21,7 @@ from extlearn.data.pairs import SCHEMES as PAIR_SCHEMES
 from extlearn.data.pairs import PairSampler
 from extlearn.data.store import load_dataset
 from extlearn.errors import ExtlearnError
-from extlearn.fileio import atomic_path, atomic_write_text, exclusive, read_json
+from extlearn.fileio import atomic_path, atomic_write_text, damaged, exclusive, read_json
 from extlearn.models import MODELS
 
 assert set(MODELS) == set(MODEL_NAMES) and set(SCHEMES) == set(PAIR_SCHEMES)
@@ -120,11 +120,16 @@ def _train(ds, inp: Inputs, out: Path, cfg: TrainConfig, config: dict, log) -> d
                      and Path(old["data"].get("path", "")).resolve() == Path(config["data"]["path"]))
         if old["train_config"] != config["train_config"] or old["model_config"] != config["model_config"] or not same_data:
             raise ExtlearnError(f"{out}: holds a different run (other settings or data); choose another folder")
-        state = json.loads(state_path.read_text())
+        state = read_json(state_path, "an alignment run's state")
         from safetensors.torch import load_file
 
-        model.load_state_dict(load_file(str(out / "last.safetensors")))
-        opt.load_state_dict(torch.load(out / "last_optim.pt", weights_only=True))
+        try:
+            int(state["epoch"]), list(state["history"])
+            model.load_state_dict(load_file(str(out / "last.safetensors")))
+            opt.load_state_dict(torch.load(out / "last_optim.pt", weights_only=True))
+        except Exception as e:  # written atomically, so damaged from outside: say how to start again
+            raise damaged(out, e, "delete state.json, last.safetensors and last_optim.pt there to train it again "
+                                  "from epoch 0") from None
         log(f"resuming {out} after epoch {state['epoch']}")
     else:
         if (out / "config.json").is_file():  # a run killed before its first epoch: ours only if the same run

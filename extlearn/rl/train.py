@@ -27,7 +27,7 @@ from pathlib import Path
 import torch
 
 from extlearn.errors import ExtlearnError
-from extlearn.fileio import atomic_path, atomic_write_text, exclusive, read_json
+from extlearn.fileio import atomic_path, atomic_write_text, damaged, exclusive, read_json
 from extlearn.rl.args import TrainArgs
 
 RESULT_VERSION = 1
@@ -165,13 +165,19 @@ def _save_checkpoint(folder: Path, model, episodes: int) -> None:
 
 
 def _load_checkpoint(folder: Path, model) -> dict:
+    """The checkpoint into ``model``; a damaged one (written atomically, so damaged from outside)
+    is a one-line error that says how to start the run again."""
     from safetensors.torch import load_model
 
-    state = json.loads((folder / "state.json").read_text())
-    load_model(model.policy, str(folder / "policy.safetensors"))
-    model.policy.optimizer.load_state_dict(torch.load(folder / "optimizer.pt", weights_only=True))
-    model.num_timesteps = int(state["steps"])  # SB3's own update counter (a log figure) restarts from 0
-    return state
+    state = read_json(folder / "state.json", "a PPO checkpoint's state")
+    try:
+        steps, episodes = int(state["steps"]), int(state["episodes"])
+        load_model(model.policy, str(folder / "policy.safetensors"))
+        model.policy.optimizer.load_state_dict(torch.load(folder / "optimizer.pt", weights_only=True))
+    except Exception as e:  # safetensors, pickle, shape and key errors alike: the files are not ours as written
+        raise damaged(folder, e, "delete that folder to train this run again from step 0") from None
+    model.num_timesteps = steps  # SB3's own update counter (a log figure) restarts from 0
+    return {"steps": steps, "episodes": episodes}
 
 
 def evaluate(model, prepared: Prepared, steps: int, seed: int) -> dict:
