@@ -88,3 +88,15 @@ def check_value(cls, name: str, value, where: str):
     if choices and value not in choices:
         raise ExtlearnError(f"{where}: {name} {value!r}: expected one of {', '.join(map(str, choices))}")
     return value
+
+
+MAX_WORDS = 500  # characters of an instruction given by a user (the text encoders read at most 32 tokens)
+
+
+def check_words(text, where: str) -> str:
+    """An instruction from a user: a non-empty string of at most MAX_WORDS characters."""
+    if not isinstance(text, str) or not text.strip():
+        raise ExtlearnError(f"{where}: expected words, not {text!r}")
+    if len(text) > MAX_WORDS:
+        raise ExtlearnError(f"{where}: {len(text)} characters; at most {MAX_WORDS}")
+    return text.strip()

@@ -164,6 +164,9 @@ def bad_input_world(tmp_path_factory, learn_dir, tiny_runs):
     (files / "pairs.bin").write_bytes(b"\xff\xfe garbage\n")
     (files / "pairs_range.jsonl").write_text('{"start_frame": -4, "text": "go"}\n')
     (files / "pairs_shape.jsonl").write_text('{"frame": 0}\n')
+    (files / "pairs_null.jsonl").write_text('{"start_frame": 0, "text": null}\n')
+    (files / "pairs_float.jsonl").write_text('{"start_frame": 3.5, "text": "go left"}\n')
+    (files / "pairs_long.jsonl").write_text(json.dumps({"start_frame": 0, "text": "go " * 400}) + "\n")
     (files / "a_file").write_text("x")
     (files / "not_json").mkdir()
     (files / "not_json" / "config.json").write_text("{nope")
@@ -219,6 +222,10 @@ def _corpus(w) -> list[tuple[list[str], str]]:
         (["align", "score", str(w["lrn"]), "--demo", str(DEMO), "--pairs", str(f / "nowhere.jsonl")], "no such file"),
         (["align", "score", str(w["lrn"]), "--demo", str(DEMO), "--pairs", str(f / "pairs_range.jsonl")], "outside"),
         (["align", "score", str(w["lrn"]), "--demo", str(DEMO), "--pairs", str(f / "pairs_shape.jsonl")], "expected"),
+        (["align", "score", str(w["lrn"]), "--demo", str(DEMO), "--pairs", str(f / "pairs_null.jsonl")],
+         "pairs_null.jsonl:1: text: expected words, not None"),
+        (["align", "score", str(w["lrn"]), "--demo", str(DEMO), "--pairs", str(f / "pairs_float.jsonl")], "an integer"),
+        (["align", "score", str(w["lrn"]), "--demo", str(DEMO), "--pairs", str(f / "pairs_long.jsonl")], "at most 500"),
         (rl + ["--out", str(out / "r1"), "--steps", "0"], "--steps 0"),
         (rl + ["--out", str(out / "r2"), "--seed", "-1"], "--seed -1"),
         (rl + ["--out", str(out / "r3"), "--lam", "nan"], "lam must be a finite number"),

@@ -12,6 +12,7 @@ from extlearn.align.run import AlignmentRun
 from extlearn.data.clip import CLIP_FRAMES, FRAME_INDICES, ClipPlayer
 from extlearn.data.demo import load_demo, replay_demo
 from extlearn.data.learn_format import action_frequencies
+from extlearn.config import check_words
 from extlearn.errors import ExtlearnError
 
 
@@ -29,9 +30,12 @@ def read_pairs(path: str | Path, frames: int) -> list[tuple[int, str]]:
             continue
         try:
             rec = json.loads(line)
-            s, text = int(rec["start_frame"]), str(rec["text"])
+            s, text = rec["start_frame"], rec["text"]
         except (ValueError, KeyError, TypeError):
-            raise ExtlearnError(f'{path}:{n}: expected {{"start_frame": S, "text": "..."}}') from None
+            rec = s = None
+        if not isinstance(rec, dict) or not isinstance(s, int) or isinstance(s, bool):
+            raise ExtlearnError(f'{path}:{n}: expected {{"start_frame": S (an integer), "text": "..."}}')
+        text = check_words(text, f"{path}:{n}: text")
         if not 0 <= s <= frames - CLIP_FRAMES:
             raise ExtlearnError(f"{path}:{n}: start_frame {s} outside 0..{frames - CLIP_FRAMES} (the demo has {frames} frames)")
         out.append((s, text))

@@ -87,7 +87,6 @@ class TrainArgs:
 
 _OMITTED_AT_DEFAULT = ("text", "phi_floor", "full_window", "zero_at_termination", "normalize_advantage")
 MAX_STEPS = 10**9  # agent steps of one run (the paper's runs are 5 * 10**5)
-MAX_TEXT = 500  # characters of an own instruction (the text encoders read at most 32 tokens)
 _DEFAULTS = {f.name: f.default for f in fields(TrainArgs)}
 # Settings a grid spec gives for all its runs (the rest are the grid's axes or where it writes).
 GRID_SETTINGS = tuple(f.name for f in fields(TrainArgs)
@@ -99,12 +98,11 @@ def check_text(text: str | None, reward: str, where: str = "text") -> str | None
     """An own instruction: words, for a reward kind that reads them."""
     from extlearn.errors import ExtlearnError
 
+    from extlearn.config import check_words
+
     if text is None:
         return None
-    if not isinstance(text, str) or not text.strip():
-        raise ExtlearnError(f"{where}: expected words, not {text!r}")
-    if len(text) > MAX_TEXT:
-        raise ExtlearnError(f"{where}: {len(text)} characters; at most {MAX_TEXT}")
+    text = check_words(text, where)
     if not KINDS[reward].language:
         raise ExtlearnError(f"{where}: reward {reward} reads no instruction")
-    return text.strip()
+    return text
