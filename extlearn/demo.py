@@ -59,6 +59,9 @@ def check_demo_config(cfg: DemoConfig) -> DemoConfig:
     return cfg
 
 
+_OURS = {"data", "align", "grid", "grid.toml", ".data.lock"}  # what a demo writes (a killed one resumes)
+
+
 def _stage(log, n: int, text: str):
     log(f"[demo {n}/4] {text}")
 
@@ -81,6 +84,14 @@ def run_demo(demo_path: str | Path, learn_dir: str | Path, out: str | Path, cfg:
     ckpt_dir, instructions = learn_files(learn_dir)
     if not ckpt_dir.is_dir() or not instructions.is_file():
         raise ExtlearnError(f"{learn_dir}: expected LEARN's game_state_ckpts/ and test_lang_data.pkl", setting="learn_dir")
+    from extlearn.game.tasks import get_task, load_instructions, start_ram
+
+    for task in cfg.tasks:  # what stage 3 reads, checked in the first second
+        start_ram(get_task(task), ckpt_dir)
+    load_instructions(instructions)
+    if out.is_dir() and any(p.name not in _OURS for p in out.iterdir()):
+        raise ExtlearnError(f"{out}: a folder that is not a demo's and not empty; choose another (nothing of it is "
+                            "touched)", setting="out")
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
     data = out / "data"

@@ -89,3 +89,28 @@ def damaged(path, error: BaseException, remedy: str):
 
     first = str(error).strip().splitlines()[0][:120] if str(error).strip() else ""
     return ExtlearnError(f"{path}: damaged checkpoint ({type(error).__name__}{': ' + first if first else ''}); {remedy}")
+
+
+_KINDS = {"int": "an integer", "number": "a finite number", "str": "a string", "dict": "an object", "list": "a list",
+          "bool": "true or false"}
+
+
+def check_record(record: dict, path, **kinds: str) -> dict:
+    """Each named key of a record we wrote is there with a value of its kind (``int``, ``number``
+    — finite, ``str``, ``dict``, ``list``, ``bool``); a file changed by hand or cut short is a
+    one-line error naming the file and the key, not a KeyError later."""
+    import math
+
+    from extlearn.errors import ExtlearnError
+
+    for key, kind in kinds.items():
+        if key not in record:
+            raise ExtlearnError(f"{path}: no {key!r} (a damaged or foreign file)")
+        v = record[key]
+        ok = {"int": isinstance(v, int) and not isinstance(v, bool),
+              "number": isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v),
+              "str": isinstance(v, str), "dict": isinstance(v, dict), "list": isinstance(v, list),
+              "bool": isinstance(v, bool)}[kind]
+        if not ok:
+            raise ExtlearnError(f"{path}: {key} = {v!r:.60}: expected {_KINDS[kind]}")
+    return record

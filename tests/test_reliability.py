@@ -170,6 +170,81 @@ def bad_input_world(tmp_path_factory, learn_dir, tiny_runs):
     (files / "a_file").write_text("x")
     (files / "not_json").mkdir()
     (files / "not_json" / "config.json").write_text("{nope")
+    # Alignment runs changed by hand: a config without a key, sizes that build no model, NaN weights.
+    import shutil
+
+    import torch
+    from safetensors.torch import load_file, save_file
+
+    def run_variant(name, kind, change=None, weights=None):
+        shutil.copytree(tiny_runs[kind], files / name)
+        cfg = json.loads((files / name / "config.json").read_text())
+        if change:
+            change(cfg)
+        (files / name / "config.json").write_text(json.dumps(cfg))
+        if weights:
+            w = load_file(str(files / name / "best.safetensors"))
+            save_file(weights(w), str(files / name / "best.safetensors"))
+
+    run_variant("run_no_enc", "learn", lambda c: c.pop("encoders"))
+    run_variant("run_enc_list", "learn", lambda c: c.update(encoders=["none"]))
+    run_variant("run_model_list", "learn", lambda c: c.update(model=["learn"]))
+    run_variant("run_tc_extra", "learn", lambda c: c["train_config"].update(bogus=1))
+    run_variant("run_width_neg", "learn", lambda c: c["model_config"].update(width=-4))
+    run_variant("run_dropout_big", "learn", lambda c: c["model_config"].update(dropout=5.0))
+    run_variant("run_heads3", "ext-learn", lambda c: c["model_config"].update(heads=3))
+    run_variant("run_nan", "learn", weights=lambda w: {k: torch.full_like(v, float("nan")) for k, v in w.items()})
+    # A real packed grid (the tuning grid's ExtOnly runs), and copies of it damaged by hand.
+    good = files / "grid_good"
+    shutil.copytree(ROOT / "results" / "tune-50k" / "preset4ep", good)
+    run0 = sorted((good / "runs").iterdir())[0].name
+
+    def grid_variant(name, rel, edit):
+        shutil.copytree(good, files / name)
+        target = files / name / rel.replace("RUN", run0)
+        edit(target)
+
+    def edit_json(change):
+        def edit(path):
+            obj = json.loads(path.read_text())
+            path.write_text(json.dumps(change(obj)))
+        return edit
+
+    grid_variant("grid_gj_list", "grid.json", lambda p: p.write_text("[1]"))
+    grid_variant("grid_gj_nospec", "grid.json", edit_json(lambda o: {"digest": o["digest"]}))
+    grid_variant("grid_gj_specstr", "grid.json", edit_json(lambda o: {"digest": o["digest"], "spec": "s"}))
+    grid_variant("grid_gj_latin1", "grid.json", lambda p: p.write_bytes(b'{"spec": "\xe9"}'))
+    grid_variant("grid_res_noauc", "runs/RUN/result.json", edit_json(lambda o: {k: v for k, v in o.items() if k != "auc"}))
+    grid_variant("grid_res_aucstr", "runs/RUN/result.json", edit_json(lambda o: {**o, "auc": "high"}))
+    grid_variant("grid_res_aucneg", "runs/RUN/result.json", edit_json(lambda o: {**o, "auc": -5}))
+    grid_variant("grid_res_reward", "runs/RUN/result.json",
+                 edit_json(lambda o: {**o, "identity": {**o["identity"], "reward": "bogus"}}))
+    grid_variant("grid_res_identlist", "runs/RUN/result.json", edit_json(lambda o: {**o, "identity": [1]}))
+    grid_variant("grid_res_nan", "runs/RUN/result.json", lambda p: p.write_text(p.read_text().replace(
+        '"auc": ', '"auc": NaN, "was": ', 1)))
+    grid_variant("grid_episodes_bad", "runs/RUN/episodes.jsonl.gz", lambda p: p.write_bytes(
+        __import__("gzip").compress(b'{"step": "x", "success": false}\n')))
+    grid_variant("grid_episodes_bin", "runs/RUN/episodes.jsonl.gz", lambda p: p.write_bytes(b"\xff\xfe not gzip"))
+    spec = f'rewards = ["none"]\nseeds = [0]\nsteps = 64\nlearn_dir = "{learn_dir}"\n'
+    for name, body in (("learn_dir_num", 'tasks = [4]\nrewards = ["none"]\nseeds = [0]\nsteps = 64\nlearn_dir = 5\n'),
+                       ("am_num", f"tasks = [4]\n{spec}[align_models]\nlearn = 5\n"),
+                       ("am_unknown", f'tasks = [4]\n{spec}[align_models]\nbogus = "x"\n'),
+                       ("task_nested", f"tasks = [[4]]\n{spec}"), ("name_num", f"name = 5\ntasks = [4]\n{spec}"),
+                       ("instr_float", f"tasks = [4]\ninstructions = [1.0]\n{spec}"),
+                       ("text_no_language", f'tasks = [4]\ntext = "go left"\n{spec}'),
+                       ("floor_neg", f"tasks = [4]\nphi_floor = -0.5\n{spec}"),
+                       ("learn_dir_missing", f'tasks = [4]\n{spec.replace(str(learn_dir), str(files / "nowhere"))}'),
+                       ("am_missing", f'tasks = [4]\n{spec.replace("none", "learn")}[align_models]\nlearn = "nowhere"\n'),
+                       ("am_wrong_kind", f'tasks = [4]\n{spec.replace("none", "ext-learn")}[align_models]\n'
+                                         f'ext-learn = "{tiny_runs["learn"]}"\n')):
+        (files / f"{name}.toml").write_text(body)
+    (files / "latin1.toml").write_bytes(b'name = "caf\xe9"\n')
+    ppo_neg = files / "ppo_state_neg"  # a PPO run whose checkpoint says it is at step -100
+    subprocess.run([sys.executable, "-m", "extlearn", "rl", "train", "--task", "4", "--out", str(ppo_neg), "--steps",
+                    "1024", "--checkpoint-every", "512", "--eval-steps", "0", "--learn-dir", str(learn_dir)], cwd=ROOT,
+                   env=ENV, check=True, capture_output=True)
+    (ppo_neg / "result.json").unlink()
+    (ppo_neg / "checkpoint" / "state.json").write_text('{"steps": -100, "episodes": -1}')
     return {"root": root, "ds": root / "ds", "files": files, "learn": learn_dir, "ext": tiny_runs["ext-learn"],
             "lrn": tiny_runs["learn"]}
 
@@ -250,11 +325,37 @@ def _corpus(w) -> list[tuple[list[str], str]]:
         (["experiments", "run", str(f / "empty.toml"), "--out", str(out / "g1")], "missing key"),
         (["experiments", "run", str(f / "broken.toml"), "--out", str(out / "g2")], "not valid TOML"),
         (["experiments", "run", str(f / "nowhere.toml"), "--out", str(out / "g3")], "no such grid spec"),
-        (["experiments", "run", str(f / "bool.toml"), "--out", str(out / "g4")], "booleans"),
+        (["experiments", "run", str(f / "bool.toml"), "--out", str(out / "g4")], "integers only"),
         (["experiments", "run", str(f / "huge.toml"), "--out", str(out / "g5")], "1..1,000,000,000"),
         (["experiments", "run", str(f / "twice.toml"), "--out", str(out / "g6")], "twice"),
         (["experiments", "run", str(f / "empty.toml"), "--out", str(out / "g7"), "--workers", "-2"], "--workers -2"),
         (["experiments", "report", str(f / "nowhere")], "not a grid folder"),
+        *[(["experiments", "report", str(f / f"grid_{name}"), "--json"], needle) for name, needle in (
+            ("gj_list", "expected a JSON object"), ("gj_nospec", "no 'spec'"), ("gj_specstr", "spec = 's'"),
+            ("gj_latin1", "unreadable"), ("res_noauc", "no 'auc'"), ("res_aucstr", "auc = 'high'"),
+            ("res_aucneg", "auc = -5"), ("res_reward", "identity reward 'bogus'"), ("res_identlist", "identity = [1]"),
+            ("res_nan", "auc = nan"), ("episodes_bad", "step = 'x'"), ("episodes_bin", "unreadable episode records"))],
+        (["experiments", "pack", str(f / "grid_res_noauc"), "--out", str(out / "p2")], "no 'auc'"),
+        *[(["experiments", "run", str(f / f"{name}.toml"), "--out", str(out / f"g-{name}")], needle) for name, needle in (
+            ("learn_dir_num", "learn_dir = 5: expected a string"), ("am_num", "(a string)"),
+            ("am_unknown", "align_models.bogus"), ("task_nested", "integers only"), ("name_num", "name = 5"),
+            ("instr_float", "integers only"), ("text_no_language", "reads an instruction"), ("floor_neg", "[0, 1)"),
+            ("learn_dir_missing", "no game_state_ckpts"), ("am_missing", "not a run folder"),
+            ("am_wrong_kind", "is a learn run, not ext-learn"), ("latin1", "not UTF-8"))],
+        *[(["align", "eval", str(f / name), "--json"], needle) for name, needle in (
+            ("run_no_enc", "no 'encoders'"), ("run_enc_list", "encoders = ['none']"), ("run_model_list", "unknown model"),
+            ("run_tc_extra", "bogus"), ("run_width_neg", "width = -4"), ("run_dropout_big", "dropout = 5.0"),
+            ("run_nan", "NaN or infinite weights"))],
+        (["align", "score", str(f / "run_heads3"), "--demo", str(DEMO), "--pairs", str(f / "pairs_range.jsonl")],
+         "does not build the ext-learn model"),
+        (rl + ["--out", str(out / "r15"), "--reward", "learn", "--align-model", str(f / "run_nan")], "NaN"),
+        (rl[:4] + ["--out", str(f / "ppo_state_neg"), "--steps", "1024", "--checkpoint-every", "512", "--eval-steps", "0",
+                   "--learn-dir", L], "damaged checkpoint"),
+        (rl + ["--out", ""], "--out: expected a path"),
+        (["experiments", "run", str(f / "twice.toml"), "--out", ""], "--out: expected a path"),
+        (demo[:-2] + ["--out", ds], "not a demo's and not empty"),
+        (trace + ["--out", str(out / "t.png"), "--lam", "-5"], "--lam -5"),
+        (at + ["--out", str(out / "a9"), "--seed", str(10**30)], "0..4,294,967,295"),
         (["experiments", "pack", str(f / "nowhere"), "--out", str(out / "p")], "not a grid folder"),
         (demo + ["--steps", "-5"], "--steps -5"),
         (demo + ["--tasks", "99"], "--tasks"),
@@ -263,8 +364,9 @@ def _corpus(w) -> list[tuple[list[str], str]]:
     ]
 
 
-def _snapshot(root: Path) -> dict:
-    return {p: p.read_bytes() for p in root.rglob("*") if p.is_file() and "out" not in p.relative_to(root).parts[:1]}
+def _snapshot(root: Path) -> dict:  # lock files hold the pid of their last holder: ours, not the input
+    return {p: p.read_bytes() for p in root.rglob("*") if p.is_file() and "out" not in p.relative_to(root).parts[:1]
+            and p.name != ".lock"}
 
 
 def test_bad_input_corpus_gets_one_line_each_and_changes_nothing(bad_input_world, tiny_runs):

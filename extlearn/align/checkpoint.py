@@ -10,7 +10,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
 from extlearn.errors import ExtlearnError
-from extlearn.fileio import atomic_path, read_json
+from extlearn.fileio import atomic_path, check_record, read_json
 from extlearn.models import MODELS
 
 RUN_VERSION = 1
@@ -37,10 +37,21 @@ def read_config(run_dir: str | Path) -> dict:
     if not path.is_file():
         raise ExtlearnError(f"{run_dir}: not a run folder (no config.json; train one with `extlearn align train`)")
     cfg = read_json(path, "an alignment run's config")
-    if cfg.get("version") != RUN_VERSION:
-        raise ExtlearnError(f"{path}: run config version {cfg.get('version')!r} is not supported (expected {RUN_VERSION})")
-    if cfg.get("model") not in MODELS:
+    version = cfg.get("version")
+    if version != RUN_VERSION or isinstance(version, bool):
+        raise ExtlearnError(f"{path}: run config version {version!r} is not supported (expected {RUN_VERSION})")
+    if not isinstance(cfg.get("model"), str) or cfg["model"] not in MODELS:
         raise ExtlearnError(f"{path}: unknown model {cfg.get('model')!r} (expected one of {', '.join(MODELS)})")
+    check_record(cfg, path, model_config="dict", train_config="dict", encoders="dict", data="dict")
+    check_record(cfg["encoders"], f"{path}: encoders", image="str", text="str")
+    from extlearn.align.config import TrainConfig
+
+    try:
+        TrainConfig(**cfg["train_config"]).check()
+    except TypeError as e:
+        raise ExtlearnError(f"{path}: train_config does not fit this version ({e})") from None
+    except ExtlearnError as e:
+        raise ExtlearnError(f"{path}: train_config: {e}") from None
     return cfg
 
 
@@ -64,9 +75,18 @@ def model_digest(run_dir: str | Path, which: str = "best") -> str | None:
 def build_model(cfg: dict) -> torch.nn.Module:
     kind = MODELS[cfg["model"]]
     try:
-        return kind.model(kind.config(**cfg["model_config"]))
+        model_cfg = kind.config(**cfg["model_config"])
     except TypeError as e:
         raise ExtlearnError(f"model_config does not fit {cfg['model']} ({e})") from None
+    for k, v in asdict(model_cfg).items():
+        if isinstance(v, int) and not isinstance(v, bool) and v < 1:
+            raise ExtlearnError(f"model_config {k} = {v!r}: expected a positive integer")
+        if isinstance(v, float) and not 0 <= v < 1:  # dropout, the one number that is not a size
+            raise ExtlearnError(f"model_config {k} = {v!r}: expected a probability in [0, 1)")
+    try:  # torch's own checks (heads dividing the width, a dropout probability, known options) as one line
+        return kind.model(model_cfg)
+    except (TypeError, ValueError, RuntimeError, AssertionError) as e:
+        raise ExtlearnError(f"model_config does not build the {cfg['model']} model ({str(e).splitlines()[0] if str(e) else type(e).__name__})") from None
 
 
 def load_model(run_dir: str | Path, which: str = "best", image_encoder: str | None = None, text_encoder: str | None = None):
@@ -95,5 +115,8 @@ def load_model(run_dir: str | Path, which: str = "best", image_encoder: str | No
     bad = [k for k in own if own[k].shape != state[k].shape]
     if bad:
         raise ExtlearnError(f"{path}: tensor {bad[0]!r} has shape {tuple(state[bad[0]].shape)}, expected {tuple(own[bad[0]].shape)}")
+    bad = [k for k, v in state.items() if v.is_floating_point() and not torch.isfinite(v).all()]
+    if bad:  # a diverged or damaged run: its probabilities would be NaN, and so every reward
+        raise ExtlearnError(f"{path}: tensor {bad[0]!r} holds NaN or infinite weights")
     model.load_state_dict(state)
     return model.eval(), cfg

@@ -58,8 +58,8 @@ class TrainConfig:
             raise ExtlearnError(f"{self.weight_decay!r}: expected a number in 0..10", setting="weight_decay")
         if self.train_clips is not None and not 2 <= self.train_clips <= 10**9:
             raise ExtlearnError(f"{self.train_clips!r}: expected at least 2 clips", setting="train_clips")
-        if self.seed < 0:
-            raise ExtlearnError(f"{self.seed!r}: expected a non-negative integer", setting="seed")
+        if not 0 <= self.seed <= 2**32 - 1:
+            raise ExtlearnError(f"{self.seed!r}: expected an integer in 0..{2**32 - 1:,}", setting="seed")
         return self
 
     def resolved(self) -> "TrainConfig":

@@ -34,6 +34,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        if getattr(args, "out", None) == "":  # "" is the working directory to pathlib: never meant
+            raise ExtlearnError("--out: expected a path, not an empty string")
         return args.func(args)
     except ExtlearnError as e:
         print(f"error: {e.for_command_line()}", file=sys.stderr)
@@ -49,6 +51,15 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as e:  # an unwritable, missing or odd path reached the edge: one line, not a traceback
         where = e.filename or "file"
         print(f"error: {where}: {e.strerror or e}", file=sys.stderr)
+        return 2
+    except Exception as e:  # the last net: an input no check above knew, still one line and exit 2
+        import os
+
+        if os.environ.get("EXTLEARN_TRACEBACK"):
+            raise
+        first = str(e).strip().splitlines()[0][:200] if str(e).strip() else ""
+        print(f"error: unexpected {type(e).__name__}{': ' + first if first else ''} (an input extlearn does not check, or "
+              "a bug: EXTLEARN_TRACEBACK=1 shows where)", file=sys.stderr)
         return 2
 
 

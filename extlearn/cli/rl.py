@@ -41,8 +41,10 @@ def cmd_shaping_trace(args) -> int:
         raise ExtlearnError(f"--out {args.out}: expected a .png file name")
     if not 1 <= args.random_steps <= 100_000:
         raise ExtlearnError(f"--random-steps {args.random_steps}: expected 1..100,000 agent steps")
-    if args.seed < 0:
-        raise ExtlearnError(f"--seed {args.seed}: expected a non-negative integer")
+    if not 0 <= args.seed <= 2**32 - 1:
+        raise ExtlearnError(f"--seed {args.seed}: expected an integer in 0..{2**32 - 1:,}")
+    if not 0 <= args.lam <= 1000:  # NaN fails too
+        raise ExtlearnError(f"--lam {args.lam!r}: expected a number in 0..1000")
     learn_dir = args_learn_dir(args)
     from extlearn.align.checkpoint import read_config
     from extlearn.rl.args import check_text

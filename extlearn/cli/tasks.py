@@ -65,12 +65,14 @@ def cmd_tasks_verify(args) -> int:
     from extlearn.game.solutions import load_solution, replay_solution
     from extlearn.game.tasks import get_task
 
-    ckpt = args_ckpt_dir(args)
+    ckpt, sol_dir = args_ckpt_dir(args), args_solutions_dir(args)
+    if not sol_dir.is_dir():  # else every task reads "NOT solved", as if the solutions had failed
+        raise ExtlearnError(f"{sol_dir}: not a folder of solutions", setting="solutions")
     per_task = []
     for tid in args_task_ids(args.task):
         task = get_task(tid)
         try:
-            rep = replay_solution(task, load_solution(tid, args_solutions_dir(args)), ckpt)
+            rep = replay_solution(task, load_solution(tid, sol_dir), ckpt)
             per_task.append({"task": tid, "steps": rep.steps, "success": rep.success})
         except ExtlearnError as e:
             if "no stored solution" not in str(e):
@@ -97,6 +99,8 @@ def cmd_tasks_solve(args) -> int:
 
     if not (math.isfinite(args.seconds) and 0 < args.seconds <= 10**6):
         raise ExtlearnError(f"--seconds {args.seconds}: expected a search time in seconds, above 0")
+    if not 0 <= args.seed <= 2**31 - 1:  # ALE's random_seed is a C int: outside it, a traceback from setInt
+        raise ExtlearnError(f"{args.seed}: expected an integer in 0..{2**31 - 1}", setting="seed")
     ckpt, out_dir = args_ckpt_dir(args), args_solutions_dir(args)
     preset = replay_preset()
     failed = []

@@ -55,18 +55,29 @@ def load_demo(path: str | Path, max_frames: int | None = None) -> Demo:
     if not isinstance(data, dict) or not {"actions", "checkpoints", "checkpoint_action_nr"} <= set(data):
         raise ExtlearnError(f"{path}: not a demo file (expected a dict with actions, checkpoints, checkpoint_action_nr)")
     try:
-        actions = np.asarray(data["actions"], dtype=np.int64)
-        frames = np.asarray(data["checkpoint_action_nr"], dtype=np.int64)
-        rams = np.stack([ram_from_serialized(np.asarray(c, dtype=np.uint8).tobytes(), f"{path} checkpoint {i}")
+        actions = _integers(data["actions"], path, "actions", 0, 17)
+        frames = _integers(data["checkpoint_action_nr"], path, "checkpoint_action_nr")
+        rams = np.stack([ram_from_serialized(_integers(c, path, f"checkpoint {i}", 0, 255).astype(np.uint8).tobytes(),
+                                             f"{path} checkpoint {i}")
                          for i, c in enumerate(data["checkpoints"])])
     except (TypeError, ValueError) as e:
         raise ExtlearnError(f"{path}: malformed demo arrays ({e})") from None
-    if actions.ndim != 1 or actions.min(initial=0) < 0 or actions.max(initial=0) > 17:
-        raise ExtlearnError(f"{path}: actions must be a list of ALE actions 0..17")
     if len(frames) != len(rams) or len(frames) == 0 or np.any(np.diff(frames) != SEGMENT) or frames[0] != SEGMENT or frames[-1] >= len(actions):
         raise ExtlearnError(f"{path}: checkpoints must come every {SEGMENT} frames within the {len(actions)} actions")
     demo = Demo(path, hashlib.sha256(blob).hexdigest(), actions.astype(np.uint8), frames, rams)
     return demo if max_frames is None else demo.head(max_frames)
+
+
+def _integers(values, path: Path, what: str, low: int = 0, high: int | None = None) -> np.ndarray:
+    """A list of whole numbers in ``low..high`` as int64. Casting would round 1.5 to 1, wrap
+    -1 or 300 into a byte and overflow on 10**30: each is refused instead."""
+    a = np.asarray(values)
+    if a.ndim == 1 and a.size == 0:
+        return a.astype(np.int64)
+    if a.ndim != 1 or a.dtype.kind not in "iu" or a.min() < low or (high is not None and a.max() > high):
+        wanted = f"integers in {low}..{high}" if high is not None else "non-negative integers"
+        raise ExtlearnError(f"{path}: {what}: expected a list of {wanted}")
+    return a.astype(np.int64)
 
 
 @dataclass

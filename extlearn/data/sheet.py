@@ -7,6 +7,7 @@ from PIL import Image, ImageDraw
 
 from extlearn.data.clip import FRAME_INDICES, ClipPlayer
 from extlearn.data.store import Dataset
+from extlearn.errors import ExtlearnError
 from extlearn.game.render import font as _font
 
 
@@ -37,6 +38,11 @@ def contact_sheet(ds: Dataset, clips: list[int], scale: float = 0.5) -> Image.Im
 
 
 def pick_clips(ds: Dataset, n: int, seed: int, source: str | None = None) -> list[int]:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:  # numpy's generator refuses it with a traceback
+        raise ExtlearnError(f"{seed!r}: expected a non-negative integer", setting="seed")
     pool = np.arange(len(ds)) if source is None else np.nonzero(ds.clips["source"] == source)[0]
+    if len(pool) == 0:  # an empty sheet is no answer
+        raise ExtlearnError(f"{source}: no clip of {ds.path} comes from this source" if source else f"{ds.path}: no clips",
+                            setting="source" if source else None)
     rng = np.random.default_rng(seed)
     return sorted(int(c) for c in rng.choice(pool, size=min(n, len(pool)), replace=False))

@@ -30,6 +30,16 @@ FORMAT = "extlearn-dataset"
 VERSION = 2  # 2: three-way split by the room of every frame, crossing clips dropped
 CARD = "dataset.json"
 ARRAYS = {"start_ram": (128,), "actions": (150,), "ram_trace": (151, 128)}
+N_ACTIONS = 18  # ALE's full action set: it aborts the process natively on any other
+# What the card's readers (data stats, align train and eval, the feature cache) take from it.
+CARD_KEYS = {"created": str, "narrator_version": int, "counts": dict, "split": dict, "demo_check": dict}
+CARD_COUNTS = ("clips", "human_clips", "explore_clips", "descriptions", "rooms", "train_clips", "select_clips",
+               "test_clips", "vocabulary")
+CARD_SPLIT = {"train_rooms": list, "select_rooms": list, "test_rooms": list, "val_rooms": list, "dropped_crossing": dict}
+CARD_DEMO_CHECK = ("segments", "exact")
+CLIP_COLUMNS = {"id": "int", "source": "str", "trajectory": "str", "start_frame": "int", "room": "int", "level": "int",
+                "split": "str"}
+DESC_COLUMNS = {"clip": "int", "text": "str"}
 
 
 @dataclass
@@ -57,6 +67,8 @@ class Dataset:
 def check_out(out: str | Path, force: bool) -> None:
     """Where a data set may be written: a new path, an empty folder, or (with ``force``) a data
     set of this project, which is replaced. Anything else is never deleted."""
+    if not str(out).strip() or Path(out).name in ("", ".."):  # the partial folder is named after it
+        raise ExtlearnError(f"{str(out)!r}: expected the path of a folder, ending in its name", setting="out")
     out = Path(out)
     if not out.exists():
         return
@@ -104,8 +116,61 @@ def write_dataset(out: str | Path, card: dict, clips: dict, desc_clip, desc_text
     return out
 
 
+def _check_card(card: dict, card_path: Path) -> None:
+    """Every key the card's readers take, with its type: a damaged card fails here, once,
+    not as a KeyError in whichever command reads that key."""
+    def need(obj: dict, key: str, kind, where: str):
+        value = obj.get(key)
+        ok = isinstance(value, kind) and not (kind is int and (isinstance(value, bool) or value < 0))
+        if not ok:
+            what = {str: "a string", int: "a non-negative integer", dict: "an object", list: "a list"}[kind]
+            found = (f"missing (expected {what})" if key not in obj
+                     else f"expected {what}, found {type(value).__name__} {value!r:.60}")
+            raise ExtlearnError(f"{card_path}: {where}{key}: {found}")
+
+    for key, kind in CARD_KEYS.items():
+        need(card, key, kind, "")
+    for key in CARD_COUNTS:
+        need(card["counts"], key, int, "counts.")
+    for key, kind in CARD_SPLIT.items():
+        need(card["split"], key, kind, "split.")
+    for key in CARD_DEMO_CHECK:
+        need(card["demo_check"], key, int, "demo_check.")
+
+
+def _read_table(path: Path, columns: dict[str, str]) -> pa.Table:
+    """A Parquet table with ``columns`` of these kinds and no nulls; one-line errors otherwise."""
+    if not path.is_file():  # a FIFO or a device would block or stream forever
+        raise ExtlearnError(f"{path}: missing table (or not a regular file)")
+    try:
+        table = pq.read_table(path)
+    except (OSError, pa.ArrowException) as e:
+        raise ExtlearnError(f"{path.parent}: cannot read a table ({e})") from None
+    for name, kind in columns.items():
+        if name not in table.column_names:
+            raise ExtlearnError(f"{path}: missing column {name!r} (expected {', '.join(columns)})")
+        col = table.column(name)
+        if kind == "int" and not pa.types.is_integer(col.type):
+            raise ExtlearnError(f"{path}: column {name!r} holds {col.type}, expected integers")
+        if kind == "str" and not (pa.types.is_string(col.type) or pa.types.is_large_string(col.type)):
+            raise ExtlearnError(f"{path}: column {name!r} holds {col.type}, expected strings")
+        if col.null_count:
+            row = int(np.flatnonzero(col.is_null().to_numpy(zero_copy_only=False))[0])
+            raise ExtlearnError(f"{path}: row {row}: {name} is null")
+    return table
+
+
+def _first(mask: np.ndarray) -> int:
+    return int(np.flatnonzero(mask)[0])
+
+
 def load_dataset(path: str | Path) -> Dataset:
-    """Open a data-set folder; arrays are memory-mapped. Problems are one-line errors."""
+    """Open a data-set folder; arrays are memory-mapped. Problems are one-line errors, found
+    here (cheap, vectorised checks) rather than deep inside a command that already wrote."""
+    import pyarrow.compute as pc
+
+    from extlearn.data.splits import SPLITS
+
     path = Path(path)
     if not path.is_dir():
         raise ExtlearnError(f"{path}: not a data-set folder (build one with `extlearn data build`)")
@@ -117,18 +182,36 @@ def load_dataset(path: str | Path) -> Dataset:
     card = read_json(card_path, "a data-set card")
     if card.get("format") != FORMAT:
         raise ExtlearnError(f"{card_path}: not an extlearn data-set card")
-    if card.get("version") != VERSION:
-        raise ExtlearnError(f"{card_path}: data-set version {card.get('version')!r} is not supported (this extlearn reads version {VERSION}: rebuild it with `extlearn data build`)")
-    try:
-        clips = pq.read_table(path / "clips.parquet").to_pydict()
-        descs = pq.read_table(path / "descriptions.parquet").to_pydict()
-    except (OSError, pa.ArrowException) as e:
-        raise ExtlearnError(f"{path}: cannot read a table ({e})") from None
-    clips = {k: np.asarray(v) for k, v in clips.items()}
-    n = card["counts"]["clips"]
+    version = card.get("version")
+    if isinstance(version, bool) or not isinstance(version, int) or version != VERSION:  # 2.0 and true are not 2
+        raise ExtlearnError(f"{card_path}: data-set version {version!r} is not supported (this extlearn reads version {VERSION}: rebuild it with `extlearn data build`)")
+    _check_card(card, card_path)
+    n, n_desc = card["counts"]["clips"], card["counts"]["descriptions"]
+    clips_t = _read_table(path / "clips.parquet", CLIP_COLUMNS)
+    descs_t = _read_table(path / "descriptions.parquet", DESC_COLUMNS)
+    if clips_t.num_rows != n or descs_t.num_rows != n_desc:
+        raise ExtlearnError(f"{path}: tables do not match the card's counts ({clips_t.num_rows} clips and "
+                            f"{descs_t.num_rows} descriptions; the card says {n} and {n_desc})")
+    clips = {k: np.asarray(v) for k, v in clips_t.to_pydict().items()}
+    bad = ~np.isin(clips["split"], SPLITS)
+    if bad.any():
+        row = _first(bad)
+        raise ExtlearnError(f"{path / 'clips.parquet'}: row {row}: split {str(clips['split'][row])!r}, "
+                            f"expected one of {', '.join(SPLITS)}")
+    desc_clip = np.asarray(descs_t.column("clip").to_numpy())
+    bad = (desc_clip < 0) | (desc_clip >= n)
+    if bad.any():
+        row = _first(bad)
+        raise ExtlearnError(f"{path / 'descriptions.parquet'}: row {row}: clip {int(desc_clip[row])}, "
+                            f"expected a clip index in 0..{n - 1}")
+    empty = pc.equal(pc.utf8_length(pc.utf8_trim_whitespace(descs_t.column("text"))), 0).to_numpy(zero_copy_only=False)
+    if empty.any():
+        raise ExtlearnError(f"{path / 'descriptions.parquet'}: row {_first(empty)}: text is empty, expected words")
     arrays = {}
     for name, shape in ARRAYS.items():
         f = path / f"{name}.npy"
+        if f.exists() and not f.is_file():  # a FIFO would block np.load, a device stream forever
+            raise ExtlearnError(f"{f}: not a regular file")
         try:
             arr = np.load(f, mmap_mode="r", allow_pickle=False)
         except FileNotFoundError:
@@ -138,6 +221,9 @@ def load_dataset(path: str | Path) -> Dataset:
         if arr.shape != (n, *shape) or arr.dtype != np.uint8:
             raise ExtlearnError(f"{f}: expected uint8 of shape {(n, *shape)}, found {arr.dtype} {arr.shape}")
         arrays[name] = arr
-    if len(clips.get("id", [])) != n or len(descs.get("text", [])) != card["counts"]["descriptions"]:
-        raise ExtlearnError(f"{path}: tables do not match the card's counts")
-    return Dataset(path, card, clips, np.asarray(descs["clip"]), list(descs["text"]), **arrays)
+    bad = arrays["actions"].max(axis=1, initial=0) >= N_ACTIONS
+    if bad.any():
+        row = _first(bad)
+        raise ExtlearnError(f"{path / 'actions.npy'}: clip {row}: action {int(arrays['actions'][row].max())}, "
+                            f"expected ALE actions 0..{N_ACTIONS - 1}")
+    return Dataset(path, card, clips, desc_clip.astype(np.int64), descs_t.column("text").to_pylist(), **arrays)

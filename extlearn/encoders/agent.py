@@ -93,7 +93,7 @@ class Agent(AgentCrop):
 
     def __init__(self, threads: int = 1):
         super().__init__(threads)
-        self.name = self.name.replace("image-agent-crop-lite0", f"image-agent-lite0") + f"-t{AGENT_VERSION}"
+        self.name = self.name.replace("image-agent-crop-lite0", "image-agent-lite0") + f"-t{AGENT_VERSION}"
         self.dim = 2 * self.net.dim + AgentTrack.dim
 
     def encode(self, frames: np.ndarray) -> np.ndarray:

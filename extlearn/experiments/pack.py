@@ -17,6 +17,7 @@ import shutil
 from pathlib import Path
 
 from extlearn.errors import ExtlearnError
+from extlearn.rl.train import read_episodes
 
 
 def pack_grid(grid_dir: str | Path, out: str | Path) -> dict:
@@ -29,6 +30,10 @@ def pack_grid(grid_dir: str | Path, out: str | Path) -> dict:
         raise ExtlearnError(f"{out}: a folder that is not a packed grid; choose another")
     if (out / "grid.json").is_file() and (out / "grid.json").read_bytes() != (grid_dir / "grid.json").read_bytes():
         raise ExtlearnError(f"{out}: holds another grid's pack; choose another folder")
+    from extlearn.experiments.stats import load_runs
+
+    for run in load_runs(grid_dir)[1]:  # every record checked before anything is written
+        read_episodes(run["folder"] / "episodes.jsonl")
     (out / "runs").mkdir(parents=True, exist_ok=True)
     shutil.copyfile(grid_dir / "grid.json", out / "grid.json")
     packed = skipped = 0

@@ -20,7 +20,6 @@ from pathlib import Path
 
 from extlearn.errors import ExtlearnError
 from extlearn.experiments.spec import GridSpec, run_id
-from extlearn.fileio import read_json
 from extlearn.rl.train import args_from_dict
 
 BACKENDS = ("local", "ray")
@@ -52,10 +51,12 @@ def prepare_grid(spec: GridSpec, grid_dir: str | Path) -> list[dict]:
     meta = grid_dir / "grid.json"
     digest = spec.digest()
     if meta.is_file():
-        old = read_json(meta, "a grid's record")
-        if old.get("digest") != digest:
-            raise ExtlearnError(f"{grid_dir}: results of another grid ({old.get('spec', {}).get('name')!r}, hash "
-                                f"{old.get('digest')}); this spec's hash is {digest}: use another folder")
+        from extlearn.experiments.stats import read_grid_record
+
+        old = read_grid_record(meta)
+        if old["digest"] != digest:
+            raise ExtlearnError(f"{grid_dir}: results of another grid ({old['spec']['name']!r}, hash "
+                                f"{old['digest']}); this spec's hash is {digest}: use another folder")
     else:
         from extlearn.fileio import atomic_write_text
 
@@ -87,6 +88,7 @@ def run_grid(spec: GridSpec, grid_dir: str | Path, backend: str = "local", worke
         _check_reachable(address)  # before anything is written or started
     from extlearn.fileio import exclusive
 
+    spec.check_inputs()  # before anything is written
     grid_dir = Path(grid_dir)
     if grid_dir.is_dir() and not (grid_dir / "grid.json").is_file() and any(grid_dir.iterdir()):
         prepare_grid(spec, grid_dir)  # the one-line refusal, before a lock file is left in someone's folder

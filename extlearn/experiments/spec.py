@@ -67,8 +67,9 @@ class GridSpec:
             values = getattr(self, name)
             if not isinstance(values, list) or not values:
                 fail(f"{name} must be a non-empty list")
-            if any(isinstance(v, bool) for v in values):
-                fail(f"{name} must not hold booleans ({values!r})")
+            want = str if name == "rewards" else int
+            if any(isinstance(v, bool) or not isinstance(v, want) for v in values):
+                fail(f"{name} must hold {'strings' if want is str else 'integers'} only ({values!r})")
             if len(set(map(repr, values))) != len(values):
                 fail(f"{name} holds a value twice ({values!r}): the same run would be trained twice")
         for t in self.tasks:
@@ -96,6 +97,8 @@ class GridSpec:
             fail(f"eval_steps must be >= 0, not {self.setting('eval_steps')!r}")
         from extlearn.rl.args import check_text
 
+        if self.setting("text") is not None and not any(KINDS[r].language for r in self.rewards):
+            fail(f"text: no reward kind of this grid reads an instruction ({', '.join(self.rewards)})")
         for r in self.rewards:
             if KINDS[r].language:
                 check_text(self.setting("text"), r, f"{where}: text")
@@ -104,6 +107,25 @@ class GridSpec:
                 run.check()
             except ExtlearnError as e:
                 fail(str(e))
+        return self
+
+    def check_inputs(self, where: str = "spec") -> "GridSpec":
+        """What every run reads, once, before a grid folder is written: LEARN's start states
+        and each reward model (a run that could only fail is refused here, not 80 times)."""
+        from extlearn.align.checkpoint import load_model
+
+        def fail(msg):
+            raise ExtlearnError(f"{where}: {msg}")
+
+        if not self.learn_dir:
+            fail("learn_dir is not set (LEARN's data folder; or set $EXTLEARN_LEARN_DIR)")
+        if not (Path(self.learn_dir) / "game_state_ckpts").is_dir():
+            fail(f"learn_dir {self.learn_dir}: no game_state_ckpts/ (expected LEARN's data folder)")
+        for r in self.rewards:
+            if KINDS[r].model:
+                _, cfg = load_model(self.align_models[r])
+                if cfg["model"] != KINDS[r].model:
+                    fail(f"align_models.{r}: {self.align_models[r]} is a {cfg['model']} run, not {KINDS[r].model}")
         return self
 
     def runs(self) -> list[TrainArgs]:
@@ -155,6 +177,8 @@ def load_spec(path: str | Path) -> GridSpec:
         raise ExtlearnError(f"{path}: no such grid spec (a TOML file; see extlearn/experiments/spec.py)")
     try:
         raw = tomllib.loads(path.read_text())
+    except UnicodeDecodeError:
+        raise ExtlearnError(f"{path}: not UTF-8 text (a grid spec is TOML)") from None
     except tomllib.TOMLDecodeError as e:
         raise ExtlearnError(f"{path}: not valid TOML ({e})") from None
     own = {f.name for f in fields(GridSpec)} - {"settings"}
@@ -165,11 +189,19 @@ def load_spec(path: str | Path) -> GridSpec:
     missing = [k for k in ("tasks", "rewards", "seeds", "steps") if k not in raw]
     if missing:
         raise ExtlearnError(f"{path}: missing key(s) {', '.join(missing)}")
-    if not isinstance(raw.get("align_models", {}), dict):
-        raise ExtlearnError(f"{path}: align_models must be a table of reward kind = run folder")
+    models = raw.get("align_models", {})
+    if not isinstance(models, dict) or not all(isinstance(v, str) and v for v in models.values()):
+        raise ExtlearnError(f"{path}: align_models must be a table of reward kind = run folder (a string)")
+    unknown = sorted(k for k in models if k not in KINDS or not KINDS[k].model)
+    if unknown:
+        raise ExtlearnError(f"{path}: align_models.{unknown[0]}: not a reward kind with a model (expected "
+                            f"{', '.join(k for k in KINDS if KINDS[k].model)})")
+    for key in ("learn_dir", "name"):
+        if key in raw and not isinstance(raw[key], str):
+            raise ExtlearnError(f"{path}: {key} = {raw[key]!r}: expected a string")
     here = path.resolve().parent
     raw["align_models"] = {k: str((here / v).resolve()) for k, v in raw.get("align_models", {}).items()}
     learn_dir = raw.get("learn_dir") or os.environ.get("EXTLEARN_LEARN_DIR", "")
     raw["learn_dir"] = str((here / learn_dir).resolve()) if learn_dir else ""
     settings = {k: raw.pop(k) for k in list(raw) if k not in own}
-    return GridSpec(**raw, settings=settings).validate(str(path))
+    return GridSpec(**raw, settings=settings).validate(str(path)).check_inputs(str(path))

@@ -16,7 +16,6 @@ before covered about 75% at two runs per task; these cover 93-97% in simulation
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -24,9 +23,18 @@ import numpy as np
 from extlearn.errors import ExtlearnError
 from extlearn.kinds import KINDS, REWARD_KINDS
 from extlearn.rl.metrics import cumulative_successes
-from extlearn.rl.train import read_episodes
+from extlearn.rl.train import read_episodes, read_result
 
 METRICS = ("auc", "final_successes")
+
+
+def read_grid_record(path: Path) -> dict:
+    """grid.json: the spec and its hash, as the runner wrote them."""
+    from extlearn.fileio import check_record, read_json
+
+    record = check_record(read_json(path, "a grid's record"), path, digest="str", spec="dict")
+    check_record(record["spec"], f"{path}: spec", name="str", tasks="list", rewards="list", seeds="list", steps="int")
+    return record
 
 
 def load_runs(grid_dir: str | Path) -> tuple[dict, list[dict]]:
@@ -35,10 +43,10 @@ def load_runs(grid_dir: str | Path) -> tuple[dict, list[dict]]:
     meta = grid_dir / "grid.json"
     if not meta.is_file():
         raise ExtlearnError(f"{grid_dir}: not a grid folder (no grid.json; run `extlearn experiments run` first)")
-    spec = json.loads(meta.read_text())["spec"]
+    spec = read_grid_record(meta)["spec"]
     runs = []
     for res in sorted((grid_dir / "runs").glob("*/result.json")):
-        r = json.loads(res.read_text())
+        r = read_result(res)
         runs.append({**r["identity"], "auc": r["auc"], "final_successes": r["final_successes"], "steps_done": r["steps"],
                      "folder": res.parent})
     return spec, runs

@@ -28,17 +28,41 @@ def save_solution(record: dict, directory: Path = SOLUTIONS_DIR) -> Path:
     return path
 
 
+MAX_FRAMESKIP = 100  # emulator frames per agent step; LEARN's are 2..4
+
+
+def _whole(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
 def load_solution(task_id: int, directory: Path = SOLUTIONS_DIR) -> dict:
+    """A stored solution, checked before any replay: a hand-edited value would otherwise be
+    rounded (12.9), read as a number (true, "0123") or fail deep in the environment."""
     path = solution_path(task_id, directory)
     if not path.is_file():
         raise ExtlearnError(f"{path}: no stored solution for task {task_id} (run `extlearn tasks solve --task {task_id}`)")
     try:
         rec = json.loads(path.read_text())
-        actions = [int(a) for a in rec["actions"]]
-        frameskip, noops = int(rec["frameskip"]), int(rec["noops"])
-    except (ValueError, KeyError, TypeError) as e:
+    except (ValueError, UnicodeDecodeError) as e:
         raise ExtlearnError(f"{path}: not a solution file ({type(e).__name__}: {e})") from None
-    if int(rec.get("task", task_id)) != task_id or not all(0 <= a < 18 for a in actions):
+    if not isinstance(rec, dict) or not {"actions", "frameskip", "noops"} <= set(rec):
+        raise ExtlearnError(f"{path}: not a solution file (expected a JSON object with task, frameskip, noops, actions)")
+    task, frameskip, noops, actions = rec.get("task", task_id), rec["frameskip"], rec["noops"], rec["actions"]
+    expected = None
+    if not _whole(task):
+        expected = f"task: expected an integer, not {task!r}"
+    elif not (_whole(frameskip) and 1 <= frameskip <= MAX_FRAMESKIP):
+        expected = f"frameskip: expected an integer in 1..{MAX_FRAMESKIP}, not {frameskip!r}"
+    elif not (_whole(noops) and 0 <= noops < MAX_EPISODE_STEPS):
+        expected = f"noops: expected an integer in 0..{MAX_EPISODE_STEPS - 1}, not {noops!r}"
+    elif not (isinstance(actions, list) and all(_whole(a) for a in actions)):
+        expected = "actions: expected a list of integers"
+    elif len(actions) > MAX_EPISODE_STEPS - noops:
+        expected = (f"actions: {len(actions)}, expected at most {MAX_EPISODE_STEPS - noops} ({MAX_EPISODE_STEPS} steps "
+                    "less the set-up NOOPs)")
+    if expected:
+        raise ExtlearnError(f"{path}: not a solution file ({expected:.160})")
+    if task != task_id or not all(0 <= a < 18 for a in actions):
         raise ExtlearnError(f"{path}: not a solution of task {task_id} with actions in 0..17")
     return {**rec, "actions": actions, "frameskip": frameskip, "noops": noops}
 

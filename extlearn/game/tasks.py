@@ -122,6 +122,7 @@ def load_instructions(path: str | Path) -> dict[int, list[str]]:
 
     These 45 sentences are a test set: nothing in extlearn trains or selects models on them.
     """
+    from extlearn.config import check_words
     from extlearn.safe_pickle import load_pickle
 
     data = load_pickle(path)
@@ -135,7 +136,7 @@ def load_instructions(path: str | Path) -> dict[int, list[str]]:
             sentence = sentence.decode("utf-8", "replace")
         if not isinstance(sentence, str):
             raise ExtlearnError(f"{path}: record {i} has no 'sentence' string")
-        out[i // 3 + 1].append(sentence.strip())
+        out[i // 3 + 1].append(check_words(sentence, f"{path}: record {i} sentence"))  # an empty one would train on ""
     return out
 
 

@@ -51,6 +51,8 @@ class TrainArgs:
                 raise ExtlearnError(f"{value!r}: expected an integer in {low}..{high:,}", setting=name)
         if not 0 <= self.lam <= 1000:
             raise ExtlearnError(f"{self.lam!r}: expected a number in 0..1000", setting="lam")
+        if not 0 <= self.phi_floor < 1:
+            raise ExtlearnError(f"{self.phi_floor!r}: expected a number in [0, 1)", setting="phi_floor")
         return self
 
     def identity(self) -> dict:

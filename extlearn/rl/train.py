@@ -27,7 +27,7 @@ from pathlib import Path
 import torch
 
 from extlearn.errors import ExtlearnError
-from extlearn.fileio import atomic_path, atomic_write_text, damaged, exclusive, read_json
+from extlearn.fileio import atomic_path, atomic_write_text, check_record, damaged, exclusive, read_json
 from extlearn.rl.args import TrainArgs
 
 RESULT_VERSION = 1
@@ -37,25 +37,49 @@ def _atomic_json(path: Path, obj) -> None:
     atomic_write_text(path, json.dumps(obj, indent=2))
 
 
+def read_result(path: Path) -> dict:
+    """A finished run's result.json, every figure a report reads checked (a file changed by hand
+    is one line naming it, not a KeyError in a plot)."""
+    from extlearn.fileio import check_record
+    from extlearn.kinds import KINDS
+
+    r = check_record(read_json(path, "a PPO run's result"), path, identity="dict", steps="int", episodes="int",
+                     successes="int", auc="number", final_successes="int", eval="dict")
+    ident = check_record(r["identity"], f"{path}: identity", task="int", reward="str", seed="int")
+    if ident["reward"] not in KINDS:
+        raise ExtlearnError(f"{path}: identity reward {ident['reward']!r}: expected one of {', '.join(KINDS)}")
+    for key in ("steps", "episodes", "successes", "auc", "final_successes"):
+        if r[key] < 0:
+            raise ExtlearnError(f"{path}: {key} = {r[key]!r}: expected a non-negative figure")
+    return r
+
+
 def read_episodes(path: Path, limit: int | None = None) -> list[dict]:
     """A run's episode records; from ``episodes.jsonl.gz`` beside it in a packed grid."""
     path = Path(path)
     packed = path.with_name(path.name + ".gz")
-    if path.is_file():
-        text = path.read_text()
-    elif packed.is_file():
-        import gzip
+    try:
+        if path.is_file():
+            text = path.read_text()
+        elif packed.is_file():
+            import gzip
 
-        text = gzip.decompress(packed.read_bytes()).decode()
-    else:
-        return []
+            path, text = packed, gzip.decompress(packed.read_bytes()).decode()
+        else:
+            return []
+    except (UnicodeDecodeError, OSError, EOFError) as e:  # gzip's BadGzipFile is an OSError
+        raise ExtlearnError(f"{path}: unreadable episode records ({e})") from None
     out = []
-    for line in text.splitlines():
+    for n, line in enumerate(text.splitlines(), 1):
         if line.strip():
             try:
-                out.append(json.loads(line))
+                rec = json.loads(line)
             except ValueError:  # a line cut by a kill: everything before it is intact
                 break
+            if not isinstance(rec, dict):
+                raise ExtlearnError(f"{path}:{n}: not an episode record")
+            check_record(rec, f"{path}:{n}", step="int", success="bool")
+            out.append(rec)
     return out if limit is None else out[:limit]
 
 
@@ -171,7 +195,10 @@ def _load_checkpoint(folder: Path, model) -> dict:
 
     state = read_json(folder / "state.json", "a PPO checkpoint's state")
     try:
-        steps, episodes = int(state["steps"]), int(state["episodes"])
+        check_record(state, folder / "state.json", steps="int", episodes="int")
+        steps, episodes = state["steps"], state["episodes"]
+        if steps < 0 or episodes < 0:
+            raise ValueError(f"steps {steps}, episodes {episodes}: negative")
         load_model(model.policy, str(folder / "policy.safetensors"))
         model.policy.optimizer.load_state_dict(torch.load(folder / "optimizer.pt", weights_only=True))
     except Exception as e:  # safetensors, pickle, shape and key errors alike: the files are not ours as written
@@ -208,7 +235,7 @@ def train(args: TrainArgs, progress: bool = True) -> dict:
         if old.get("identity") != identity:
             raise ExtlearnError(f"{out}: holds a different run ({old.get('identity')}); choose another folder")
         if (out / "result.json").is_file():
-            return read_json(out / "result.json", "a PPO run's result")
+            return read_result(out / "result.json")
     prepared = Prepared(args)  # all checks before any training
     if out.is_dir() and not (out / "config.json").is_file() and any(p.name not in (".lock", "error.txt") for p in out.iterdir()):
         raise ExtlearnError(f"{out}: a folder that is not a PPO run and not empty; choose another (nothing of it is touched)",
@@ -238,6 +265,9 @@ def _train(args: TrainArgs, prepared: Prepared, out: Path, identity: dict, progr
         state = _load_checkpoint(ckpt, model)
         episodes = state["episodes"]
         kept = read_episodes(out / "episodes.jsonl", episodes)  # drop episodes after the checkpoint
+        if len(kept) < episodes:
+            raise ExtlearnError(f"{out / 'episodes.jsonl'}: {len(kept)} episode records, but the checkpoint counts "
+                                f"{episodes}; delete {ckpt} to train this run again from step 0")
         (out / "episodes.jsonl").write_text("".join(json.dumps(e) + "\n" for e in kept))
         if progress:
             print(f"resuming {out} at step {model.num_timesteps:,} ({episodes} episodes)")
