@@ -216,7 +216,7 @@ def test_a_damaged_checkpoint_on_resume_says_what_to_do(tiny, tmp_path):
         (tmp_path / "run" / name).write_bytes(damage)
         with pytest.raises(ExtlearnError, match=r"run: damaged checkpoint \(.*\); delete state.json, last.safetensors "
                                                  "and last_optim.pt there to train it again from epoch 0"):
-            train(ds.path, tmp_path / "run", quick_cfg(epochs=2, model="learn"), {"width": 32}, log=lambda m: None)
+            train(ds.path, tmp_path / "run", cfg, {"width": 32}, log=lambda m: None)
 
 
 def test_wrong_encoder_and_missing_features(tiny, tmp_path):

@@ -159,7 +159,7 @@ def test_spec_values_are_checked_against_the_run_fields(tmp_path, tiny_runs, lea
     """Every setting of a spec is a TrainArgs field, checked by its type: booleans are not
     numbers, a task given twice would train one folder twice."""
     cases = [
-        (dict(tasks="[true]"), "tasks must not hold booleans"),
+        (dict(tasks="[true]"), "tasks must hold integers only"),
         (dict(steps="true"), "steps must be an integer, not True"),
         (dict(tasks="[4, 4]"), "tasks holds a value twice"),
         (dict(lam='"lots"'), "lam must be a number, not 'lots'"),

@@ -114,7 +114,7 @@ def test_alignment_settings_are_checked():
     for change, message in [(dict(epochs=0), "epochs 0: expected a positive integer"),
                             (dict(lr=float("inf")), "lr must be a finite number"),
                             (dict(lr=0.0), "lr 0.0: expected a learning rate"), (dict(batch=True), "batch must be"),
-                            (dict(seed=-2), "seed -2: expected a non-negative integer")]:
+                            (dict(seed=-2), "seed -2: expected an integer in 0..4,294,967,295")]:
         with pytest.raises(ExtlearnError, match=message):
             TrainConfig(**change).check()
 
