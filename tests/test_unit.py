@@ -124,3 +124,17 @@ def test_summaries_are_strict_json():
 
     s = {"a": float("nan"), "b": [1.0, float("inf")], "c": {"d": 2}}
     assert json.dumps(finite(s), allow_nan=False) == '{"a": null, "b": [1.0, null], "c": {"d": 2}}'
+
+
+@pytest.mark.unit
+def test_a_result_without_a_final_evaluation_reads(tmp_path):
+    """eval_steps = 0 writes final_successes and eval as null: a finished run, not a damaged one."""
+    from extlearn.rl.train import read_result
+
+    result = {"version": 1, "identity": {"task": 4, "reward": "none", "seed": 0}, "steps": 64, "episodes": 2,
+              "successes": 0, "auc": 0.0, "final_successes": None, "eval": None}
+    (tmp_path / "result.json").write_text(json.dumps(result))
+    assert read_result(tmp_path / "result.json")["final_successes"] is None
+    (tmp_path / "result.json").write_text(json.dumps({**result, "final_successes": "many"}))
+    with pytest.raises(ExtlearnError, match="final_successes = 'many': expected an integer"):
+        read_result(tmp_path / "result.json")

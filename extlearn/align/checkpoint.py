@@ -97,7 +97,10 @@ def load_model(run_dir: str | Path, which: str = "best", image_encoder: str | No
         want = cfg["encoders"][kind]
         if given is not None and given != want:
             raise ExtlearnError(f"{run_dir}: trained on {kind} encoder {want!r}, not {given!r}")
-    model = build_model(cfg)
+    try:
+        model = build_model(cfg)
+    except ExtlearnError as e:
+        raise ExtlearnError(f"{Path(run_dir) / 'config.json'}: {e}") from None
     path = Path(run_dir) / f"{which}.safetensors"
     if not path.is_file():
         raise ExtlearnError(f"{path}: missing weights")

@@ -84,6 +84,8 @@ def run_grid(spec: GridSpec, grid_dir: str | Path, backend: str = "local", worke
     """Run what is left of the grid; returns counts {"total", "done", "failed", "ran"}."""
     if backend not in BACKENDS:
         raise ExtlearnError(f"{backend!r}: expected one of {', '.join(BACKENDS)}", setting="backend")
+    if backend == "local" and address:
+        raise ExtlearnError("is for the ray backend", setting="address")
     if backend == "ray" and address and address != "auto":
         _check_reachable(address)  # before anything is written or started
     from extlearn.fileio import exclusive

@@ -44,12 +44,14 @@ def read_result(path: Path) -> dict:
     from extlearn.kinds import KINDS
 
     r = check_record(read_json(path, "a PPO run's result"), path, identity="dict", steps="int", episodes="int",
-                     successes="int", auc="number", final_successes="int", eval="dict")
+                     successes="int", auc="number")
+    if r.get("eval") is not None or r.get("final_successes") is not None:  # null: a run without a final evaluation
+        check_record(r, path, final_successes="int", eval="dict")
     ident = check_record(r["identity"], f"{path}: identity", task="int", reward="str", seed="int")
     if ident["reward"] not in KINDS:
         raise ExtlearnError(f"{path}: identity reward {ident['reward']!r}: expected one of {', '.join(KINDS)}")
     for key in ("steps", "episodes", "successes", "auc", "final_successes"):
-        if r[key] < 0:
+        if r.get(key) is not None and r[key] < 0:
             raise ExtlearnError(f"{path}: {key} = {r[key]!r}: expected a non-negative figure")
     return r
 
@@ -251,7 +253,6 @@ def _train(args: TrainArgs, prepared: Prepared, out: Path, identity: dict, progr
 
     torch.set_num_threads(1)
     out.mkdir(parents=True, exist_ok=True)
-    _atomic_json(out / "config.json", {"version": RESULT_VERSION, "identity": identity, "args": asdict(args)})
     p = prepared.ppo
     venv = prepared.make_venv(args.seed)
     model = PPO("CnnPolicy", venv, learning_rate=p.learning_rate, n_steps=p.n_steps, batch_size=p.batch_size,
@@ -261,13 +262,19 @@ def _train(args: TrainArgs, prepared: Prepared, out: Path, identity: dict, progr
                 tensorboard_log=str(out / "tb"), device="cpu", verbose=0)
     ckpt = out / "checkpoint"
     episodes = 0
-    if (ckpt / "state.json").is_file():
-        state = _load_checkpoint(ckpt, model)
+    if ckpt.exists() and not ckpt.is_dir():
+        raise damaged(ckpt, NotADirectoryError("not a folder"), "delete it to train this run again from step 0")
+    state = _load_checkpoint(ckpt, model) if (ckpt / "state.json").is_file() else None
+    if state:
         episodes = state["episodes"]
         kept = read_episodes(out / "episodes.jsonl", episodes)  # drop episodes after the checkpoint
         if len(kept) < episodes:
             raise ExtlearnError(f"{out / 'episodes.jsonl'}: {len(kept)} episode records, but the checkpoint counts "
                                 f"{episodes}; delete {ckpt} to train this run again from step 0")
+    # written once the checkpoint has loaded (a run refused on resume is left as it was), and
+    # before anything else (a folder with our files but no config would be refused as foreign)
+    _atomic_json(out / "config.json", {"version": RESULT_VERSION, "identity": identity, "args": asdict(args)})
+    if state:
         (out / "episodes.jsonl").write_text("".join(json.dumps(e) + "\n" for e in kept))
         if progress:
             print(f"resuming {out} at step {model.num_timesteps:,} ({episodes} episodes)")
