@@ -266,6 +266,8 @@ def _corpus(w) -> list[tuple[list[str], str]]:
         (["tasks", "verify", "--task", "0", "--learn-dir", L], "unknown task"),
         (["tasks", "solve", "--task", "4", "--seconds", "-1", "--learn-dir", L, "--solutions", str(out / "s")], "--seconds"),
         (["tasks", "solve", "--task", "4", "--seconds", "nan", "--learn-dir", L, "--solutions", str(out / "s")], "--seconds"),
+        (["tasks", "solve", "--task", "4", "--seconds", "1", "--learn-dir", L, "--solutions", str(f / "a_file")],
+         "a file, not a folder of solutions"),
         (["tasks", "list", "--instructions", str(f / "pairs.bin"), "--learn-dir", L], "pairs.bin"),
         (build + ["--out", str(out / "d1"), "--demo-frames", "50"], "--demo-frames 50"),
         (build + ["--out", str(out / "d2"), "--explore", "-5"], "--explore -5"),
