@@ -222,6 +222,7 @@ BAD_SOLUTIONS = [
     ("act_float", {"actions": [12.9, 3]}, "actions: expected a list of integers"),
     ("act_bool", {"actions": [True, False]}, "actions: expected a list of integers"),
     ("act_str", {"actions": "0123"}, "actions: expected a list of integers"),
+    ("act_empty", {"actions": []}, r"actions: expected a list of integers \(at least one\)"),
     ("act_long", {"actions": [0] * 5000}, "actions: 5000, expected at most 991"),
 ]
 

@@ -276,6 +276,7 @@ def _corpus(w) -> list[tuple[list[str], str]]:
         (["data", "build", "--demo", str(f / "a_file"), "--out", str(out / "d4")], "a_file"),
         (["data", "build", "--demo", str(f / "nowhere.demo"), "--out", str(out / "d5")], "no such file"),
         (build + ["--out", ds, "--demo-frames", "400"], "already exists"),
+        (build + ["--out", str(w["ds"] / "inner"), "--demo-frames", "400"], "inside the data set"),
         (["data", "stats", str(f / "nowhere")], "not a data-set folder"),
         (["data", "stats", str(f)], "missing card"),
         (["data", "sheet", ds, "--out", str(out / "s.png"), "-n", "0"], "-n 0"),

@@ -55,8 +55,8 @@ def load_solution(task_id: int, directory: Path = SOLUTIONS_DIR) -> dict:
         expected = f"frameskip: expected an integer in 1..{MAX_FRAMESKIP}, not {frameskip!r}"
     elif not (_whole(noops) and 0 <= noops < MAX_EPISODE_STEPS):
         expected = f"noops: expected an integer in 0..{MAX_EPISODE_STEPS - 1}, not {noops!r}"
-    elif not (isinstance(actions, list) and all(_whole(a) for a in actions)):
-        expected = "actions: expected a list of integers"
+    elif not (isinstance(actions, list) and actions and all(_whole(a) for a in actions)):
+        expected = "actions: expected a list of integers (at least one)"
     elif len(actions) > MAX_EPISODE_STEPS - noops:
         expected = (f"actions: {len(actions)}, expected at most {MAX_EPISODE_STEPS - noops} ({MAX_EPISODE_STEPS} steps "
                     "less the set-up NOOPs)")
