@@ -23,6 +23,9 @@ def cmd_align_features(args) -> int:
     unknown = [n.strip() for n in args.image_encoder.split(",") if n.strip() not in IMAGE_ENCODERS]
     if unknown:  # a typo fails here, not after the text features
         raise ExtlearnError(f"--image-encoder {unknown[0]!r}: unknown (available: {', '.join(IMAGE_ENCODERS)})")
+    names = [n.strip() for n in args.image_encoder.split(",")]
+    if len(set(names)) != len(names):
+        raise ExtlearnError(f"--image-encoder {args.image_encoder!r}: names an encoder twice")
     one_thread()
     ds = load_dataset(args.data)
     _, text_name = text_features(ds, args.text_encoder)

@@ -67,6 +67,8 @@ def cmd_data_sheet(args) -> int:
         bad = [c for c in args.clip if not 0 <= c < len(ds)]
         if bad:
             raise ExtlearnError(f"--clip {bad[0]}: expected a clip index in 0..{len(ds) - 1}")
+        if len(set(args.clip)) != len(args.clip):
+            raise ExtlearnError(f"--clip {' '.join(map(str, args.clip))}: names a clip twice")
         clips = args.clip
     else:
         if not 1 <= args.n <= 1000:

@@ -65,6 +65,8 @@ def load_demo(path: str | Path, max_frames: int | None = None) -> Demo:
     if len(frames) != len(rams) or len(frames) == 0 or np.any(np.diff(frames) != SEGMENT) or frames[0] != SEGMENT or frames[-1] >= len(actions):
         raise ExtlearnError(f"{path}: checkpoints must come every {SEGMENT} frames within the {len(actions)} actions")
     demo = Demo(path, hashlib.sha256(blob).hexdigest(), actions.astype(np.uint8), frames, rams)
+    if max_frames is not None and max_frames > demo.frames:
+        raise ExtlearnError(f"{max_frames}: the demo {path} has only {demo.frames} frames", setting="demo_frames")
     return demo if max_frames is None else demo.head(max_frames)
 
 

@@ -51,6 +51,9 @@ class TrainArgs:
                 raise ExtlearnError(f"{value!r}: expected an integer in {low}..{high:,}", setting=name)
         if not 0 <= self.lam <= 1000:
             raise ExtlearnError(f"{self.lam!r}: expected a number in 0..1000", setting="lam")
+        kind = KINDS.get(self.reward)
+        if kind is not None and not kind.model and self.align_model:
+            raise ExtlearnError(f"{self.align_model}: reward {self.reward} reads no alignment run", setting="align_model")
         if not 0 <= self.phi_floor < 1:
             raise ExtlearnError(f"{self.phi_floor!r}: expected a number in [0, 1)", setting="phi_floor")
         return self
