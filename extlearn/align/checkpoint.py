@@ -86,7 +86,8 @@ def build_model(cfg: dict) -> torch.nn.Module:
     try:  # torch's own checks (heads dividing the width, a dropout probability, known options) as one line
         return kind.model(model_cfg)
     except (TypeError, ValueError, RuntimeError, AssertionError) as e:
-        raise ExtlearnError(f"model_config does not build the {cfg['model']} model ({str(e).splitlines()[0] if str(e) else type(e).__name__})") from None
+        why = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise ExtlearnError(f"model_config does not build the {cfg['model']} model ({why})") from None
 
 
 def load_model(run_dir: str | Path, which: str = "best", image_encoder: str | None = None, text_encoder: str | None = None):
