@@ -19,3 +19,10 @@ class ExtlearnError(Exception):
         if self.setting:
             return "--" + self.setting.replace("_", "-") + text[len(self.setting):]
         return text
+
+
+def first_line(error: BaseException, limit: int = 200) -> str:
+    """An exception's message cut to one line (what a one-line error can quote of it); its type
+    name where it has no message."""
+    text = str(error).strip()
+    return text.splitlines()[0][:limit] if text else type(error).__name__

@@ -85,10 +85,10 @@ def exclusive(path: str | Path, what: str):
 def damaged(path, error: BaseException, remedy: str):
     """The one-line error for a file we wrote atomically that no longer reads (so damaged from
     outside): what failed, and what to do."""
-    from extlearn.errors import ExtlearnError
+    from extlearn.errors import ExtlearnError, first_line
 
-    first = str(error).strip().splitlines()[0][:120] if str(error).strip() else ""
-    return ExtlearnError(f"{path}: damaged checkpoint ({type(error).__name__}{': ' + first if first else ''}); {remedy}")
+    why = type(error).__name__ + (f": {first_line(error, 120)}" if str(error).strip() else "")
+    return ExtlearnError(f"{path}: damaged checkpoint ({why}); {remedy}")
 
 
 _KINDS = {"int": "an integer", "number": "a finite number", "str": "a string", "dict": "an object", "list": "a list",

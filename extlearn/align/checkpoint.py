@@ -9,7 +9,7 @@ import torch
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
-from extlearn.errors import ExtlearnError
+from extlearn.errors import ExtlearnError, first_line
 from extlearn.fileio import atomic_path, check_record, read_json
 from extlearn.models import MODELS
 
@@ -86,8 +86,7 @@ def build_model(cfg: dict) -> torch.nn.Module:
     try:  # torch's own checks (heads dividing the width, a dropout probability, known options) as one line
         return kind.model(model_cfg)
     except (TypeError, ValueError, RuntimeError, AssertionError) as e:
-        why = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise ExtlearnError(f"model_config does not build the {cfg['model']} model ({why})") from None
+        raise ExtlearnError(f"model_config does not build the {cfg['model']} model ({first_line(e)})") from None
 
 
 def load_model(run_dir: str | Path, which: str = "best", image_encoder: str | None = None, text_encoder: str | None = None):

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from extlearn.errors import ExtlearnError
+from extlearn.errors import ExtlearnError, first_line
 
 GROUPS = ("tasks", "data", "align", "rl", "experiments", "demo")  # extlearn/cli/<group>.py
 
@@ -57,7 +57,8 @@ def main(argv: list[str] | None = None) -> int:
 
         if os.environ.get("EXTLEARN_TRACEBACK"):
             raise
-        first = str(e).strip().splitlines()[0][:200] if str(e).strip() else ""
+
+        first = first_line(e) if str(e).strip() else ""
         print(f"error: unexpected {type(e).__name__}{': ' + first if first else ''} (an input extlearn does not check, or "
               "a bug: EXTLEARN_TRACEBACK=1 shows where)", file=sys.stderr)
         return 2

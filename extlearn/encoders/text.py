@@ -12,7 +12,7 @@ import torch
 
 from extlearn.encoders.base import TextEncoder
 
-from extlearn.errors import ExtlearnError
+from extlearn.errors import ExtlearnError, first_line
 
 DEFAULT_TEXT = "minilm"
 
@@ -41,7 +41,7 @@ class HFTextEncoder:
             self.model = AutoModel.from_pretrained(where).eval()
         except (OSError, ValueError) as e:
             raise ExtlearnError(
-                f"text encoder {name!r}: cannot load it ({str(e).splitlines()[0]}); give a local folder or a "
+                f"text encoder {name!r}: cannot load it ({first_line(e)}); give a local folder or a "
                 f"model name this machine can fetch, or use the offline default {DEFAULT_TEXT!r}"
             ) from None
         weights = sorted(Path(where).glob("*.safetensors")) if Path(where).is_dir() else []

@@ -18,7 +18,7 @@ import traceback
 from dataclasses import asdict, replace
 from pathlib import Path
 
-from extlearn.errors import ExtlearnError
+from extlearn.errors import ExtlearnError, first_line
 from extlearn.experiments.spec import GridSpec, run_id
 from extlearn.rl.train import args_from_dict
 
@@ -194,7 +194,7 @@ def _run_ray(todo, workers, address, finished, state):
         else:
             ray.init(num_cpus=workers, log_to_driver=False, include_dashboard=False)
     except (ConnectionError, RuntimeError, ValueError) as e:
-        raise ExtlearnError(f"{address}: cannot connect to a Ray cluster ({str(e).splitlines()[0]})", setting="address") from None
+        raise ExtlearnError(f"{address}: cannot connect to a Ray cluster ({first_line(e)})", setting="address") from None
     try:
         remote = ray.remote(num_cpus=1)(run_one)
         pending = [remote.remote(a) for a in todo]
