@@ -188,6 +188,29 @@ def test_confident_floor_and_full_window(tiny_runs, ckpt_dir):
         load_potential("learn", tiny_runs["learn"], TEXT, floor=1.0)
 
 
+def test_smoothed_phi_is_the_mean_of_the_last_windows(tiny_runs, ckpt_dir):
+    """phi_smooth = 3: at each new window, phi is the mean P(match) of this episode's last 3
+    windows (fewer at the start); phi_smooth = 1 is the latest window alone, as without it.
+    After a reset the mean starts again from the episode's first window."""
+    acts = [3] * 60
+    p = np.array(_play_single(load_potential("ext-learn", tiny_runs["ext-learn"], TEXT), ckpt_dir, acts))
+    one = np.array(_play_single(load_potential("ext-learn", tiny_runs["ext-learn"], TEXT, smooth=1), ckpt_dir, acts))
+    assert np.array_equal(one, p)
+    pot = load_potential("ext-learn", tiny_runs["ext-learn"], TEXT, smooth=3)
+    s = np.array(_play_single(pot, ckpt_dir, acts))
+    windows = [i for i in range(len(p)) if i == 0 or p[i] != p[i - 1]]  # steps where a new window was scored
+    assert len(windows) > 10
+    for k, i in enumerate(windows):
+        want = np.mean([p[j] for j in windows[max(0, k - 2) : k + 1]])
+        assert abs(s[i] - want) < 1e-5, (k, s[i], want)
+    assert np.abs(np.diff(s)).sum() < np.abs(np.diff(p)).sum()  # a smoother phi
+    again = np.array(_play_single(pot, ckpt_dir, acts))  # the same potential, a new episode
+    np.testing.assert_allclose(again, s, atol=1e-6)
+    for bad in (0, 65, 2.5, True):
+        with pytest.raises(ExtlearnError, match="phi smoothing"):
+            load_potential("ext-learn", tiny_runs["ext-learn"], TEXT, smooth=bad)
+
+
 def test_random_control_potential():
     """The control kind: uniform phi of the model's range, the same stream for the same seed,
     through the same form and floor; it needs no alignment run."""

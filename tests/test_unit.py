@@ -54,6 +54,20 @@ def test_control_and_own_words_identities():
             check_text(text, reward)
 
 
+def test_phi_smoothing_is_an_ext_learn_setting():
+    """Ext-LEARN's phi_smooth is in a run's identity only when set (old ids stay), and only for
+    Ext-LEARN (the other kinds read no windows: the same run); its range is checked."""
+    ext = dict(task=4, out="", reward="ext-learn", align_model="/r", learn_dir="x")
+    assert "phi_smooth" not in TrainArgs(**ext).identity()
+    assert TrainArgs(**ext, phi_smooth=4).identity()["phi_smooth"] == 4
+    for reward in ("learn", "random", "none"):
+        a = dict(ext, reward=reward, align_model="/r" if reward == "learn" else None)
+        assert TrainArgs(**a, phi_smooth=4).identity() == TrainArgs(**a).identity()
+    for bad in (0, 65):
+        with pytest.raises(ExtlearnError, match="phi_smooth"):
+            TrainArgs(**ext, phi_smooth=bad).check()
+
+
 def test_cli_options_come_from_the_dataclass():
     p = argparse.ArgumentParser()
     add_arguments(p, TrainArgs, required=("task", "out"))

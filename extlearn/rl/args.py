@@ -30,6 +30,8 @@ class TrainArgs:
                                    "model is sure (prob form; 0 = off)")
     full_window: bool = option(False, "Ext-LEARN: phi = 0 until the window holds 15 real frames (instead of repeating "
                                       "its oldest frame, which the model never saw in training)")
+    phi_smooth: int = option(1, "Ext-LEARN: P(match) as the mean of the episode's last N windows (1: the latest "
+                                "alone); neighbouring windows differ by noise as much as by progress")
     zero_at_termination: bool = option(True, "phi = 0 at a terminal step (potential-based); off: LEARN's (no reset)")
     normalize_advantage: bool = option(True, "PPO's per-minibatch advantage normalisation")
     learn_dir: str = option("", "LEARN's data folder (game_state_ckpts/, test_lang_data.pkl)", flag=False)
@@ -56,6 +58,11 @@ class TrainArgs:
             raise ExtlearnError(f"{self.align_model}: reward {self.reward} reads no alignment run", setting="align_model")
         if not 0 <= self.phi_floor < 1:
             raise ExtlearnError(f"{self.phi_floor!r}: expected a number in [0, 1)", setting="phi_floor")
+        from extlearn.shaping.potentials import MAX_SMOOTH
+
+        if not 1 <= self.phi_smooth <= MAX_SMOOTH:
+            raise ExtlearnError(f"{self.phi_smooth!r}: expected a whole number of windows in 1..{MAX_SMOOTH}",
+                                setting="phi_smooth")
         return self
 
     def identity(self) -> dict:
@@ -87,10 +94,12 @@ class TrainArgs:
             d.update(lam=None, form=None)
             for name in ("phi_floor", "full_window", "zero_at_termination"):
                 d.pop(name, None)
+        if self.reward != "ext-learn":  # read by Ext-LEARN's windows alone: elsewhere the same run
+            d.pop("phi_smooth", None)
         return d
 
 
-_OMITTED_AT_DEFAULT = ("text", "phi_floor", "full_window", "zero_at_termination", "normalize_advantage")
+_OMITTED_AT_DEFAULT = ("text", "phi_floor", "full_window", "phi_smooth", "zero_at_termination", "normalize_advantage")
 MAX_STEPS = 10**9  # agent steps of one run (the paper's runs are 5 * 10**5)
 _DEFAULTS = {f.name: f.default for f in fields(TrainArgs)}
 # Settings a grid spec gives for all its runs (the rest are the grid's axes or where it writes).

@@ -118,7 +118,8 @@ class Prepared:
         elif kind.language:
             self.instruction = task_instruction(instructions, self.task, args.instruction)
         self.potential = load_potential(args.reward, args.align_model, self.instruction or "", self.ppo.n_envs, args.form,
-                                        floor=args.phi_floor, full_window=args.full_window, seed=args.seed)
+                                        floor=args.phi_floor, full_window=args.full_window, seed=args.seed,
+                                        smooth=args.phi_smooth)
 
     def make_venv(self, seed: int):
         from stable_baselines3.common.vec_env import DummyVecEnv

@@ -13,7 +13,10 @@ Both read a trained alignment run (``extlearn align train``) and a fixed instruc
 p_unrelated = 2 P(match) - 1. The default is chosen by measurement (README, "Language shaping").
 ``floor`` (prob form) makes phi a confident bonus: max(0, (p - floor) / (1 - floor)), 0 below
 the floor (false positives hurt shaping more than false negatives). ``full_window``
-(Ext-LEARN) keeps phi at 0 until the window holds 15 real frames.
+(Ext-LEARN) keeps phi at 0 until the window holds 15 real frames. ``smooth`` (Ext-LEARN) takes
+P(match) as the mean over the episode's last ``smooth`` windows: neighbouring windows differ by
+noise as much as by progress (along random play of tasks 4 and 8 the window-to-window change
+of phi has half phi's own spread), and PPO sees every change as reward.
 """
 
 from __future__ import annotations
@@ -41,6 +44,15 @@ def _check_floor(floor: float, form: str) -> float:
     return float(floor)
 
 
+def _check_smooth(smooth: int) -> int:
+    if isinstance(smooth, bool) or not isinstance(smooth, int) or not 1 <= smooth <= MAX_SMOOTH:
+        raise ExtlearnError(f"phi smoothing must be a whole number of windows in 1..{MAX_SMOOTH}, not {smooth!r}")
+    return smooth
+
+
+MAX_SMOOTH = 64  # windows (640 emulator frames)
+
+
 def _check_form(form: str) -> str:
     if form not in FORMS:
         raise ExtlearnError(f"potential form {form!r}: expected one of {', '.join(FORMS)}")
@@ -51,7 +63,7 @@ class LearnPotential:
     needs_screens = False
 
     @classmethod
-    def create(cls, run, instruction, n_envs, form, floor, full_window, seed):
+    def create(cls, run, instruction, n_envs, form, floor, full_window, smooth, seed):
         return cls(run, instruction, n_envs, form, floor=floor)
 
     def __init__(self, run, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM, floor: float = 0.0):
@@ -80,13 +92,15 @@ class ExtLearnPotential:
     needs_screens = True
 
     @classmethod
-    def create(cls, run, instruction, n_envs, form, floor, full_window, seed):
-        return cls(run, instruction, n_envs, form, floor=floor, full_window=full_window)
+    def create(cls, run, instruction, n_envs, form, floor, full_window, smooth, seed):
+        return cls(run, instruction, n_envs, form, floor=floor, full_window=full_window, smooth=smooth)
 
     def __init__(self, run, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM, floor: float = 0.0,
-                 full_window: bool = False, threads: int = 1):
+                 full_window: bool = False, smooth: int = 1, threads: int = 1):
         self.model, self.form, self.n_envs = run.model, _check_form(form), n_envs
         self.floor, self.full_window = _check_floor(floor, form), bool(full_window)
+        self.recent = np.zeros((n_envs, _check_smooth(smooth)), dtype=np.float32)  # the last windows' P(match)
+        self.scored = np.zeros(n_envs, dtype=np.int64)  # windows scored this episode
         self.image = run.image_features(threads)
         tokens, mask, _ = run.text_encoder().encode([instruction])
         cfg = run.cfg
@@ -101,6 +115,7 @@ class ExtLearnPotential:
 
     def reset(self, i: int) -> None:
         self.count[i] = 0
+        self.scored[i] = 0
         self.phi[i] = 0.0
 
     @torch.no_grad()
@@ -125,8 +140,19 @@ class ExtLearnPotential:
         if self.full_window:  # no phi before the window is full: nothing repeated, nothing the model never saw
             changed = [i for i in changed if self.count[i] >= self.window]
         if changed:
-            self.phi[changed] = _to_phi(self._match(changed), self.form, self.floor)
+            self.phi[changed] = _to_phi(self._smoothed(changed, self._match(changed)), self.form, self.floor)
         return self.phi.copy()
+
+    def _smoothed(self, envs: list[int], p: np.ndarray) -> np.ndarray:
+        if self.recent.shape[1] == 1:  # the latest window alone, bit for bit as before smoothing existed
+            return p
+        self.recent[envs, :-1] = self.recent[envs, 1:]
+        self.recent[envs, -1] = p
+        self.scored[envs] += 1
+        n = np.minimum(self.scored[envs], self.recent.shape[1])
+        cols = np.arange(self.recent.shape[1])
+        use = cols[None, :] >= self.recent.shape[1] - n[:, None]  # this episode's windows only
+        return (self.recent[envs] * use).sum(1) / n
 
     def _match(self, envs: list[int]) -> np.ndarray:
         windows = self.rows[envs].copy()
@@ -145,7 +171,7 @@ class ZeroPotential:
     needs_screens = False
 
     @classmethod
-    def create(cls, run, instruction, n_envs, form, floor, full_window, seed):
+    def create(cls, run, instruction, n_envs, form, floor, full_window, smooth, seed):
         return cls(n_envs)
 
     def __init__(self, n_envs: int = 1):
@@ -167,7 +193,7 @@ class RandomPotential:
     needs_screens = False
 
     @classmethod
-    def create(cls, run, instruction, n_envs, form, floor, full_window, seed):
+    def create(cls, run, instruction, n_envs, form, floor, full_window, smooth, seed):
         return cls(n_envs, form, floor, seed)
 
     def __init__(self, n_envs: int = 1, form: str = DEFAULT_FORM, floor: float = 0.0, seed: int = 0):
@@ -184,7 +210,7 @@ class RandomPotential:
 
 # Each reward kind's potential (extlearn.kinds.KINDS, same order). A potential class has
 # needs_screens, reset(i), step(actions, infos) -> phi per env, and create(run, instruction,
-# n_envs, form, floor, full_window, seed), taking what it uses (run: the kind's alignment run
+# n_envs, form, floor, full_window, smooth, seed), taking what it uses (run: the kind's alignment run
 # as an AlignmentRun, None for a kind without a model).
 POTENTIALS = {"none": ZeroPotential, "random": RandomPotential, "learn": LearnPotential,
               "ext-learn": ExtLearnPotential}
@@ -192,14 +218,17 @@ assert tuple(POTENTIALS) == REWARD_KINDS
 
 
 def load_potential(kind: str, run_dir: str | Path | None, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM,
-                   which: str = "best", floor: float = 0.0, full_window: bool = False, seed: int = 0):
+                   which: str = "best", floor: float = 0.0, full_window: bool = False, seed: int = 0,
+                   smooth: int = 1):
     """The potential of reward kind ``kind`` (extlearn.kinds.KINDS); a kind with a model reads
-    an alignment run of that model. ``full_window`` concerns Ext-LEARN's window only (LEARN's
-    potential reads the episode's action counts so far); ``seed`` the random control only."""
+    an alignment run of that model. ``full_window`` and ``smooth`` concern Ext-LEARN's windows
+    only (LEARN's potential reads the episode's action counts so far); ``seed`` the random
+    control only."""
     from extlearn.align.run import AlignmentRun
 
     spec = reward_kind(kind)
     _check_floor(floor, _check_form(form))
+    _check_smooth(smooth)
     run = None
     if spec.model:
         if run_dir is None:
@@ -207,4 +236,4 @@ def load_potential(kind: str, run_dir: str | Path | None, instruction: str, n_en
         run = AlignmentRun.load(run_dir, which)
         if run.kind.name != spec.model:
             raise ExtlearnError(f"{run_dir}: a {run.kind.name!r} alignment run, but reward {kind} needs a {spec.model!r} run")
-    return POTENTIALS[kind].create(run, instruction, n_envs, form, floor, full_window, seed)
+    return POTENTIALS[kind].create(run, instruction, n_envs, form, floor, full_window, smooth, seed)
