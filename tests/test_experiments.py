@@ -59,7 +59,7 @@ def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny
     assert 1 <= len(first) < 8
     spec = load_spec(spec_path)
     counts = run_grid(spec, grid, workers=2, progress=False)
-    assert counts == {"total": 8, "done": 8, "failed": 0, "ran": 8 - len(first)}
+    assert counts == {"total": 8, "done": 8, "failed": 0, "ran": 8 - len(first), "reused": 0}
     results = sorted(grid.glob("runs/*/result.json"))
     assert len(results) == 8
     assert all(p.stat().st_mtime_ns == t for p, t in first.items()), "finished runs are not run again"
@@ -123,6 +123,16 @@ def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny
     assert run_grid(later, restored, progress=False)["ran"] == 0
     assert pack_grid(restored, tmp_path / "repacked")["packed"] == 8
     assert summarize(tmp_path / "repacked") == s
+    # Another grid sharing runs (here: ExtOnly's) copies them from a grid or a pack, trains nothing.
+    shares = load_spec(_spec(tmp_path, tiny_runs, learn_dir, name='"tiny-none"', rewards='["none"]'))
+    assert shares.digest() != spec.digest()
+    counts = run_grid(shares, tmp_path / "shares", progress=False, reuse=(packed,))
+    assert counts == {"total": 4, "done": 4, "failed": 0, "ran": 0, "reused": 4}
+    for res in (tmp_path / "shares").glob("runs/*/result.json"):
+        assert res.read_bytes() == (packed / "runs" / res.parent.name / "result.json").read_bytes()
+    assert summarize(tmp_path / "shares")["overall"]["none"] == s["overall"]["none"]
+    with pytest.raises(ExtlearnError, match="not a grid folder or pack"):
+        run_grid(shares, tmp_path / "shares", progress=False, reuse=(tmp_path,))
     from extlearn.experiments.spec import run_id
 
     lang_ids = {run_id(r) for r in later.runs() if r.reward == "learn"}
@@ -186,7 +196,8 @@ def test_spec_settings_reach_every_run_and_old_grids_keep_their_hash(tmp_path, t
     # The hash as grids were hashed before settings became TrainArgs fields (their folders stay
     # valid), the reward models named by their content.
     old = {k: v for k, v in plain.as_dict().items() if k not in ("learn_dir", "text", "phi_floor", "full_window",
-                                                                  "zero_at_termination", "normalize_advantage")}
+                                                                  "phi_smooth", "zero_at_termination",
+                                                                  "normalize_advantage")}
     old["align_models"] = {"learn": model_digest(tiny_runs["learn"])}
     assert old["align_models"]["learn"].startswith("sha256:")
     assert plain.digest() == hashlib.sha256(json.dumps(old, sort_keys=True).encode()).hexdigest()[:16]

@@ -14,9 +14,11 @@ def cmd_experiments_run(args) -> int:
 
         raise ExtlearnError(f"--workers {args.workers}: expected at least 1")
     spec = load_spec(args.spec)
-    counts = run_grid(spec, args.out, backend=args.backend, workers=args.workers, address=args.address)
+    counts = run_grid(spec, args.out, backend=args.backend, workers=args.workers, address=args.address,
+                      reuse=tuple(args.reuse))
+    reused = f", {counts['reused']} copied from {', '.join(args.reuse)}" if args.reuse else ""
     print(f"{args.out}: {counts['done']}/{counts['total']} runs done, {counts['failed']} failed "
-          f"(ran {counts['ran']} this time)")
+          f"(ran {counts['ran']} this time{reused})")
     if not args.no_report and counts["done"]:
         from extlearn.experiments.report import write_report
 
@@ -56,6 +58,9 @@ def add_commands(sub) -> None:
     q.add_argument("--backend", default="local", help="local (process pool, default) or ray")
     q.add_argument("--workers", type=int, help="parallel runs (default: all cores; one torch thread each)")
     q.add_argument("--address", help="Ray cluster address (e.g. 10.0.0.1:6379 or 'auto'); default: a local Ray")
+    q.add_argument("--reuse", action="append", default=[], metavar="GRID",
+                   help="another grid folder or pack whose finished runs with the same ids are copied, not run "
+                        "again (repeatable)")
     q.add_argument("--no-report", action="store_true")
     q.set_defaults(func=cmd_experiments_run)
     q = esub.add_parser("report", help="statistics, plots and report.html from a grid's stored results")

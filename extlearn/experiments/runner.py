@@ -80,8 +80,11 @@ def _progress(total: int, already: int):
 
 
 def run_grid(spec: GridSpec, grid_dir: str | Path, backend: str = "local", workers: int | None = None,
-             address: str | None = None, progress: bool = True) -> dict:
-    """Run what is left of the grid; returns counts {"total", "done", "failed", "ran"}."""
+             address: str | None = None, progress: bool = True, reuse: tuple = ()) -> dict:
+    """Run what is left of the grid; returns counts {"total", "done", "failed", "ran", "reused"}.
+    ``reuse``: other grid folders (or packs) whose finished runs this grid shares (the same run
+    id: the same identity) are copied in instead of trained again, e.g. a recipe that changes
+    only Ext-LEARN's potential keeps the other kinds' runs."""
     if backend not in BACKENDS:
         raise ExtlearnError(f"{backend!r}: expected one of {', '.join(BACKENDS)}", setting="backend")
     if backend == "local" and address:
@@ -92,14 +95,53 @@ def run_grid(spec: GridSpec, grid_dir: str | Path, backend: str = "local", worke
 
     spec.check_inputs()  # before anything is written
     grid_dir = Path(grid_dir)
+    reuse = [Path(r) for r in reuse]
+    for other in reuse:
+        if not (other / "grid.json").is_file():
+            raise ExtlearnError(f"{other}: not a grid folder or pack (no grid.json)", setting="reuse")
+        if grid_dir.exists() and other.resolve() == grid_dir.resolve():
+            raise ExtlearnError(f"{other}: is this grid's own folder", setting="reuse")
     if grid_dir.is_dir() and not (grid_dir / "grid.json").is_file() and any(grid_dir.iterdir()):
         prepare_grid(spec, grid_dir)  # the one-line refusal, before a lock file is left in someone's folder
     with exclusive(grid_dir / ".lock", str(grid_dir)):
-        return _run_grid(spec, grid_dir, backend, workers, address, progress)
+        return _run_grid(spec, grid_dir, backend, workers, address, progress, reuse)
 
 
-def _run_grid(spec, grid_dir, backend, workers, address, progress) -> dict:
+def _copy_finished(todo: list[dict], others: list[Path]) -> list[dict]:
+    """The runs of ``todo`` that no grid in ``others`` has finished; those it has are copied in
+    (configs, episode records, result last: a copy cut short is an unfinished run)."""
+    import shutil
+
+    from extlearn.rl.args import TrainArgs
+    from extlearn.rl.train import read_result
+
+    left = []
+    for args in todo:
+        out = Path(args["out"])
+        src = next((o / "runs" / out.name for o in others if (o / "runs" / out.name / "result.json").is_file()), None)
+        if src is None:
+            left.append(args)
+            continue
+        if read_result(src / "result.json")["identity"] != TrainArgs(**args).identity():
+            raise ExtlearnError(f"{src}: its result's identity is not this run's (a damaged or edited record)")
+        if out.exists():
+            shutil.rmtree(out)  # an unfinished attempt of this grid's own
+        tmp = out.with_name(out.name + ".copy")
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir(parents=True)
+        for name in ("config.json", "episodes.jsonl", "episodes.jsonl.gz"):
+            if (src / name).is_file():
+                shutil.copyfile(src / name, tmp / name)
+        shutil.copyfile(src / "result.json", tmp / "result.json")
+        tmp.rename(out)
+    return left
+
+
+def _run_grid(spec, grid_dir, backend, workers, address, progress, reuse=()) -> dict:
     todo = prepare_grid(spec, grid_dir)
+    waiting = len(todo)
+    if reuse:
+        todo = _copy_finished(todo, reuse)
     total = len(spec.runs())
     bar = _progress(total, total - len(todo)) if progress else None
     failed = []
@@ -119,7 +161,8 @@ def _run_grid(spec, grid_dir, backend, workers, address, progress) -> dict:
         runner(todo, workers or os.cpu_count() or 1, address, finished, state)
     if bar is not None:
         bar.close()
-    return {"total": total, "done": total - len(failed), "failed": len(failed), "ran": len(todo)}
+    return {"total": total, "done": total - len(failed), "failed": len(failed), "ran": len(todo),
+            "reused": waiting - len(todo)}
 
 
 def _worker_setup() -> None:
