@@ -16,7 +16,7 @@ the floor (false positives hurt shaping more than false negatives). ``full_windo
 (Ext-LEARN) keeps phi at 0 until the window holds 15 real frames. ``smooth`` (Ext-LEARN) takes
 P(match) as the mean over the episode's last ``smooth`` windows: neighbouring windows differ by
 noise as much as by progress (along random play of tasks 4 and 8 the window-to-window change
-of phi has half phi's own spread), and PPO sees every change as reward.
+of phi is about 0.4 of phi's own spread), and PPO sees every change as reward.
 """
 
 from __future__ import annotations
