@@ -43,3 +43,4 @@ def reward_kind(name: str) -> RewardKind:
 # Potential forms: phi = P(match), or LEARN's p_related - p_unrelated = 2P - 1.
 FORMS = ("learn", "prob")
 DEFAULT_FORM = "prob"  # measured: bench/potential_form.py (LEARN's form pays for losing a life)
+MAX_SMOOTH = 64  # Ext-LEARN's phi_smooth: at most this many windows (640 emulator frames)

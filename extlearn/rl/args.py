@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, fields
 
 from extlearn.config import option
-from extlearn.kinds import DEFAULT_FORM, FORMS, KINDS, REWARD_KINDS
+from extlearn.kinds import DEFAULT_FORM, FORMS, KINDS, MAX_SMOOTH, REWARD_KINDS
 from extlearn.rl.presets import PPO_PRESETS
 
 
@@ -58,8 +58,6 @@ class TrainArgs:
             raise ExtlearnError(f"{self.align_model}: reward {self.reward} reads no alignment run", setting="align_model")
         if not 0 <= self.phi_floor < 1:
             raise ExtlearnError(f"{self.phi_floor!r}: expected a number in [0, 1)", setting="phi_floor")
-        from extlearn.shaping.potentials import MAX_SMOOTH
-
         if not 1 <= self.phi_smooth <= MAX_SMOOTH:
             raise ExtlearnError(f"{self.phi_smooth!r}: expected a whole number of windows in 1..{MAX_SMOOTH}",
                                 setting="phi_smooth")

@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from extlearn.errors import ExtlearnError
-from extlearn.kinds import DEFAULT_FORM, FORMS, REWARD_KINDS, reward_kind
+from extlearn.kinds import DEFAULT_FORM, FORMS, MAX_SMOOTH, REWARD_KINDS, reward_kind
 
 
 def _to_phi(p: np.ndarray, form: str, floor: float = 0.0) -> np.ndarray:
@@ -48,9 +48,6 @@ def _check_smooth(smooth: int) -> int:
     if isinstance(smooth, bool) or not isinstance(smooth, int) or not 1 <= smooth <= MAX_SMOOTH:
         raise ExtlearnError(f"phi smoothing must be a whole number of windows in 1..{MAX_SMOOTH}, not {smooth!r}")
     return smooth
-
-
-MAX_SMOOTH = 64  # windows (640 emulator frames)
 
 
 def _check_form(form: str) -> str:
