@@ -110,30 +110,40 @@ def _alive(pid: int) -> bool:
         return f.read().split()[2] != "Z"
 
 
-@pytest.mark.parametrize("how", ["sigint", "sigkill"])
+@pytest.mark.parametrize("how", ["sigint", "sigint-paused-worker", "sigkill"])
 def test_a_stopped_grid_leaves_no_worker_and_resumes(tmp_path, learn_dir, how):
     spec = tmp_path / "g.toml"
     spec.write_text(f'tasks = [4, 6]\nrewards = ["none"]\nseeds = [0]\nsteps = 100000\neval_steps = 0\n'
                     f'preset = "default"\nlearn_dir = "{learn_dir}"\n')
     grid = tmp_path / "grid"
+    log = (tmp_path / "log").open("w+")  # a file, not a pipe: nobody reads it while the grid runs
     proc = subprocess.Popen([sys.executable, "-m", "extlearn", "experiments", "run", str(spec), "--out", str(grid),
-                             "--workers", "2", "--no-report"], cwd=ROOT, env=ENV, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE)
+                             "--workers", "2", "--no-report"], cwd=ROOT, env=ENV, stdout=log, stderr=log)
     deadline = time.time() + 120
     while time.time() < deadline and len(list(grid.glob("runs/*/config.json"))) < 2:
         time.sleep(0.2)
-    assert len(list(grid.glob("runs/*/config.json"))) == 2, proc.stderr.read().decode()[-2000:] if proc.poll() else ""
+    assert len(list(grid.glob("runs/*/config.json"))) == 2, (tmp_path / "log").read_text()[-2000:]
     workers = _children(proc.pid)
     assert workers
+    if how == "sigint-paused-worker":  # kill -STOP on a worker, then Ctrl-C on the grid
+        for w in workers:
+            if "spawn_main" in Path(f"/proc/{w}/cmdline").read_text():  # the pool's, not its resource tracker
+                os.kill(w, signal.SIGSTOP)
     t = time.time()
-    proc.send_signal(signal.SIGINT if how == "sigint" else signal.SIGKILL)
-    proc.wait(timeout=30)
+    proc.send_signal(signal.SIGKILL if how == "sigkill" else signal.SIGINT)
+    try:
+        proc.wait(timeout=30)
+    except subprocess.TimeoutExpired:
+        for w in [proc.pid, *workers]:
+            os.kill(w, signal.SIGCONT)
+        proc.kill()
+        raise AssertionError(f"the grid did not stop within 30 s of {how}:\n{(tmp_path / 'log').read_text()[-2000:]}") from None
     stopped = time.time() - t
     deadline = time.time() + 15
     while time.time() < deadline and any(_alive(w) for w in workers):
         time.sleep(0.1)
     assert not any(_alive(w) for w in workers), "a pool worker outlived its grid"
-    if how == "sigint":
+    if how != "sigkill":
         assert stopped < 10 and proc.returncode == 130
     assert not list(grid.glob("runs/*/result.json"))
     spec.write_text(spec.read_text())  # same spec: the grid resumes (its runs from their checkpoints, if any)

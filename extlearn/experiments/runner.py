@@ -204,6 +204,11 @@ def _run_local(todo, workers, address, finished, state):
         pool.close()
         pool.join()
     except BaseException:  # Ctrl-C, SIGTERM: every worker now; each unfinished run resumes from its checkpoint
+        for p in pool._pool:  # a paused worker (kill -STOP) would hold its SIGTERM, and terminate() would wait forever
+            try:
+                os.kill(p.pid, signal.SIGCONT)
+            except (ProcessLookupError, TypeError):
+                pass
         pool.terminate()
         pool.join()
         raise
