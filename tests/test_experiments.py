@@ -123,6 +123,27 @@ def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny
     assert run_grid(later, restored, progress=False)["ran"] == 0
     assert pack_grid(restored, tmp_path / "repacked")["packed"] == 8
     assert summarize(tmp_path / "repacked") == s
+    # Any one run re-trained from its packed record, with its reward model at another path,
+    # gives the same result.json and episodes; a changed record is caught, another model refused.
+    from extlearn.experiments.rerun import rerun
+
+    monkeypatch.undo()  # this one trains
+    lang_run = next(p.name for p in (packed / "runs").iterdir() if "-learn-" in p.name)
+    assert rerun(packed, lang_run, tmp_path / "rerun", align_model=str(moved), progress=False)["differences"] == []
+    tampered = tmp_path / "tampered"
+    shutil.copytree(packed, tampered)
+    res = tampered / "runs" / lang_run / "result.json"
+    res.write_text(res.read_text().replace('"episodes": ', '"episodes": 1000 + ', 1).replace("1000 + ", "1", 1))
+    p = subprocess.run([sys.executable, "-m", "extlearn", "experiments", "rerun", str(tampered), lang_run, "--out",
+                        str(tmp_path / "rerun2")], cwd=ROOT, capture_output=True, text=True,
+                       env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert p.returncode == 1 and "NOT reproduced" in p.stdout and "episodes: 1" in p.stdout, p.stdout + p.stderr[-2000:]
+    with pytest.raises(ExtlearnError, match="this would be another run .*give --align-model"):
+        rerun(packed, lang_run, tmp_path / "rerun3", align_model=str(tiny_runs["ext-learn"]), progress=False)
+    with pytest.raises(ExtlearnError, match="exists; a re-run goes into a new folder"):
+        rerun(packed, lang_run, tmp_path / "rerun", progress=False)
+    with pytest.raises(ExtlearnError, match="no finished run there"):
+        rerun(packed, "t04-nope", tmp_path / "rerun4", progress=False)
     # Another grid sharing runs (here: ExtOnly's) copies them from a grid or a pack, trains nothing.
     shares = load_spec(_spec(tmp_path, tiny_runs, learn_dir, name='"tiny-none"', rewards='["none"]'))
     assert shares.digest() != spec.digest()

@@ -49,6 +49,20 @@ def cmd_experiments_pack(args) -> int:
     return 0
 
 
+def cmd_experiments_rerun(args) -> int:
+    from extlearn.experiments.rerun import rerun
+
+    r = rerun(args.grid, args.run, args.out, learn_dir=args.learn_dir, align_model=args.align_model)
+    if r["differences"]:
+        print(f"{args.run}: NOT reproduced ({len(r['differences'])} difference(s)):")
+        for d in r["differences"]:
+            print(f"  {d}")
+        return 1
+    print(f"{args.run}: reproduced: result.json (wall time and steps/s aside) and all {r['episodes']} episode "
+          f"records are the same; the re-run is in {args.out}")
+    return 0
+
+
 def add_commands(sub) -> None:
     ex = sub.add_parser("experiments", help="grids of PPO runs: run (local pool or Ray), report")
     esub = ex.add_subparsers(dest="command", required=True)
@@ -71,3 +85,11 @@ def add_commands(sub) -> None:
     q.add_argument("grid", help="grid folder")
     q.add_argument("--out", required=True, help="folder to write (e.g. results/NAME)")
     q.set_defaults(func=cmd_experiments_pack)
+    q = esub.add_parser("rerun", help="train one finished run again from its record and compare the results")
+    q.add_argument("grid", help="grid folder or pack (e.g. results/verify-100k)")
+    q.add_argument("run", help="run id (a folder name under GRID/runs)")
+    q.add_argument("--out", required=True, help="a new folder for the re-run")
+    q.add_argument("--learn-dir", help="LEARN's task files, where the record's path does not hold them")
+    q.add_argument("--align-model", help="the run's reward model, where the record's path does not hold it "
+                                         "(it must be the same model: the run's identity names it by content)")
+    q.set_defaults(func=cmd_experiments_rerun)

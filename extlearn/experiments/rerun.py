@@ -1,0 +1,71 @@
+"""Re-run one finished run of a grid or pack from its own record, and compare.
+
+``rerun(GRID, RUN_ID, OUT)`` trains the run again from ``runs/<id>/config.json`` into a new
+folder (the same seed, the same arguments; only where it is written, and where the task
+files and the reward model are found, may change: the run's identity — which names the reward
+model by content — must come out the same), then compares the new ``result.json`` and episode
+records with the stored ones. Wall time and steps/s are not compared: they measure the machine.
+
+This is the check behind "a re-run of any one run with its seed reproduces its result.json":
+PPO, the emulator and the reward model are deterministic for the same code on one torch
+thread, so any other difference means the code (or a library) changed since the run was made.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from extlearn.errors import ExtlearnError
+
+MACHINE_FIELDS = ("train_wall_s", "sps")  # how fast, not what happened
+
+
+def _differences(old: dict, new: dict, prefix: str = "") -> list[str]:
+    out = []
+    for key in sorted(set(old) | set(new)):
+        if not prefix and key in MACHINE_FIELDS:
+            continue
+        a, b = old.get(key), new.get(key)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += _differences(a, b, f"{prefix}{key}.")
+        elif a != b:
+            out.append(f"{prefix}{key}: {a!r} stored, {b!r} now")
+    return out
+
+
+def rerun(grid_dir: str | Path, run: str, out: str | Path, learn_dir: str | None = None,
+          align_model: str | None = None, progress: bool = True) -> dict:
+    """Train ``run`` of ``grid_dir`` again into ``out``; returns ``{"differences": [...],
+    "episodes": n}`` (an empty list: the same run, figure for figure and episode for episode)."""
+    from dataclasses import replace
+
+    from extlearn.fileio import check_record, read_json
+    from extlearn.rl.train import args_from_dict, read_episodes, read_result, train
+
+    folder = Path(grid_dir) / "runs" / run
+    if not (folder / "result.json").is_file():
+        raise ExtlearnError(f"{folder}: no finished run there (no result.json); the runs are in {Path(grid_dir) / 'runs'}",
+                            setting="run")
+    out = Path(out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise ExtlearnError(f"{out}: exists; a re-run goes into a new folder", setting="out")
+    stored = read_result(folder / "result.json")
+    config = check_record(read_json(folder / "config.json", "a PPO run's config"), folder / "config.json",
+                          identity="dict", args="dict")
+    args = args_from_dict(config["args"])
+    args = replace(args, out=str(out), learn_dir=learn_dir or args.learn_dir,
+                   align_model=align_model or args.align_model)
+    identity = args.identity()
+    if identity != stored["identity"]:
+        diff = "; ".join(_differences(stored["identity"], identity))
+        hint = "; give --align-model the run's own reward model" if "align_model" in diff else ""
+        raise ExtlearnError(f"{folder}: this would be another run ({diff}){hint}")
+    new = train(args, progress=progress)
+    differences = _differences(stored, new)
+    old_eps, new_eps = read_episodes(folder / "episodes.jsonl"), read_episodes(out / "episodes.jsonl")
+    first = next((i for i, (a, b) in enumerate(zip(old_eps, new_eps)) if a != b), None)
+    if first is not None:
+        differences.append(f"episode {first}: {old_eps[first]} stored, {new_eps[first]} now")
+    elif len(old_eps) != len(new_eps):
+        differences.append(f"episodes: {len(old_eps)} stored, {len(new_eps)} now")
+    return {"differences": differences, "episodes": len(new_eps)}
