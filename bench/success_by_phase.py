@@ -6,7 +6,12 @@ A success AUC ratio below 1 with a final-policy ratio above 1 means the shaped a
 slower and ends better; the per-bin ratios say when it overtakes, which is what a larger
 budget would buy (the AUC weighs the late bins as much as the early ones).
 
-    python bench/success_by_phase.py GRID [--base GRID] [--bins 4] [--json]
+    python bench/success_by_phase.py GRID [--base GRID] [--bins 4] [--project STEPS] [--json]
+
+``--project STEPS`` adds an extrapolation, not a measurement: each run's AUC at a budget of
+STEPS if after its last training step it went on succeeding at its final policy's evaluated
+rate (successes per evaluation step). It says what a larger budget would give if nothing
+else changed; a run that trains on improves further, one that collapses does not.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ def main() -> None:
     ap.add_argument("grid", type=Path)
     ap.add_argument("--base", type=Path, help="grid holding the ExtOnly partners (default: GRID itself)")
     ap.add_argument("--bins", type=int, default=4)
+    ap.add_argument("--project", type=int, help="also the AUC ratio extrapolated to this budget (see above)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     from extlearn.errors import ExtlearnError
@@ -49,6 +55,19 @@ def main() -> None:
                 counts[min(a.bins - 1, (e["step"] - 1) * a.bins // steps)] += 1
         return counts
 
+    def projected_auc(run) -> float:
+        """AUC over [0, project]: the measured successes, then a constant rate from the last step."""
+        from extlearn.fileio import read_json
+
+        budget, eps = a.project, read_episodes(run["folder"] / "episodes.jsonl")
+        area = sum(budget - e["step"] for e in eps if e["success"] and e["step"] <= budget)
+        ev = read_json(run["folder"] / "result.json", "a PPO run's result").get("eval") or {}
+        rate = (ev.get("successes") or 0) / ev["steps"] if ev.get("steps") else 0.0
+        start = run["steps_done"]
+        if budget > start:
+            area += rate * (budget - start) ** 2 / 2  # successes at `rate` per step from `start` on
+        return area / budget
+
     by_key = {(r["reward"], r["task"], r["seed"]): r for r in runs}
     rows = []
     for kind in sorted({r["reward"] for r in runs} - {"none"}):
@@ -65,6 +84,9 @@ def main() -> None:
             "none_successes": [sum(c[i] for c in base) for i in range(a.bins)],
             "final": fm, "none_final": fb,
         })
+        if a.project:
+            rows[-1]["projected_auc_ratio"] = (sum(projected_auc(by_key[(kind, *k)]) for k in keys)
+                                               / max(1e-12, sum(projected_auc(by_key[("none", *k)]) for k in keys)))
     if a.json:
         print(json.dumps(rows))
         return
@@ -76,6 +98,9 @@ def main() -> None:
         print(f"{row['reward']:>9} vs ExtOnly, {row['pairs']} pairs: training successes per bin (shaped/ExtOnly, ratio)")
         print("    " + "  ".join(f"{b}: {c}" for b, c in zip(row["bins"], cells))
               + f"  final policy: {row['final']}/{row['none_final']} ({ratio(row['final'], row['none_final'])})")
+        if "projected_auc_ratio" in row:
+            print(f"    AUC ratio extrapolated to {a.project:,} steps at the final policies' rates: "
+                  f"{row['projected_auc_ratio']:.2f}")
 
 
 if __name__ == "__main__":
