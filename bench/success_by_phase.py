@@ -24,7 +24,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from extlearn.experiments.stats import load_runs  # noqa: E402
-from extlearn.rl.train import read_episodes  # noqa: E402
+from extlearn.rl.train import read_episodes, read_result  # noqa: E402
 
 
 def main() -> None:
@@ -57,11 +57,9 @@ def main() -> None:
 
     def projected_auc(run) -> float:
         """AUC over [0, project]: the measured successes, then a constant rate from the last step."""
-        from extlearn.fileio import read_json
-
         budget, eps = a.project, read_episodes(run["folder"] / "episodes.jsonl")
         area = sum(budget - e["step"] for e in eps if e["success"] and e["step"] <= budget)
-        ev = read_json(run["folder"] / "result.json", "a PPO run's result").get("eval") or {}
+        ev = read_result(run["folder"] / "result.json").get("eval") or {}
         rate = (ev.get("successes") or 0) / ev["steps"] if ev.get("steps") else 0.0
         start = run["steps_done"]
         if budget > start:
