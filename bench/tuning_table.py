@@ -61,14 +61,18 @@ def main() -> None:
                                                               / len(per_task)), 3)
                 p = paired(mine + partners, kind, "none")
                 row["paired"] = {"pairs": p["pairs"], "auc_ratio": p.get("auc_ratio"), "auc_ci": p.get("ci"),
-                                 "final_ratio": p.get("final_successes_ratio"), "final_ci": p.get("final_successes_ci")}
+                                 "auc_unbounded": p.get("ci_unbounded"),
+                                 "final_ratio": p.get("final_successes_ratio"), "final_ci": p.get("final_successes_ci"),
+                                 "final_unbounded": p.get("final_successes_ci_unbounded")}
             rows.append(row)
     if a.json:
         print(json.dumps(rows))
         return
 
-    def fmt(r, ci):
-        return "-" if r is None else f"{r:.2f}" + ("" if ci is None else f" [{ci[0]:.2f}, {ci[1]:.2f}]")
+    def fmt(r, ci, unbounded=False):
+        if r is None:
+            return "-"
+        return f"{r:.2f}" + (" [unbounded]" if unbounded else "" if ci is None else f" [{ci[0]:.2f}, {ci[1]:.2f}]")
 
     print(f"{'grid':<12} {'reward':<10} {'runs':>4}  {'AUC per task':<28} {'final per task':<26} "
           f"{'AUC ratio per task':<26} {'geo-mean':>8}  {'AUC / ExtOnly (paired)':<24} {'final / ExtOnly':<22}")
@@ -76,8 +80,8 @@ def main() -> None:
         p = r.get("paired", {})
         print(f"{r['grid']:<12} {r['reward']:<10} {r['runs']:>4}  {json.dumps(r['auc']):<28} "
               f"{json.dumps(r['final_successes']):<26} {json.dumps(r.get('auc_ratio_per_task', {})):<26} "
-              f"{r.get('auc_ratio_geomean', '-'):>8}  {fmt(p.get('auc_ratio'), p.get('auc_ci')):<24} "
-              f"{fmt(p.get('final_ratio'), p.get('final_ci')):<22}")
+              f"{r.get('auc_ratio_geomean', '-'):>8}  {fmt(p.get('auc_ratio'), p.get('auc_ci'), p.get('auc_unbounded')):<24} "
+              f"{fmt(p.get('final_ratio'), p.get('final_ci'), p.get('final_unbounded')):<22}")
 
 
 if __name__ == "__main__":

@@ -85,7 +85,8 @@ def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny
             assert v["ci"][0] <= v["mean"] <= v["ci"][1]
     p = s["paired"]["learn_vs_none"]  # every learn run has its ExtOnly partner (same task, seed)
     assert p["pairs"] == s["runs"]["none"] and p["tasks"] == 2
-    assert {"auc_ratio", "ci", "auc_diff", "final_successes_ratio", "final_successes_ci"} <= set(p)
+    assert {"auc_ratio", "ci", "ci_unbounded", "auc_diff", "final_successes_ratio", "final_successes_ci",
+            "final_successes_ci_unbounded"} <= set(p)
     assert "AUC / ExtOnly" in page
 
     from extlearn.experiments.pack import pack_grid

@@ -25,18 +25,57 @@ def _grid(rng, n, shape):
 def test_intervals_cover_the_truth_at_the_nominal_rate(n):
     """Simulated grids with a known truth: the 95% intervals of the mean over tasks and of the
     paired ratio cover it 95% of the time, within a few points, at 2 to 10 runs per task.
-    (The percentile bootstrap used before covered ~75% at 2 runs per task.)"""
+    (The percentile bootstrap used before covered ~75% at 2 runs per task.) An unbounded ratio
+    interval covers everything; at 2 runs per task a third of these grids get one (ExtOnly's
+    mean not told apart from 0), from 5 runs none."""
     rng = np.random.default_rng(n)
     truth_mean, truth_ratio = MU_NONE.mean(), (MU_NONE * EFFECT).mean() / MU_NONE.mean()
-    sims, cover_mean, cover_ratio = 1500, 0, 0
+    sims, cover_mean, cover_ratio, unbounded = 1500, 0, 0, 0
     for _ in range(sims):
         lang, base = _grid(rng, n, shape=3.0)
         lo, hi = mean_interval(base)["ci"]
         cover_mean += lo <= truth_mean <= hi
-        lo, hi = ratio_interval(lang, base)["ci"]
-        cover_ratio += lo <= truth_ratio <= hi
+        ri = ratio_interval(lang, base)
+        assert ri["unbounded"] == (ri["ci"] is None)
+        if ri["unbounded"]:
+            unbounded += 1
+            cover_ratio += 1
+        else:
+            lo, hi = ri["ci"]
+            assert 0.0 <= lo <= ri["ratio"] <= hi
+            cover_ratio += lo <= truth_ratio <= hi
     assert 0.915 <= cover_mean / sims <= 0.985, cover_mean / sims
     assert 0.915 <= cover_ratio / sims <= 0.985, cover_ratio / sims
+    assert unbounded / sims <= {2: 0.4, 3: 0.03}.get(n, 0.0), unbounded / sims
+
+
+def test_ratio_interval_is_fiellers():
+    """One task: the textbook Fieller interval (t with n - 1 degrees of freedom); and where the
+    delta method's symmetric interval goes below 0, this one stops at 0 for nonnegative data."""
+    from scipy.stats import t as student_t
+
+    a = np.array([3.0, 9.0, 4.0, 12.0, 6.0])
+    b = np.array([5.0, 7.0, 4.0, 9.0, 6.0])
+    n = len(a)
+    ma, mb = a.mean(), b.mean()
+    vaa, vbb, vab = a.var(ddof=1) / n, b.var(ddof=1) / n, np.cov(a, b)[0, 1] / n
+    r, t = ma / mb, student_t.ppf(0.975, n - 1)
+    g = t * t * vbb / mb**2
+    mid = r - g * vab / vbb
+    half = t / mb * np.sqrt(vaa - 2 * r * vab + r * r * vbb - g * (vaa - vab**2 / vbb))
+    ri = ratio_interval([a], [b])
+    assert ri["ratio"] == pytest.approx(r)
+    assert ri["ci"] == pytest.approx([(mid - half) / (1 - g), (mid + half) / (1 - g)])
+
+    rare = [[0.0, 0.0, 0.0, 0.0, 8.0]]  # a kind that succeeds in one run of five
+    steady = [[4.0, 5.0, 6.0, 5.0, 5.0]]
+    delta_low = 0.32 - student_t.ppf(0.975, 4) * np.std(np.subtract(rare[0], 0.32 * np.array(steady[0])), ddof=1) / 5**0.5 / 5
+    assert delta_low < 0  # the old interval's lower end
+    ri = ratio_interval(rare, steady)
+    assert ri["ci"][0] == 0.0 and ri["ci"][1] > ri["ratio"] == pytest.approx(0.32)
+    # ExtOnly's own mean within noise of 0: no bounded interval
+    ri = ratio_interval([[5.0, 6.0, 4.0]], [[0.0, 0.0, 3.0]])
+    assert ri["unbounded"] and ri["ci"] is None
 
 
 def test_uneven_and_single_run_counts():
@@ -46,7 +85,7 @@ def test_uneven_and_single_run_counts():
     assert mean_interval([[1.0], [2.0]]) == {"mean": 1.5, "ci": None}  # no interval to speak of
     assert mean_interval([[0.0, 0.0], [2.0, 2.0]])["ci"] == [1.0, 1.0]
     assert mean_interval([[], [4.0, 6.0]])["mean"] == 5.0  # a task with no finished run yet
-    assert ratio_interval([[1.0, 2.0]], [[0.0, 0.0]]) == {"ratio": None, "ci": None}
+    assert ratio_interval([[1.0, 2.0]], [[0.0, 0.0]]) == {"ratio": None, "ci": None, "unbounded": False}
 
 
 def _run(task, reward, seed, auc, final, instruction=1):
@@ -62,7 +101,13 @@ def test_paired_by_task_and_seed():
     assert p["pairs"] == 3 and p["tasks"] == 2
     # task 4: (3 + 6) / 2 = 4.5 vs 3; task 6: 2 vs 1 -> (4.5 + 2) / (3 + 1)
     assert p["auc_ratio"] == pytest.approx(6.5 / 4)
-    assert p["ci"] is not None and p["ci"][0] < p["auc_ratio"] < p["ci"][1]
+    # one degree of freedom (task 4's two pairs; task 6 borrows them): ExtOnly's mean is not
+    # told apart from 0, so no bounded interval
+    assert p["ci_unbounded"] and p["ci"] is None
+    more = runs + [_run(4, "none", s, 3.0 + s % 2, 15) for s in range(2, 8)] + [
+        _run(4, "learn", s, 4.5 + s % 2, 30) for s in range(2, 8)]
+    q = paired(more, "learn")
+    assert q["pairs"] == 9 and not q["ci_unbounded"] and 0 < q["ci"][0] < q["auc_ratio"] < q["ci"][1]
     assert p["auc_diff"]["mean"] == pytest.approx(((1 + 2) / 2 + 1) / 2)
     assert p["final_successes_ratio"] == pytest.approx(((10 + 40) / 2 + 3) / ((10 + 20) / 2 + 0))
     assert p["final_successes_diff"]["mean"] == pytest.approx(((0 + 20) / 2 + 3) / 2)

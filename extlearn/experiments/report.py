@@ -90,9 +90,12 @@ def _fmt(v: dict, digits: int) -> str:
 
 def _ratio(p: dict, metric: str) -> str:
     r = p.get("auc_ratio" if metric == "auc" else f"{metric}_ratio")
-    ci = p.get("ci" if metric == "auc" else f"{metric}_ci")
+    key = "ci" if metric == "auc" else f"{metric}_ci"
     if r is None:
         return "-"
+    if p.get(f"{key}_unbounded"):
+        return f"{r:.2f}x [unbounded: the baseline's mean is within noise of 0]"
+    ci = p.get(key)
     return f"{r:.2f}x" + ("" if ci is None else f" [{ci[0]:.2f}, {ci[1]:.2f}]")
 
 

@@ -8,9 +8,10 @@ standard error adds the tasks' variances of the mean (s_t^2 / n_t); the interval
 with Welch-Satterthwaite degrees of freedom. A task with a single run borrows the pooled
 within-task variance of the tasks that have several (with their degrees of freedom); with one
 run per task everywhere there is no interval (``ci`` is null). A paired ratio A/B (a kind's
-mean over ExtOnly's on the same task and seed) is linearised (z = a - R b per pair, the
-ratio estimator's delta method) and gets the same interval. The percentile bootstrap used
-before covered about 75% at two runs per task; these cover 93-97% in simulation
+mean over ExtOnly's on the same task and seed) gets Fieller's interval from the same
+variances of z = a - R b per pair (:func:`ratio_interval`); the delta method's symmetric
+interval used before went below 0 at a few pairs. The percentile bootstrap used before that
+covered about 75% at two runs per task; these cover 93-97% in simulation
 (``tests/test_stats.py``) at 2 to 10 runs per task.
 """
 
@@ -52,45 +53,83 @@ def load_runs(grid_dir: str | Path) -> tuple[dict, list[dict]]:
     return spec, runs
 
 
-def mean_interval(samples: list, level: float = 0.95) -> dict:
-    """{"mean", "ci"}: the mean over groups of each group's mean, with a t interval (above)."""
-    from scipy.stats import t as student_t
-
-    samples = [np.asarray(x, dtype=np.float64) for x in samples if len(x)]
-    if not samples:
-        return {"mean": None, "ci": None}
+def _spread(samples: list) -> tuple[float, np.ndarray, np.ndarray] | None:
+    """The mean over groups of group means, each group's share of that mean's variance
+    (s_t^2 / n_t / T^2) and its degrees of freedom; None where no group has two runs."""
     n = np.array([len(x) for x in samples])
     mean = float(np.mean([x.mean() for x in samples]))
     multi = n >= 2
     if not multi.any():
-        return {"mean": mean, "ci": None}
+        return None
     var = np.array([x.var(ddof=1) if len(x) > 1 else 0.0 for x in samples])
     dof = np.where(multi, n - 1, 0).astype(np.float64)
     if not multi.all():  # single runs borrow the pooled within-task variance
         pooled_dof = float((n[multi] - 1).sum())
         var[~multi] = float(((n[multi] - 1) * var[multi]).sum() / pooled_dof)
         dof[~multi] = pooled_dof
-    v = var / n / len(samples) ** 2
+    return mean, var / n / len(samples) ** 2, dof
+
+
+def _welch_t(v: np.ndarray, dof: np.ndarray, level: float) -> float:
+    from scipy.stats import t as student_t
+
+    df = v.sum() ** 2 / np.sum(v[v > 0] ** 2 / dof[v > 0])
+    return float(student_t.ppf(0.5 + level / 2, df))
+
+
+def mean_interval(samples: list, level: float = 0.95) -> dict:
+    """{"mean", "ci"}: the mean over groups of each group's mean, with a t interval (above)."""
+    samples = [np.asarray(x, dtype=np.float64) for x in samples if len(x)]
+    if not samples:
+        return {"mean": None, "ci": None}
+    spread = _spread(samples)
+    if spread is None:
+        return {"mean": float(np.mean([x.mean() for x in samples])), "ci": None}
+    mean, v, dof = spread
     se = float(np.sqrt(v.sum()))
     if se == 0.0:
         return {"mean": mean, "ci": [mean, mean]}
-    df = v.sum() ** 2 / np.sum(v[v > 0] ** 2 / dof[v > 0])
-    half = float(student_t.ppf(0.5 + level / 2, df)) * se
+    half = _welch_t(v, dof, level) * se
     return {"mean": mean, "ci": [mean - half, mean + half]}
 
 
 def ratio_interval(a: list, b: list, level: float = 0.95) -> dict:
-    """{"ratio", "ci"} of mean(a)/mean(b) (means over groups of group means) for paired
-    samples: a[g][i] and b[g][i] come from the same task and seed."""
+    """{"ratio", "ci", "unbounded"} of mean(a)/mean(b) (means over groups of group means) for paired
+    samples: a[g][i] and b[g][i] come from the same task and seed.
+
+    Fieller's interval: every R with |mean(a - R b)| <= t * se(a - R b), the variance taken
+    per task as above (pooled for single runs) and t's degrees of freedom at R = the ratio.
+    Unlike the delta method's symmetric interval it is asymmetric where the ratio is, and it
+    is unbounded (``ci`` null, ``unbounded`` true) where mean(b) is not told apart from 0. With
+    nonnegative data (AUCs, success counts) its lower end is cut at 0."""
     a = [np.asarray(x, dtype=np.float64) for x in a]
     b = [np.asarray(x, dtype=np.float64) for x in b]
     num, den = np.mean([x.mean() for x in a]), np.mean([x.mean() for x in b])
     if den == 0:
-        return {"ratio": None, "ci": None}
+        return {"ratio": None, "ci": None, "unbounded": False}
     r = float(num / den)
-    z = mean_interval([x - r * y for x, y in zip(a, b)], level)
-    ci = None if z["ci"] is None else [r + z["ci"][0] / den, r + z["ci"][1] / den]
-    return {"ratio": r, "ci": ci}
+
+    def var_of_mean(R):  # Var(mean(a - R b)), a quadratic in R
+        spread = _spread([x - R * y for x, y in zip(a, b)])
+        return None if spread is None else spread[1:]
+
+    at_r = var_of_mean(r)
+    if at_r is None:
+        return {"ratio": r, "ci": None, "unbounded": False}
+    if at_r[0].sum() == 0.0:
+        return {"ratio": r, "ci": [r, r], "unbounded": False}
+    q2 = _welch_t(*at_r, level) ** 2
+    s0, s1, sm = (var_of_mean(R)[0].sum() for R in (0.0, 1.0, -1.0))
+    c0, c1, c2 = s0, (s1 - sm) / 2, (s1 + sm) / 2 - s0
+    # (num - R den)^2 <= q2 (c0 + c1 R + c2 R^2)  <=>  A R^2 + B R + C <= 0
+    A, B, C = den**2 - q2 * c2, -2 * num * den - q2 * c1, num**2 - q2 * c0
+    if A <= 0:  # the set is unbounded: the denominator's mean is within noise of 0
+        return {"ratio": r, "ci": None, "unbounded": True}
+    root = np.sqrt(max(B * B - 4 * A * C, 0.0))
+    lo, hi = (-B - root) / (2 * A), (-B + root) / (2 * A)
+    if all((x >= 0).all() for x in a + b):
+        lo = max(lo, 0.0)
+    return {"ratio": r, "ci": [float(lo), float(hi)], "unbounded": False}
 
 
 def paired(runs: list[dict], kind: str, base: str = "none") -> dict:
@@ -116,10 +155,9 @@ def paired(runs: list[dict], kind: str, base: str = "none") -> dict:
         a = [[x[m] for x, _ in v] for v in by_task.values()]
         b = [[y[m] for _, y in v] for v in by_task.values()]
         ri = ratio_interval(a, b)
-        if m == "auc":
-            out["auc_ratio"], out["ci"] = ri["ratio"], ri["ci"]
-        else:
-            out[f"{m}_ratio"], out[f"{m}_ci"] = ri["ratio"], ri["ci"]
+        ci_key = "ci" if m == "auc" else f"{m}_ci"
+        out["auc_ratio" if m == "auc" else f"{m}_ratio"], out[ci_key] = ri["ratio"], ri["ci"]
+        out[f"{ci_key}_unbounded"] = ri["unbounded"]
         out[f"{m}_diff"] = mean_interval([np.subtract(x, y) for x, y in zip(a, b)])
     return out
 
