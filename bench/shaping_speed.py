@@ -1,5 +1,5 @@
-"""PPO steps/s with no language reward, with LEARN's and with Ext-LEARN's, on the same task and
-seed, in one run; and image encodings per agent step.
+"""PPO steps/s with no language reward, with LEARN's and with Ext-LEARN's (its crop memo off
+and on), on the same task and seed, in one run; and image encodings per agent step.
 
     python bench/shaping_speed.py --learn-dir ../shared/data/learn \\
         --ext-learn-run RUN_DIR --learn-run RUN_DIR [--task 4] [--steps 4096] [--preset default]
@@ -20,6 +20,7 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from extlearn.encoders import agent  # noqa: E402
 from extlearn.rl.train import TrainArgs, train  # noqa: E402
 
 
@@ -33,22 +34,32 @@ def main() -> None:
     ap.add_argument("--preset", default="default", help="default: frame skip 4, 8 envs; learn: LEARN's (skip 2-4, 1 env)")
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args()
-    results = {}
+    results, memo = {}, agent.CROP_MEMO
     with tempfile.TemporaryDirectory() as tmp:
-        for reward, run in (("none", None), ("learn", a.learn_run), ("ext-learn", a.ext_learn_run)):
-            r = train(TrainArgs(task=a.task, out=f"{tmp}/{reward}", reward=reward, align_model=run, steps=a.steps,
+        # ext-learn twice: the crop memo off (as before it existed) and on (the default); the
+        # two runs' records are the same (the memo changes no bit), only their speed differs
+        for label, reward, run, crop_memo in (("none", "none", None, memo), ("learn", "learn", a.learn_run, memo),
+                                              ("ext-learn-nomemo", "ext-learn", a.ext_learn_run, 0),
+                                              ("ext-learn", "ext-learn", a.ext_learn_run, memo)):
+            agent.CROP_MEMO = crop_memo
+            r = train(TrainArgs(task=a.task, out=f"{tmp}/{label}", reward=reward, align_model=run, steps=a.steps,
                                 seed=a.seed, preset=a.preset, learn_dir=a.learn_dir, eval_steps=0,
                                 checkpoint_every=10**9), progress=False)
-            results[reward] = r
-            print(f"--reward {reward:<9}  {r['steps']:>6} steps in {r['train_wall_s']:>6.1f} s = {r['sps']:>6.1f} steps/s"
+            results[label] = r
+            print(f"{label:<16}  {r['steps']:>6} steps in {r['train_wall_s']:>6.1f} s = {r['sps']:>6.1f} steps/s"
                   f"  image encodings {r['image_encodings']}", flush=True)
     ext = results["ext-learn"]
+    same = {k: v for k, v in ext.items() if k not in ("train_wall_s", "sps")} == {
+        k: v for k, v in results["ext-learn-nomemo"].items() if k not in ("train_wall_s", "sps")}
     out = {
         "sps_none": results["none"]["sps"],
         "sps_learn": results["learn"]["sps"],
         "sps_ext_learn": ext["sps"],
+        "sps_ext_learn_nomemo": results["ext-learn-nomemo"]["sps"],
         "ratio_learn": round(results["learn"]["sps"] / results["none"]["sps"], 3),
         "ratio_ext_learn": round(ext["sps"] / results["none"]["sps"], 3),
+        "ratio_ext_learn_nomemo": round(results["ext-learn-nomemo"]["sps"] / results["none"]["sps"], 3),
+        "memo_runs_identical": same,
         # frames encoded per agent step (each by every encoder of the run's feature set)
         "encodings_per_step": round(ext["image_encodings"] / ext["steps"], 4),
         "preset": a.preset,

@@ -86,3 +86,27 @@ def test_agent_features_regenerate_from_a_clip(ckpt_dir):
     cached = enc.encode(clip_frames(player, enc, ram, actions))
     fly = ImageFeatures("agent").encode_at(player.play(ram, actions, tuple(range(150))), range(0, 150, 10))
     np.testing.assert_allclose(cached, fly, rtol=1e-5, atol=1e-5)
+
+
+def test_crop_memo_changes_no_bit(ckpt_dir):
+    """The crop encoder's memo: onnxruntime's features of an image do not depend on its batch
+    (what makes the memo exact), the memo's output equals the network's bit for bit, repeats
+    (in a batch and across calls) are encoded once, and it holds at most its size."""
+    from extlearn.encoders.image import OnnxLite0
+
+    screens, _ = _walk(ckpt_dir, 6, 0, 40)  # NOOP: he stands, so crops repeat
+    patch = crops(screens, locate(screens))
+    patch = np.concatenate([patch, np.zeros_like(patch[:3])])  # three "hidden player" crops
+    plain = OnnxLite0(1, size=(CROP, CROP))
+    whole = plain.encode(patch)
+    one_by_one = np.concatenate([plain.encode(p[None]) for p in patch])
+    assert np.array_equal(whole, one_by_one)
+    memo = OnnxLite0(1, size=(CROP, CROP), memo=4)
+    first = memo.encode(patch[:20])
+    assert np.array_equal(first, whole[:20])
+    distinct = len({p.tobytes() for p in patch[:20]})
+    assert distinct < 20 and memo.memo.misses == distinct and memo.memo.hits == 20 - distinct
+    again = memo.encode(patch)
+    assert np.array_equal(again, whole) and len(memo.memo.rows) <= 4
+    with pytest.raises(ValueError, match="memo size"):
+        OnnxLite0(1, size=(CROP, CROP), memo=-1)

@@ -25,6 +25,10 @@ import numpy as np
 from extlearn.encoders.locator import SCREEN_H, SCREEN_W, locate
 
 CROP = 64
+# Crops whose features are remembered (FeatureMemo, ~5 KB each): along play 55-86% of the crops
+# repeat one seen before (random play of tasks 4, 5, 8, 11), and a remembered one costs a hash,
+# not a network pass. Output bits are the same either way; 0 turns it off.
+CROP_MEMO = 8192
 AGENT_VERSION = 1  # the locator, the crops and the track together: a change makes old runs refuse to load
 
 
@@ -47,7 +51,7 @@ class AgentCrop:
     def __init__(self, threads: int = 1):
         from extlearn.encoders.image import OnnxLite0
 
-        self.net = OnnxLite0(threads, size=(CROP, CROP))
+        self.net = OnnxLite0(threads, size=(CROP, CROP), memo=CROP_MEMO)
         self.name = self.net.name.replace("image-efficientnet-lite0", "image-agent-crop-lite0")
         self.dim = self.net.dim
 

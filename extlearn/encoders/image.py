@@ -84,9 +84,14 @@ class OnnxLite0:
 
     ``grid=False``: the pooled 1280-d vector. ``grid=True``: that plus a 1,040-d coarse spatial
     map (2,320-d in all; full screens only). ``size=(h, w)``: images of that size instead of
-    whole screens (the agent-centric crops)."""
+    whole screens (the agent-centric crops). ``memo=N``: keep the features of the last N
+    distinct images (keyed by a hash of their pixels) and encode only images not among them.
+    It changes no output bit, because onnxruntime's result for an image does not depend on the
+    batch it comes in (``tests/test_agent.py`` checks both); it pays where images repeat, as
+    the player crops do (a player standing still, the all-black crop of a hidden player)."""
 
-    def __init__(self, threads: int = 1, batch: int = 32, grid: bool = False, size: tuple[int, int] | None = None):
+    def __init__(self, threads: int = 1, batch: int = 32, grid: bool = False, size: tuple[int, int] | None = None,
+                 memo: int = 0):
         import onnxruntime as ort
 
         weights = _lite0_weights()
@@ -105,13 +110,50 @@ class OnnxLite0:
         opts.inter_op_num_threads = 1
         self.session = ort.InferenceSession(str(self.onnx_path), opts, providers=["CPUExecutionProvider"])
         self.batch = batch
+        self.memo = FeatureMemo(memo) if memo else None
 
     def encode(self, frames: np.ndarray) -> np.ndarray:
         frames = np.ascontiguousarray(frames, dtype=np.uint8)
+        if self.memo is not None and len(frames):
+            return self.memo.encode(frames, self._run)
+        return self._run(frames)
+
+    def _run(self, frames: np.ndarray) -> np.ndarray:
         out = np.zeros((len(frames), self.dim), dtype=np.float32)
         for s in range(0, len(frames), self.batch):
             out[s : s + self.batch] = self.session.run(None, {"frames": frames[s : s + self.batch]})[0]
         return out
+
+
+class FeatureMemo:
+    """The features of the last ``size`` distinct images seen (least recently used out)."""
+
+    def __init__(self, size: int):
+        from collections import OrderedDict
+
+        if isinstance(size, bool) or not isinstance(size, int) or size < 1:
+            raise ValueError(f"memo size must be a whole number >= 1, not {size!r}")
+        self.size, self.rows = size, OrderedDict()
+        self.hits = self.misses = 0
+
+    def encode(self, images: np.ndarray, run) -> np.ndarray:
+        """``images`` (N >= 1, ...) uint8 -> ``run(images)``'s rows, running it on the unseen only."""
+        keys = [hashlib.blake2b(im.tobytes(), digest_size=16).digest() for im in images]
+        rows = [self.rows.get(k) for k in keys]
+        unseen: dict[bytes, int] = {}  # each new image once, even when it repeats in the batch
+        for i, (k, r) in enumerate(zip(keys, rows)):
+            if r is None:
+                unseen.setdefault(k, i)
+        new = dict(zip(unseen, run(images[list(unseen.values())]))) if unseen else {}
+        self.misses += len(unseen)
+        self.hits += len(images) - len(unseen)
+        rows = [new[k] if r is None else r for k, r in zip(keys, rows)]
+        for k, r in zip(keys, rows):
+            self.rows[k] = r
+            self.rows.move_to_end(k)
+        while len(self.rows) > self.size:
+            self.rows.popitem(last=False)
+        return np.stack(rows)
 
 
 MOTION_GAP = 5  # frames between the two screens whose difference shows what moved
