@@ -224,3 +224,42 @@ def test_random_control_potential():
     np.testing.assert_allclose(learn, 2 * xs[0] - 1, atol=1e-6)
     floored = load_potential("random", None, "", n_envs=4, floor=0.5, seed=3).step([0] * 4, [{}] * 4)
     np.testing.assert_allclose(floored, np.maximum(0, (xs[0] - 0.5) / 0.5), atol=1e-6)
+
+
+@pytest.mark.unit
+def test_lam_fades_with_successes_and_is_constant_within_an_episode():
+    """lam_fade: an episode begun after n successful episodes is shaped with
+    lam * max(0, 1 - n / fade), the same weight on every step of it (so its terms telescope)."""
+    from extlearn.shaping.shaping import _Shaper
+
+    lam, gamma, fade = 0.5, 0.9, 3
+    shaper = _Shaper(load_potential("random", None, "", n_envs=2, seed=1), ShapingConfig(lam, gamma, fade=fade))
+    for i in range(2):
+        shaper.reset(i)
+    prev = np.zeros(2)
+    weights: list[list[float]] = [[], []]  # per env, the weight seen on each step of its episode
+    seen = []  # (successes when the episode began, its weights)
+    began = [0, 0]
+    rng = np.random.default_rng(0)
+    count = 0
+    for t in range(400):
+        end = rng.random(2) < 0.1
+        infos = [{"success": bool(e and rng.random() < 0.5)} for e in end]
+        lang = shaper.step(np.zeros(2), end, np.zeros(2, bool), [0, 0], infos)  # env reward 0: all language
+        for i in range(2):  # the shaper counts an env's success before the next env's episode begins
+            step = gamma * infos[i]["phi"] - prev[i]  # phi is already 0 at a terminal step
+            if abs(step) > 1e-3:
+                weights[i].append(lang[i] / step)
+            prev[i] = infos[i]["phi"]
+            if end[i]:
+                count += infos[i]["success"]
+                seen.append((began[i], weights[i]))
+                weights[i], began[i], prev[i] = [], count, 0.0
+    assert shaper.successes == count > fade
+    for n, ws in seen:
+        assert np.allclose(ws, lam * max(0.0, 1.0 - n / fade)), (n, ws[:3])
+    began_at = {n for n, ws in seen if ws}
+    assert {0, 1, 2} <= began_at and max(began_at) >= fade  # fading, then faded out (weight 0)
+    assert _Shaper(load_potential("random", None, "", n_envs=1), ShapingConfig(lam)).episode_lam() == lam
+    with pytest.raises(ExtlearnError, match="fade must be a whole number"):
+        ShapingConfig(fade=-1)

@@ -68,6 +68,18 @@ def test_phi_smoothing_is_an_ext_learn_setting():
             TrainArgs(**ext, phi_smooth=bad).check()
 
 
+def test_lam_fade_is_a_shaping_setting():
+    """lam_fade is in a run's identity only when set (old ids stay), and only for the kinds that
+    shape (ExtOnly has no language term to fade); its range is checked."""
+    ext = dict(task=4, out="", reward="ext-learn", align_model="/r", learn_dir="x")
+    assert "lam_fade" not in TrainArgs(**ext).identity()
+    assert TrainArgs(**ext, lam_fade=20).identity()["lam_fade"] == 20
+    none = dict(ext, reward="none", align_model=None)
+    assert TrainArgs(**none, lam_fade=20).identity() == TrainArgs(**none).identity()
+    with pytest.raises(ExtlearnError, match="lam_fade"):
+        TrainArgs(**ext, lam_fade=-1).check()
+
+
 def test_cli_options_come_from_the_dataclass():
     p = argparse.ArgumentParser()
     add_arguments(p, TrainArgs, required=("task", "out"))

@@ -9,7 +9,7 @@
     preset = "default"        # PPO preset (extlearn/rl/presets.py)
     eval_steps = 10000
     lam = 1.0                 # any field of extlearn.rl.args.TrainArgs but the axes: form,
-    form = "prob"             # phi_floor, full_window, phi_smooth, zero_at_termination, normalize_advantage
+    form = "prob"             # lam_fade, phi_floor, full_window, phi_smooth, zero_at_termination, normalize_advantage
     learn_dir = "../shared/data/learn"   # or $EXTLEARN_LEARN_DIR
 
     [align_models]            # relative paths are relative to this file

@@ -25,6 +25,8 @@ class TrainArgs:
     preset: str = option("learn", "PPO preset: learn (LEARN's settings), default (RL-Zoo's Atari PPO) or fast "
                                   "(default with 2 epochs)", choices=tuple(PPO_PRESETS))
     lam: float = option(1.0, "language reward weight lambda")
+    lam_fade: int = option(0, "the language term fades out over the first N successful training episodes: an episode "
+                              "begun after n successes is shaped with lambda * max(0, 1 - n/N) (0: never fades)")
     form: str = option(DEFAULT_FORM, "potential: prob (phi = p, measured default) or learn (LEARN's 2p - 1)", choices=FORMS)
     phi_floor: float = option(0.0, "confident potential: phi = max(0, (p - floor) / (1 - floor)), a bonus only once the "
                                    "model is sure (prob form; 0 = off)")
@@ -51,6 +53,9 @@ class TrainArgs:
             value = getattr(self, name)
             if not low <= value <= high:
                 raise ExtlearnError(f"{value!r}: expected an integer in {low}..{high:,}", setting=name)
+        if not 0 <= self.lam_fade <= MAX_STEPS:
+            raise ExtlearnError(f"{self.lam_fade!r}: expected a whole number of episodes in 0..{MAX_STEPS:,}",
+                                setting="lam_fade")
         if not 0 <= self.lam <= 1000:
             raise ExtlearnError(f"{self.lam!r}: expected a number in 0..1000", setting="lam")
         kind = KINDS.get(self.reward)
@@ -90,14 +95,15 @@ class TrainArgs:
             d["instruction"] = None  # the words are the instruction
         if not kind.shapes:
             d.update(lam=None, form=None)
-            for name in ("phi_floor", "full_window", "zero_at_termination"):
+            for name in ("phi_floor", "full_window", "zero_at_termination", "lam_fade"):
                 d.pop(name, None)
         if self.reward != "ext-learn":  # read by Ext-LEARN's windows alone: elsewhere the same run
             d.pop("phi_smooth", None)
         return d
 
 
-_OMITTED_AT_DEFAULT = ("text", "phi_floor", "full_window", "phi_smooth", "zero_at_termination", "normalize_advantage")
+_OMITTED_AT_DEFAULT = ("text", "phi_floor", "full_window", "phi_smooth", "zero_at_termination", "normalize_advantage",
+                       "lam_fade")
 MAX_STEPS = 10**9  # agent steps of one run (the paper's runs are 5 * 10**5)
 _DEFAULTS = {f.name: f.default for f in fields(TrainArgs)}
 # Settings a grid spec gives for all its runs (the rest are the grid's axes or where it writes).

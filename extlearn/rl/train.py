@@ -101,7 +101,8 @@ class Prepared:
             if int(getattr(args, name)) < (1 if name != "eval_steps" else 0):
                 raise ExtlearnError(f"{name} must be a positive integer, not {getattr(args, name)!r}")
         self.ppo = get_ppo_preset(args.preset)
-        self.shaping = ShapingConfig(lam=args.lam, gamma=self.ppo.gamma, zero_at_termination=args.zero_at_termination)
+        self.shaping = ShapingConfig(lam=args.lam, gamma=self.ppo.gamma, zero_at_termination=args.zero_at_termination,
+                                     fade=args.lam_fade)
         learn_dir = Path(args.learn_dir) if args.learn_dir else None
         if learn_dir is None or not learn_dir.is_dir():
             raise ExtlearnError(f"learn_dir {args.learn_dir or '(not given)'}: expected LEARN's data folder "
@@ -277,6 +278,7 @@ def _train(args: TrainArgs, prepared: Prepared, out: Path, identity: dict, progr
     _atomic_json(out / "config.json", {"version": RESULT_VERSION, "identity": identity, "args": asdict(args)})
     if state:
         (out / "episodes.jsonl").write_text("".join(json.dumps(e) + "\n" for e in kept))
+        venv.shaper.successes = sum(bool(e["success"]) for e in kept)  # where lam_fade has got to
         if progress:
             print(f"resuming {out} at step {model.num_timesteps:,} ({episodes} episodes)")
     else:

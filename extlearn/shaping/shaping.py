@@ -32,6 +32,11 @@ class ShapingConfig:
     lam: float = 1.0  # weight of the language term (LEARN's lang_coeff)
     gamma: float = 0.99  # should equal the agent's discount
     zero_at_termination: bool = True
+    # The language term fades out over the first `fade` successful episodes: an episode begun
+    # after n successes is shaped with lam * max(0, 1 - n / fade). Shaping's job is to find the
+    # goal; once the task's own reward comes, the model's noise only competes with it. lam is
+    # constant within an episode, so each episode's terms still telescope. 0: never fades.
+    fade: int = 0
 
     def __post_init__(self):
         for name in ("lam", "gamma"):
@@ -40,6 +45,8 @@ class ShapingConfig:
                 raise ExtlearnError(f"shaping {name} must be a finite number, not {v!r}")
         if not 0.0 <= self.gamma <= 1.0:
             raise ExtlearnError(f"shaping gamma must be in [0, 1], not {self.gamma}")
+        if isinstance(self.fade, bool) or not isinstance(self.fade, int) or self.fade < 0:
+            raise ExtlearnError(f"shaping fade must be a whole number of successful episodes >= 0, not {self.fade!r}")
 
 
 class _Shaper:
@@ -52,18 +59,26 @@ class _Shaper:
         self.env_ret = np.zeros(n)
         self.lang_ret = np.zeros(n)
         self.length = np.zeros(n, dtype=np.int64)
+        self.lam = np.full(n, float(config.lam))  # each env's episode's weight
+        self.successes = 0  # successful episodes so far (a resumed run sets it from its records)
+
+    def episode_lam(self) -> float:
+        if not self.cfg.fade:
+            return float(self.cfg.lam)
+        return float(self.cfg.lam) * max(0.0, 1.0 - self.successes / self.cfg.fade)
 
     def reset(self, i: int) -> None:
         self.potential.reset(i)
         self.prev[i] = self.env_ret[i] = self.lang_ret[i] = 0.0
         self.length[i] = 0
+        self.lam[i] = self.episode_lam()
 
     def step(self, rewards, terminated, truncated, actions, infos: list[dict]) -> np.ndarray:
         """Shaped rewards; writes env_reward, lang_reward, phi (and episode_returns) into infos."""
         phi = self.potential.step(actions, infos).astype(np.float64)
         if self.cfg.zero_at_termination:
             phi = np.where(terminated, 0.0, phi)
-        lang = self.cfg.lam * (self.cfg.gamma * phi - self.prev)
+        lang = self.lam * (self.cfg.gamma * phi - self.prev)
         rewards = np.asarray(rewards, dtype=np.float64)
         self.env_ret += rewards
         self.lang_ret += lang
@@ -74,6 +89,7 @@ class _Shaper:
             if terminated[i] or truncated[i]:
                 info["episode_returns"] = {"env": float(self.env_ret[i]), "language": float(self.lang_ret[i]),
                                            "length": int(self.length[i]), "success": bool(info.get("success", False))}
+                self.successes += info["episode_returns"]["success"]
                 self.reset(i)
         return rewards + lang
 
