@@ -110,6 +110,14 @@ def _alive(pid: int) -> bool:
         return f.read().split()[2] != "Z"
 
 
+def _foreground_sigint():
+    """Ctrl-C as a grid run from a terminal gets it. A test run started in the background
+    (`pytest &`, `nohup … &`: CI runs often are) has SIGINT ignored, as a shell without job
+    control sets for background commands; the grid would inherit that and ignore the test's
+    SIGINT (this test's failures in clean-clone CI runs started that way)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("how", ["sigint", "sigint-paused-worker", "sigkill"])
 def test_a_stopped_grid_leaves_no_worker_and_resumes(tmp_path, learn_dir, how):
     spec = tmp_path / "g.toml"
@@ -118,7 +126,8 @@ def test_a_stopped_grid_leaves_no_worker_and_resumes(tmp_path, learn_dir, how):
     grid = tmp_path / "grid"
     log = (tmp_path / "log").open("w+")  # a file, not a pipe: nobody reads it while the grid runs
     proc = subprocess.Popen([sys.executable, "-m", "extlearn", "experiments", "run", str(spec), "--out", str(grid),
-                             "--workers", "2", "--no-report"], cwd=ROOT, env=ENV, stdout=log, stderr=log)
+                             "--workers", "2", "--no-report"], cwd=ROOT, env=ENV, stdout=log, stderr=log,
+                            preexec_fn=_foreground_sigint)
     deadline = time.time() + 120
     while time.time() < deadline and len(list(grid.glob("runs/*/config.json"))) < 2:
         time.sleep(0.2)
