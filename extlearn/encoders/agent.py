@@ -25,9 +25,9 @@ import numpy as np
 from extlearn.encoders.locator import SCREEN_H, SCREEN_W, locate
 
 CROP = 64
-# Crops whose features are remembered (FeatureMemo, ~5 KB each): along play 55-86% of the crops
-# repeat one seen before (random play of tasks 4, 5, 8, 11), and a remembered one costs a hash,
-# not a network pass. Output bits are the same either way; 0 turns it off.
+# Crops whose features are remembered (FeatureMemo, ~5 KB each): along random play of tasks 4,
+# 5, 8, 11, 58-81% of the crops repeat one seen before (bench/crop_memo.py), and a remembered one
+# costs a hash, not a network pass. Output bits are the same either way; 0 turns it off.
 CROP_MEMO = 8192
 AGENT_VERSION = 1  # the locator, the crops and the track together: a change makes old runs refuse to load
 
