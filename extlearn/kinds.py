@@ -19,6 +19,7 @@ class RewardKind:
     shapes: bool = True  # adds a shaping term at all (lambda, form, floor matter)
     model: str | None = None  # the alignment model (extlearn.models.MODELS) whose run it reads
     language: bool = False  # reads an instruction
+    oracle: bool = False  # reads the game's RAM truth: a control that bounds what a reward model could buy
 
 
 KINDS = {k.name: k for k in (
@@ -27,6 +28,10 @@ KINDS = {k.name: k for k in (
     RewardKind("random", "random phi (control)", "tab:olive"),
     RewardKind("learn", "Ext+Lang (LEARN)", "tab:blue", model="learn", language=True),
     RewardKind("ext-learn", "Ext-LEARN", "tab:red", model="ext-learn", language=True),
+    # Controls, never product rewards: phi from RAM, the player's progress along the task's
+    # stored solution (extlearn/game/solutions/), continuous or cut into milestones.
+    RewardKind("oracle-progress", "oracle progress (RAM)", "tab:green", oracle=True),
+    RewardKind("oracle-milestones", "oracle milestones (RAM)", "tab:cyan", oracle=True),
 )}
 REWARD_KINDS = tuple(KINDS)
 
@@ -43,4 +48,14 @@ def reward_kind(name: str) -> RewardKind:
 # Potential forms: phi = P(match), or LEARN's p_related - p_unrelated = 2P - 1.
 FORMS = ("learn", "prob")
 DEFAULT_FORM = "prob"  # measured: bench/potential_form.py (LEARN's form pays for losing a life)
+# Shaping forms: how phi becomes the language reward (extlearn.shaping.shaping).
+#   potential  lambda * (gamma * phi_t - phi_{t-1}), phi = 0 at a terminal step: an episode's terms
+#              telescope, the optimal policy is unchanged (Ng et al., 1999)
+#   kept       the same, phi not zeroed at termination (LEARN's choice; not policy-invariant)
+#   ratchet    lambda * (new episode high of phi - the previous high), never negative and never
+#              paid back: a success pays its full +1 (not potential-based)
+#   milestone  a one-off bonus lambda, once per episode, when phi stays >= milestone_threshold for
+#              milestone_hold consecutive steps (not potential-based)
+SHAPINGS = ("potential", "kept", "ratchet", "milestone")
+DEFAULT_SHAPING = "potential"
 MAX_SMOOTH = 64  # Ext-LEARN's phi_smooth: at most this many windows (640 emulator frames)

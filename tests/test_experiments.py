@@ -218,7 +218,8 @@ def test_spec_settings_reach_every_run_and_old_grids_keep_their_hash(tmp_path, t
     # The hash as grids were hashed before settings became TrainArgs fields (their folders stay
     # valid), the reward models named by their content.
     old = {k: v for k, v in plain.as_dict().items() if k not in ("learn_dir", "text", "phi_floor", "full_window",
-                                                                  "phi_smooth", "zero_at_termination", "lam_fade",
+                                                                  "phi_smooth", "shaping", "lam_fade",
+                                                                  "milestone_threshold", "milestone_hold",
                                                                   "normalize_advantage")}
     old["align_models"] = {"learn": model_digest(tiny_runs["learn"])}
     assert old["align_models"]["learn"].startswith("sha256:")

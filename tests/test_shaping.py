@@ -60,14 +60,14 @@ def test_sb3_checker_on_learn_shaping(tiny_runs, ckpt_dir):
     check_env(LanguageShaping(make_env(6, ckpt_dir, "learn"), pot), warn=False)
 
 
-@pytest.mark.parametrize("kind", ["ext-learn", "learn", "random"])
-@pytest.mark.parametrize("zero_at_end", [True, False])
-def test_shaping_telescopes(tiny_runs, ckpt_dir, kind, zero_at_end):
+@pytest.mark.parametrize("kind", ["ext-learn", "learn", "random", "oracle-progress"])
+@pytest.mark.parametrize("shaping", ["potential", "kept"])
+def test_shaping_telescopes(tiny_runs, ckpt_dir, kind, shaping):
     """sum_t gamma^(t-1) F_t = lam * (gamma^T phi_T - phi_0), phi_0 = 0, and each step's
     reward is the env reward plus F_t."""
     lam, gamma = 0.7, 0.95
-    pot = load_potential(kind, tiny_runs.get(kind), TEXT)
-    env = LanguageShaping(make_env(4, ckpt_dir, DET), pot, ShapingConfig(lam, gamma, zero_at_end))
+    pot = load_potential(kind, tiny_runs.get(kind), TEXT, task=4, ckpt_dir=ckpt_dir)
+    env = LanguageShaping(make_env(4, ckpt_dir, DET), pot, ShapingConfig(lam, gamma, shaping))
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     phis, terms, prev = [], [], 0.0
@@ -82,7 +82,7 @@ def test_shaping_telescopes(tiny_runs, ckpt_dir, kind, zero_at_end):
             break
     assert term, "a random episode in task 4 ends by losing a life"
     T = len(terms)
-    assert (phis[-1] == 0.0) == zero_at_end
+    assert (phis[-1] == 0.0) == (shaping == "potential")
     assert len(set(np.round(phis, 6))) > 2, "phi changes along the episode"
     discounted = sum(gamma**t * f for t, f in enumerate(terms))
     assert discounted == pytest.approx(lam * gamma**T * phis[-1], abs=1e-9)

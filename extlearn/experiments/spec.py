@@ -9,7 +9,7 @@
     preset = "default"        # PPO preset (extlearn/rl/presets.py)
     eval_steps = 10000
     lam = 1.0                 # any field of extlearn.rl.args.TrainArgs but the axes: form,
-    form = "prob"             # lam_fade, phi_floor, full_window, phi_smooth, zero_at_termination, normalize_advantage
+    form = "prob"             # lam_fade, phi_floor, full_window, phi_smooth, shaping, normalize_advantage, ...
     learn_dir = "../shared/data/learn"   # or $EXTLEARN_LEARN_DIR
 
     [align_models]            # relative paths are relative to this file
@@ -32,7 +32,7 @@ from pathlib import Path
 from extlearn.config import check_value
 from extlearn.errors import ExtlearnError
 from extlearn.kinds import KINDS, REWARD_KINDS
-from extlearn.rl.args import GRID_SETTINGS, TrainArgs
+from extlearn.rl.args import GRID_SETTINGS, TrainArgs, legacy_settings
 
 
 # The spec's own keys: its axes, where its inputs are, and its name. Every other key is a
@@ -137,6 +137,8 @@ class GridSpec:
                 for reward in self.rewards:
                     kind = KINDS[reward]
                     own = {**common, "text": common["text"] if kind.language else None}
+                    if not kind.shapes:  # the grid's shaping form is for the kinds that shape
+                        own.update({k: _RUN_DEFAULTS[k] for k in _FORM_SETTINGS})
                     for k in (self.instructions if kind.language and own["text"] is None else [None]):
                         out.append(TrainArgs(task=task, out="", reward=reward, align_model=self.align_models.get(reward)
                                              if kind.model else None, instruction=k or 1, steps=self.steps,
@@ -158,10 +160,14 @@ class GridSpec:
         d["align_models"] = {k: model_digest(v) or v for k, v in self.align_models.items()}
         d.update({name: self.setting(name) for name in _ALWAYS_HASHED})
         d.update({k: v for k, v in self.settings.items() if k not in _ALWAYS_HASHED and v != _RUN_DEFAULTS[k]})
+        if d.get("shaping") == "kept":  # the kept form was zero_at_termination = false: the same grid
+            d["zero_at_termination"] = False
+            d.pop("shaping")
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
 
 _RUN_DEFAULTS = {f.name: f.default for f in fields(TrainArgs)}
+_FORM_SETTINGS = ("shaping", "milestone_threshold", "milestone_hold")
 
 
 def run_id(args: TrainArgs) -> str:
@@ -203,5 +209,5 @@ def load_spec(path: str | Path) -> GridSpec:
     raw["align_models"] = {k: str((here / v).resolve()) for k, v in raw.get("align_models", {}).items()}
     learn_dir = raw.get("learn_dir") or os.environ.get("EXTLEARN_LEARN_DIR", "")
     raw["learn_dir"] = str((here / learn_dir).resolve()) if learn_dir else ""
-    settings = {k: raw.pop(k) for k in list(raw) if k not in own}
+    settings = legacy_settings({k: raw.pop(k) for k in list(raw) if k not in own}, str(path))
     return GridSpec(**raw, settings=settings).validate(str(path)).check_inputs(str(path))

@@ -58,6 +58,10 @@ class Task:
         gx, gy = self.goal_xy
         if abs(int(ram[R.PLAYER_X]) - gx) > GOAL_TOLERANCE or abs(int(ram[R.PLAYER_Y]) - gy) > GOAL_TOLERANCE:
             return False
+        return self.condition_met(ram)
+
+    def condition_met(self, ram: np.ndarray) -> bool:
+        """The goal's extra condition (room item collected, key held); True for a task without one."""
         if self.needs == "item":
             return int(ram[R.ROOM_ITEM]) == 0
         if self.needs == "key":

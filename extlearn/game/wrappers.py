@@ -65,7 +65,8 @@ class TaskEpisode(gym.Wrapper):
     losing a life (no reward); ``max_steps`` agent steps truncate it. ``info`` carries
     ``success``, ``lethal_touch`` (the goal touched by a player already falling to his death:
     no reward, the episode goes on until the life is lost), ``game_reward`` (the game's own
-    score change) and the player's room and position.
+    score change), the player's room and position and ``condition_met`` (the goal's item or key
+    condition, True for a task without one).
 
     The survival rule is a correction to LEARN, whose predicate counts the frame a falling
     player passes through the goal box: see :func:`extlearn.game.emulator.survives`.
@@ -126,5 +127,6 @@ class TaskEpisode(gym.Wrapper):
             "room": int(ram[R.ROOM]),
             "x": int(ram[R.PLAYER_X]),
             "y": int(ram[R.PLAYER_Y]),
+            "condition_met": self.task.condition_met(ram),
             "task_steps": self.steps,
         }

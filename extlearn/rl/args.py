@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, fields
 
 from extlearn.config import option
-from extlearn.kinds import DEFAULT_FORM, FORMS, KINDS, MAX_SMOOTH, REWARD_KINDS
+from extlearn.kinds import DEFAULT_FORM, DEFAULT_SHAPING, FORMS, KINDS, MAX_SMOOTH, REWARD_KINDS, SHAPINGS
 from extlearn.rl.presets import PPO_PRESETS
 
 
@@ -34,7 +34,12 @@ class TrainArgs:
                                       "its oldest frame, which the model never saw in training)")
     phi_smooth: int = option(1, "Ext-LEARN: P(match) as the mean of the episode's last N windows (1: the latest "
                                 "alone); neighbouring windows differ by noise as much as by progress")
-    zero_at_termination: bool = option(True, "phi = 0 at a terminal step (potential-based); off: LEARN's (no reset)")
+    shaping: str = option(DEFAULT_SHAPING, "shaping form: potential (lambda (gamma phi' - phi), phi = 0 at "
+                                           "termination), kept (the same, phi kept at termination: LEARN's), ratchet "
+                                           "(lambda x each new episode high of phi) or milestone (a one-off bonus "
+                                           "lambda)", choices=SHAPINGS)
+    milestone_threshold: float = option(0.5, "milestone form: phi at or above this (in (0, 1]) ...")
+    milestone_hold: int = option(1, "... for this many consecutive steps pays the bonus, once per episode")
     normalize_advantage: bool = option(True, "PPO's per-minibatch advantage normalisation")
     learn_dir: str = option("", "LEARN's data folder (game_state_ckpts/, test_lang_data.pkl)", flag=False)
     eval_steps: int = option(10_000, "final-policy evaluation length (0: none)")
@@ -63,6 +68,16 @@ class TrainArgs:
             raise ExtlearnError(f"{self.align_model}: reward {self.reward} reads no alignment run", setting="align_model")
         if not 0 <= self.phi_floor < 1:
             raise ExtlearnError(f"{self.phi_floor!r}: expected a number in [0, 1)", setting="phi_floor")
+        if not 0 < self.milestone_threshold <= 1:
+            raise ExtlearnError(f"{self.milestone_threshold!r}: expected a number in (0, 1]", setting="milestone_threshold")
+        if not 1 <= self.milestone_hold <= 1000:
+            raise ExtlearnError(f"{self.milestone_hold!r}: expected a whole number of steps in 1..1000",
+                                setting="milestone_hold")
+        if kind is not None and not kind.shapes and self.shaping != DEFAULT_SHAPING:
+            raise ExtlearnError(f"{self.shaping}: reward {self.reward} adds no shaping term", setting="shaping")
+        if self.shaping != "milestone" and (self.milestone_threshold, self.milestone_hold) != (0.5, 1):
+            raise ExtlearnError("set for the milestone form only (shaping = milestone)",
+                                setting="milestone_threshold" if self.milestone_threshold != 0.5 else "milestone_hold")
         if not 1 <= self.phi_smooth <= MAX_SMOOTH:
             raise ExtlearnError(f"{self.phi_smooth!r}: expected a whole number of windows in 1..{MAX_SMOOTH}",
                                 setting="phi_smooth")
@@ -76,6 +91,9 @@ class TrainArgs:
         for name in _OMITTED_AT_DEFAULT:  # runs from before these settings keep their ids
             if d[name] == _DEFAULTS[name]:
                 d.pop(name)
+        if d.get("shaping") == "kept":  # the kept form was zero_at_termination = false: the same runs
+            d["zero_at_termination"] = False
+            d.pop("shaping")
         kind = KINDS.get(self.reward)
         if kind is None:
             return d
@@ -95,21 +113,40 @@ class TrainArgs:
             d["instruction"] = None  # the words are the instruction
         if not kind.shapes:
             d.update(lam=None, form=None)
-            for name in ("phi_floor", "full_window", "zero_at_termination", "lam_fade"):
+            for name in ("phi_floor", "full_window", "zero_at_termination", "lam_fade", "shaping",
+                         "milestone_threshold", "milestone_hold"):
                 d.pop(name, None)
         if self.reward != "ext-learn":  # read by Ext-LEARN's windows alone: elsewhere the same run
             d.pop("phi_smooth", None)
         return d
 
 
-_OMITTED_AT_DEFAULT = ("text", "phi_floor", "full_window", "phi_smooth", "zero_at_termination", "normalize_advantage",
-                       "lam_fade")
+_OMITTED_AT_DEFAULT = ("text", "phi_floor", "full_window", "phi_smooth", "normalize_advantage", "lam_fade", "shaping",
+                       "milestone_threshold", "milestone_hold")
 MAX_STEPS = 10**9  # agent steps of one run (the paper's runs are 5 * 10**5)
 _DEFAULTS = {f.name: f.default for f in fields(TrainArgs)}
 # Settings a grid spec gives for all its runs (the rest are the grid's axes or where it writes).
 GRID_SETTINGS = tuple(f.name for f in fields(TrainArgs)
                       if f.name not in ("task", "out", "reward", "align_model", "instruction", "seed", "learn_dir",
                                         "checkpoint_every"))
+
+
+def legacy_settings(d: dict, where: str) -> dict:
+    """Run settings as older records and specs wrote them, in today's names: the kept form was
+    ``zero_at_termination = false`` (true: the potential form)."""
+    if "zero_at_termination" not in d:
+        return d
+    from extlearn.errors import ExtlearnError
+
+    d = dict(d)
+    zero = d.pop("zero_at_termination")
+    if not isinstance(zero, bool):
+        raise ExtlearnError(f"{where}: zero_at_termination must be a boolean, not {zero!r}")
+    if not zero:
+        if d.get("shaping", "kept") != "kept":
+            raise ExtlearnError(f"{where}: zero_at_termination = false is the kept form, but shaping is {d['shaping']!r}")
+        d["shaping"] = "kept"
+    return d
 
 
 def check_text(text: str | None, reward: str, where: str = "text") -> str | None:

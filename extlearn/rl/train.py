@@ -10,7 +10,8 @@ Run folder::
 
     config.json         the run's arguments (a different run in the same folder is refused)
     episodes.jsonl      one line per finished training episode: step (global step at its end),
-                        success, length, env_return, language_return
+                        success, length, env_return, language_return, lethal_touches (goal
+                        touches by a player already falling to his death: no success)
     tb/                 TensorBoard logs (SB3's, plus extlearn/* curves)
     checkpoint/         policy.safetensors, optimizer.pt, state.json (steps, episodes)
     result.json         written last: totals, AUC, final-policy evaluation; a finished run
@@ -101,8 +102,8 @@ class Prepared:
             if int(getattr(args, name)) < (1 if name != "eval_steps" else 0):
                 raise ExtlearnError(f"{name} must be a positive integer, not {getattr(args, name)!r}")
         self.ppo = get_ppo_preset(args.preset)
-        self.shaping = ShapingConfig(lam=args.lam, gamma=self.ppo.gamma, zero_at_termination=args.zero_at_termination,
-                                     fade=args.lam_fade)
+        self.shaping = ShapingConfig(lam=args.lam, gamma=self.ppo.gamma, shaping=args.shaping, fade=args.lam_fade,
+                                     milestone_threshold=args.milestone_threshold, milestone_hold=args.milestone_hold)
         learn_dir = Path(args.learn_dir) if args.learn_dir else None
         if learn_dir is None or not learn_dir.is_dir():
             raise ExtlearnError(f"learn_dir {args.learn_dir or '(not given)'}: expected LEARN's data folder "
@@ -120,7 +121,7 @@ class Prepared:
             self.instruction = task_instruction(instructions, self.task, args.instruction)
         self.potential = load_potential(args.reward, args.align_model, self.instruction or "", self.ppo.n_envs, args.form,
                                         floor=args.phi_floor, full_window=args.full_window, seed=args.seed,
-                                        smooth=args.phi_smooth)
+                                        smooth=args.phi_smooth, task=self.task.id, ckpt_dir=self.ckpt_dir)
 
     def make_venv(self, seed: int):
         from stable_baselines3.common.vec_env import DummyVecEnv
@@ -155,7 +156,8 @@ def _make_callback(out: Path, n_done_episodes: int, every: int, save):
                     continue
                 ep = info["episode_returns"]
                 rec = {"step": int(self.num_timesteps), "success": bool(ep["success"]), "length": ep["length"],
-                       "env_return": ep["env"], "language_return": round(ep["language"], 6)}
+                       "env_return": ep["env"], "language_return": round(ep["language"], 6),
+                       "lethal_touches": ep["lethal_touches"]}
                 self.file.write(json.dumps(rec) + "\n")
                 self.episodes += 1
                 self.logger.record_mean("extlearn/success", float(rec["success"]))
@@ -312,6 +314,9 @@ def _train(args: TrainArgs, prepared: Prepared, out: Path, identity: dict, progr
 
 
 def args_from_dict(d: dict) -> TrainArgs:
+    from extlearn.rl.args import legacy_settings
+
+    d = legacy_settings(d, "run arguments")
     known = {f.name for f in fields(TrainArgs)}
     unknown = set(d) - known
     if unknown:

@@ -21,12 +21,14 @@ of phi is about 0.4 of phi's own spread), and PPO sees every change as reward.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from extlearn.errors import ExtlearnError
+from extlearn.game import ram as R
 from extlearn.kinds import DEFAULT_FORM, FORMS, MAX_SMOOTH, REWARD_KINDS, reward_kind
 
 
@@ -56,12 +58,33 @@ def _check_form(form: str) -> str:
     return form
 
 
+@dataclass(frozen=True)
+class PotentialConfig:
+    """What a potential may read besides its alignment run and instruction (each kind takes
+    what it uses): ``form`` and ``floor`` turn a probability into phi; ``full_window`` and
+    ``smooth`` concern Ext-LEARN's windows; ``seed`` the random control; ``task`` and
+    ``ckpt_dir`` (LEARN's start states) the RAM oracles, which replay the task's solution."""
+
+    form: str = DEFAULT_FORM
+    floor: float = 0.0
+    full_window: bool = False
+    smooth: int = 1
+    seed: int = 0
+    task: int | None = None
+    ckpt_dir: str | Path | None = None
+
+    def check(self) -> "PotentialConfig":
+        _check_floor(self.floor, _check_form(self.form))
+        _check_smooth(self.smooth)
+        return self
+
+
 class LearnPotential:
     needs_screens = False
 
     @classmethod
-    def create(cls, run, instruction, n_envs, form, floor, full_window, smooth, seed):
-        return cls(run, instruction, n_envs, form, floor=floor)
+    def create(cls, run, instruction: str, n_envs: int, cfg: PotentialConfig):
+        return cls(run, instruction, n_envs, cfg.form, floor=cfg.floor)
 
     def __init__(self, run, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM, floor: float = 0.0):
         self.model, self.form, self.n_envs = run.model, _check_form(form), n_envs
@@ -89,8 +112,8 @@ class ExtLearnPotential:
     needs_screens = True
 
     @classmethod
-    def create(cls, run, instruction, n_envs, form, floor, full_window, smooth, seed):
-        return cls(run, instruction, n_envs, form, floor=floor, full_window=full_window, smooth=smooth)
+    def create(cls, run, instruction: str, n_envs: int, cfg: PotentialConfig):
+        return cls(run, instruction, n_envs, cfg.form, floor=cfg.floor, full_window=cfg.full_window, smooth=cfg.smooth)
 
     def __init__(self, run, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM, floor: float = 0.0,
                  full_window: bool = False, smooth: int = 1, threads: int = 1):
@@ -162,13 +185,81 @@ class ExtLearnPotential:
         return torch.sigmoid(self.model.logit(v, self.text)).numpy()
 
 
+class OracleProgressPotential:
+    """A control, never a product reward: phi = the player's progress along the task's stored
+    solution, read from RAM. The solution is replayed once (deterministic preset) into
+    waypoints (room, x, y, goal condition met); phi is the index of the nearest waypoint with
+    the player's room and condition (ties: the later one) over the solution's last index, 0 in
+    a room the solution never enters. The condition (item collected, key held) keeps a player
+    who walks back without the item from scoring the way back. What a reward model that knew
+    the truth would give, at any sparsity the shaping form makes of it: the ceiling."""
+
+    needs_screens = False
+    milestones = 0  # > 0: phi rounded down to whole milestones of 1/milestones
+
+    @classmethod
+    def create(cls, run, instruction: str, n_envs: int, cfg: PotentialConfig):
+        if cfg.task is None or cfg.ckpt_dir is None:
+            raise ExtlearnError("the RAM oracle needs the task and LEARN's start states (task, ckpt_dir)")
+        return cls(cfg.task, cfg.ckpt_dir, n_envs, cfg.form, cfg.floor)
+
+    def __init__(self, task: int, ckpt_dir: str | Path, n_envs: int = 1, form: str = DEFAULT_FORM, floor: float = 0.0):
+        from extlearn.game.solutions import load_solution, replay_solution
+        from extlearn.game.tasks import get_task
+
+        self.task = get_task(task)
+        self.n_envs, self.form, self.floor = n_envs, _check_form(form), _check_floor(floor, form)
+        replay = replay_solution(self.task, load_solution(self.task.id), ckpt_dir)
+        if not replay.success:
+            raise ExtlearnError(f"task {self.task.id}: its stored solution does not reach the goal here; the oracle "
+                                "needs one that does (`extlearn tasks verify`)")
+        points: dict[tuple[int, bool], list[tuple[int, int, int]]] = {}
+        for i, ram in enumerate(replay.rams):
+            key = (int(ram[R.ROOM]), self.task.condition_met(ram))
+            points.setdefault(key, []).append((int(ram[R.PLAYER_X]), int(ram[R.PLAYER_Y]), i))
+        self.last = max(len(replay.rams) - 1, 1)
+        self.points = {k: np.array(v, dtype=np.int64) for k, v in points.items()}
+        self._memo: dict[tuple, float] = {}  # positions repeat: one lookup per distinct (room, met, x, y)
+
+    def progress(self, room: int, met: bool, x: int, y: int) -> float:
+        key = (room, met, x, y)
+        if key not in self._memo:
+            pts = self.points.get((room, met))
+            if pts is None:
+                self._memo[key] = 0.0
+            else:
+                d = (pts[:, 0] - x) ** 2 + (pts[:, 1] - y) ** 2
+                self._memo[key] = float(pts[d == d.min(), 2].max()) / self.last
+        return self._memo[key]
+
+    def reset(self, i: int) -> None:
+        pass
+
+    def step(self, actions, infos: list[dict]) -> np.ndarray:
+        phi = np.zeros(self.n_envs, dtype=np.float32)
+        for i, info in enumerate(infos):
+            if "room" not in info:
+                raise ExtlearnError("the RAM oracle reads info['room'], ['x'], ['y'] and ['condition_met']: "
+                                    "play the task through extlearn.game.make_env")
+            phi[i] = self.progress(int(info["room"]), bool(info["condition_met"]), int(info["x"]), int(info["y"]))
+        if self.milestones:
+            phi = np.floor(phi * self.milestones + 1e-6) / self.milestones
+        return _to_phi(phi, self.form, self.floor).astype(np.float32)
+
+
+class OracleMilestonesPotential(OracleProgressPotential):
+    """The oracle's progress cut into 4 milestones, each worth 1/4: a sparse truth."""
+
+    milestones = 4
+
+
 class ZeroPotential:
     """phi = 0: no language (ExtOnly), through the same wrappers so that records look alike."""
 
     needs_screens = False
 
     @classmethod
-    def create(cls, run, instruction, n_envs, form, floor, full_window, smooth, seed):
+    def create(cls, run, instruction: str, n_envs: int, cfg: PotentialConfig):
         return cls(n_envs)
 
     def __init__(self, n_envs: int = 1):
@@ -190,8 +281,8 @@ class RandomPotential:
     needs_screens = False
 
     @classmethod
-    def create(cls, run, instruction, n_envs, form, floor, full_window, smooth, seed):
-        return cls(n_envs, form, floor, seed)
+    def create(cls, run, instruction: str, n_envs: int, cfg: PotentialConfig):
+        return cls(n_envs, cfg.form, cfg.floor, cfg.seed)
 
     def __init__(self, n_envs: int = 1, form: str = DEFAULT_FORM, floor: float = 0.0, seed: int = 0):
         self.n_envs, self.form = n_envs, _check_form(form)
@@ -206,26 +297,24 @@ class RandomPotential:
 
 
 # Each reward kind's potential (extlearn.kinds.KINDS, same order). A potential class has
-# needs_screens, reset(i), step(actions, infos) -> phi per env, and create(run, instruction,
-# n_envs, form, floor, full_window, smooth, seed), taking what it uses (run: the kind's alignment run
+# needs_screens, n_envs, reset(i), step(actions, infos) -> phi per env, and create(run,
+# instruction, n_envs, cfg: PotentialConfig), taking what it uses (run: the kind's alignment run
 # as an AlignmentRun, None for a kind without a model).
 POTENTIALS = {"none": ZeroPotential, "random": RandomPotential, "learn": LearnPotential,
-              "ext-learn": ExtLearnPotential}
+              "ext-learn": ExtLearnPotential, "oracle-progress": OracleProgressPotential,
+              "oracle-milestones": OracleMilestonesPotential}
 assert tuple(POTENTIALS) == REWARD_KINDS
 
 
 def load_potential(kind: str, run_dir: str | Path | None, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM,
                    which: str = "best", floor: float = 0.0, full_window: bool = False, seed: int = 0,
-                   smooth: int = 1):
+                   smooth: int = 1, task: int | None = None, ckpt_dir: str | Path | None = None):
     """The potential of reward kind ``kind`` (extlearn.kinds.KINDS); a kind with a model reads
-    an alignment run of that model. ``full_window`` and ``smooth`` concern Ext-LEARN's windows
-    only (LEARN's potential reads the episode's action counts so far); ``seed`` the random
-    control only."""
+    an alignment run of that model. The other settings are :class:`PotentialConfig`'s."""
     from extlearn.align.run import AlignmentRun
 
     spec = reward_kind(kind)
-    _check_floor(floor, _check_form(form))
-    _check_smooth(smooth)
+    cfg = PotentialConfig(form, floor, full_window, smooth, seed, task, ckpt_dir).check()
     run = None
     if spec.model:
         if run_dir is None:
@@ -233,4 +322,6 @@ def load_potential(kind: str, run_dir: str | Path | None, instruction: str, n_en
         run = AlignmentRun.load(run_dir, which)
         if run.kind.name != spec.model:
             raise ExtlearnError(f"{run_dir}: a {run.kind.name!r} alignment run, but reward {kind} needs a {spec.model!r} run")
-    return POTENTIALS[kind].create(run, instruction, n_envs, form, floor, full_window, smooth, seed)
+    elif run_dir is not None:
+        raise ExtlearnError(f"{run_dir}: reward {kind} reads no alignment run", setting="align_model")
+    return POTENTIALS[kind].create(run, instruction, n_envs, cfg)

@@ -1,8 +1,20 @@
-"""Potential-based language shaping, r' = r_env + lambda * (gamma * phi_t - phi_{t-1}).
+"""Language shaping: the language reward from phi under a shaping form, for Gymnasium and SB3.
 
-phi is 0 at an episode's start and, with ``zero_at_termination`` (default), at a terminal
-step (not at a time-limit truncation), so the shaping terms of an episode telescope and the
-optimal policy is unchanged (Ng et al., 1999). Three wrappers share one core:
+The forms (``ShapingConfig.shaping``; extlearn.kinds.SHAPINGS):
+
+* ``potential`` (default) — r' = r_env + lambda * (gamma * phi_t - phi_{t-1}); phi is 0 at an
+  episode's start and at a terminal step (not at a time-limit truncation), so the shaping terms
+  of an episode telescope and the optimal policy is unchanged (Ng et al., 1999);
+* ``kept`` — the same with phi not zeroed at termination (LEARN's choice): a success keeps the
+  potential it reached, so the episode's terms sum to about +lambda * phi_T. Not policy-invariant;
+* ``ratchet`` — lambda * (the episode's new high of phi - its previous high): never negative,
+  never paid back, so a success pays its full +1. Not potential-based: it pays for reaching
+  states, not for the difference between them, and can make a detour that reaches a high phi
+  and turns back worth more than the goal;
+* ``milestone`` — a one-off bonus lambda, once per episode, the step phi has been at or above
+  ``milestone_threshold`` for ``milestone_hold`` consecutive steps. Not potential-based.
+
+Three wrappers share one core:
 
 * :class:`LanguageShaping` — one Gymnasium env;
 * :class:`LanguageShapingVector` — a Gymnasium vector env (next-step autoreset);
@@ -10,7 +22,7 @@ optimal policy is unchanged (Ng et al., 1999). Three wrappers share one core:
 
 The vector versions batch the model over envs. Every step's ``info`` carries ``env_reward``,
 ``lang_reward`` and ``phi``; an episode's last step carries ``episode_returns`` =
-``{"env", "language", "length", "success"}``. Screens for Ext-LEARN come from
+``{"env", "language", "length", "success", "lethal_touches"}``. Screens for Ext-LEARN come from
 :class:`~extlearn.shaping.capture.CaptureClipScreens`, which each (sub-)env must include
 (the single-env wrapper adds it itself).
 """
@@ -24,29 +36,41 @@ import gymnasium as gym
 import numpy as np
 
 from extlearn.errors import ExtlearnError
+from extlearn.kinds import DEFAULT_SHAPING, SHAPINGS
 from extlearn.shaping.capture import CaptureClipScreens, find_wrapper
+
+MAX_HOLD = 1000  # milestone_hold: steps (an episode's length at most)
 
 
 @dataclass(frozen=True)
 class ShapingConfig:
-    lam: float = 1.0  # weight of the language term (LEARN's lang_coeff)
+    lam: float = 1.0  # weight of the language term (LEARN's lang_coeff); the milestone form's bonus
     gamma: float = 0.99  # should equal the agent's discount
-    zero_at_termination: bool = True
+    shaping: str = DEFAULT_SHAPING  # the shaping form: potential, kept, ratchet or milestone
     # The language term fades out over the first `fade` successful episodes: an episode begun
     # after n successes is shaped with lam * max(0, 1 - n / fade). Shaping's job is to find the
     # goal; once the task's own reward comes, the model's noise only competes with it. lam is
     # constant within an episode, so each episode's terms still telescope. 0: never fades.
     fade: int = 0
+    milestone_threshold: float = 0.5  # the milestone form: phi at or above this ...
+    milestone_hold: int = 1  # ... for this many consecutive steps pays the bonus
 
     def __post_init__(self):
-        for name in ("lam", "gamma"):
+        for name in ("lam", "gamma", "milestone_threshold"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ExtlearnError(f"shaping {name} must be a finite number, not {v!r}")
         if not 0.0 <= self.gamma <= 1.0:
             raise ExtlearnError(f"shaping gamma must be in [0, 1], not {self.gamma}")
+        if self.shaping not in SHAPINGS:
+            raise ExtlearnError(f"shaping form {self.shaping!r}: expected one of {', '.join(SHAPINGS)}")
         if isinstance(self.fade, bool) or not isinstance(self.fade, int) or self.fade < 0:
             raise ExtlearnError(f"shaping fade must be a whole number of successful episodes >= 0, not {self.fade!r}")
+        if not 0.0 < self.milestone_threshold <= 1.0:
+            raise ExtlearnError(f"shaping milestone_threshold must be in (0, 1], not {self.milestone_threshold}")
+        h = self.milestone_hold
+        if isinstance(h, bool) or not isinstance(h, int) or not 1 <= h <= MAX_HOLD:
+            raise ExtlearnError(f"shaping milestone_hold must be a whole number of steps in 1..{MAX_HOLD}, not {h!r}")
 
 
 class _Shaper:
@@ -55,10 +79,14 @@ class _Shaper:
     def __init__(self, potential, config: ShapingConfig):
         self.potential, self.cfg = potential, config
         n = potential.n_envs
-        self.prev = np.zeros(n, dtype=np.float64)
+        self.prev = np.zeros(n, dtype=np.float64)  # phi of the step before (potential, kept)
+        self.high = np.zeros(n, dtype=np.float64)  # the episode's highest phi so far (ratchet)
+        self.held = np.zeros(n, dtype=np.int64)  # consecutive steps at or above the threshold (milestone)
+        self.paid = np.zeros(n, dtype=bool)  # the episode's milestone bonus paid (milestone)
         self.env_ret = np.zeros(n)
         self.lang_ret = np.zeros(n)
         self.length = np.zeros(n, dtype=np.int64)
+        self.lethal = np.zeros(n, dtype=np.int64)  # goal touches by a player already falling to his death
         self.lam = np.full(n, float(config.lam))  # each env's episode's weight
         self.successes = 0  # successful episodes so far (a resumed run sets it from its records)
 
@@ -69,26 +97,43 @@ class _Shaper:
 
     def reset(self, i: int) -> None:
         self.potential.reset(i)
-        self.prev[i] = self.env_ret[i] = self.lang_ret[i] = 0.0
-        self.length[i] = 0
+        self.prev[i] = self.high[i] = self.env_ret[i] = self.lang_ret[i] = 0.0
+        self.length[i] = self.lethal[i] = self.held[i] = 0
+        self.paid[i] = False
         self.lam[i] = self.episode_lam()
+
+    def _language(self, phi: np.ndarray) -> np.ndarray:
+        form = self.cfg.shaping
+        if form == "ratchet":
+            gain = np.maximum(0.0, phi - self.high)
+            self.high = np.maximum(self.high, phi)
+            return self.lam * gain
+        if form == "milestone":
+            self.held = np.where(phi >= self.cfg.milestone_threshold, self.held + 1, 0)
+            fire = (self.held >= self.cfg.milestone_hold) & ~self.paid
+            self.paid |= fire
+            return np.where(fire, self.lam, 0.0)
+        lang = self.lam * (self.cfg.gamma * phi - self.prev)
+        self.prev = phi
+        return lang
 
     def step(self, rewards, terminated, truncated, actions, infos: list[dict]) -> np.ndarray:
         """Shaped rewards; writes env_reward, lang_reward, phi (and episode_returns) into infos."""
         phi = self.potential.step(actions, infos).astype(np.float64)
-        if self.cfg.zero_at_termination:
+        if self.cfg.shaping == "potential":
             phi = np.where(terminated, 0.0, phi)
-        lang = self.lam * (self.cfg.gamma * phi - self.prev)
+        lang = self._language(phi)
         rewards = np.asarray(rewards, dtype=np.float64)
         self.env_ret += rewards
         self.lang_ret += lang
         self.length += 1
-        self.prev = phi
         for i, info in enumerate(infos):
+            self.lethal[i] += bool(info.get("lethal_touch", False))
             info.update(env_reward=float(rewards[i]), lang_reward=float(lang[i]), phi=float(phi[i]))
             if terminated[i] or truncated[i]:
                 info["episode_returns"] = {"env": float(self.env_ret[i]), "language": float(self.lang_ret[i]),
-                                           "length": int(self.length[i]), "success": bool(info.get("success", False))}
+                                           "length": int(self.length[i]), "success": bool(info.get("success", False)),
+                                           "lethal_touches": int(self.lethal[i])}
                 self.successes += info["episode_returns"]["success"]
                 self.reset(i)
         return rewards + lang
@@ -115,6 +160,10 @@ class LanguageShaping(gym.Wrapper):
         return obs, float(shaped[0]), terminated, truncated, info
 
 
+# What the shaper and the potentials read of a sub-env's info (the RAM oracle reads the player's place).
+_PASSED = ("clip_screens", "frames", "success", "lethal_touch", "room", "x", "y", "condition_met")
+
+
 class LanguageShapingVector(gym.vector.VectorWrapper):
     """A Gymnasium vector env whose sub-envs include :class:`CaptureClipScreens` (for
     Ext-LEARN). Assumes the default next-step autoreset: the step after an episode ends is the
@@ -138,7 +187,7 @@ class LanguageShapingVector(gym.vector.VectorWrapper):
 
     def step(self, actions):
         obs, rewards, terminated, truncated, infos = self.env.step(actions)
-        per_env = [{k: infos[k][i] for k in ("clip_screens", "frames", "success") if k in infos and infos[f"_{k}"][i]}
+        per_env = [{k: infos[k][i] for k in _PASSED if k in infos and infos[f"_{k}"][i]}
                    for i in range(self.num_envs)]
         for i in np.flatnonzero(self._resetting):  # this step was a reset: nothing played, nothing shaped
             self.shaper.reset(i)
