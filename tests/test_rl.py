@@ -120,15 +120,16 @@ def test_every_run_setting_is_a_cli_option_with_the_dataclass_default(tiny_runs,
     out = tmp_path / "run"
     p = subprocess.run([sys.executable, "-m", "extlearn", "rl", "train", "--task", "4", "--out", str(out), "--steps", "64",
                         "--eval-steps", "0", "--reward", "ext-learn", "--align-model", str(tiny_runs["ext-learn"]),
-                        "--phi-floor", "0.6", "--full-window", "--no-zero-at-termination", "--no-normalize-advantage",
+                        "--phi-floor", "0.6", "--full-window", "--shaping", "kept", "--no-normalize-advantage",
                         "--learn-dir", str(learn_dir), "--json"], cwd=ROOT, capture_output=True, text=True,
                        env={**os.environ, "OMP_NUM_THREADS": "1"})
     assert p.returncode == 0, p.stderr[-2000:]
     saved = json.loads((out / "config.json").read_text())["args"]
-    assert saved["phi_floor"] == 0.6 and saved["full_window"] and not saved["zero_at_termination"]
+    assert saved["phi_floor"] == 0.6 and saved["full_window"] and saved["shaping"] == "kept"
     assert not saved["normalize_advantage"]
     ident = json.loads((out / "config.json").read_text())["identity"]
     assert ident["phi_floor"] == 0.6 and ident["normalize_advantage"] is False
+    assert ident["zero_at_termination"] is False and "shaping" not in ident  # the kept form's old name: old run ids
 
 
 def test_cli_trains_on_own_words(tiny_runs, learn_dir, tmp_path):

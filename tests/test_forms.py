@@ -1,0 +1,174 @@
+"""The RAM oracle's potentials and the shaping forms (issue 23): real emulator, real solutions."""
+
+import json
+
+import numpy as np
+import pytest
+
+from extlearn.errors import ExtlearnError
+from extlearn.game.env import make_env, replay_preset
+from extlearn.game.solutions import load_solution
+from extlearn.shaping import LanguageShaping, ShapingConfig, load_potential
+from extlearn.shaping.shaping import _Shaper
+
+
+def _solution_phi(kind, ckpt_dir, task=7, shaping="potential", lam=1.0):
+    pot = load_potential(kind, None, "", task=task, ckpt_dir=ckpt_dir)
+    rec = load_solution(task)
+    env = LanguageShaping(make_env(task, ckpt_dir, replay_preset(rec["frameskip"], rec["noops"])), pot,
+                          ShapingConfig(lam=lam, shaping=shaping))
+    env.reset(seed=0)
+    phi, lang = [], []
+    for a in rec["actions"]:
+        *_, term, trunc, info = env.step(a)
+        phi.append(info["phi"])
+        lang.append(info["lang_reward"])
+        if term or trunc:
+            break
+    return np.array(phi), np.array(lang), info
+
+
+def test_oracle_progress_rises_along_the_solution_to_one(ckpt_dir):
+    """Along the stored solution the oracle's phi climbs to 1 (kept form: not zeroed at the goal)."""
+    phi, _, info = _solution_phi("oracle-progress", ckpt_dir, shaping="kept")
+    assert info["success"] and phi[-1] == pytest.approx(1.0)
+    assert np.all(np.diff(phi) >= -0.06) and phi[len(phi) // 2] < 0.8
+    mil, _, _ = _solution_phi("oracle-milestones", ckpt_dir, shaping="kept")
+    assert set(np.round(mil, 6)) <= {0.0, 0.25, 0.5, 0.75, 1.0} and mil[-1] == 1.0
+    assert np.all(mil <= phi + 1e-6)
+
+
+def test_oracle_reads_room_and_condition(ckpt_dir):
+    pot = load_potential("oracle-progress", None, "", task=7, ckpt_dir=ckpt_dir)
+    goal = {"room": 10, "x": 13, "y": 235}
+    with_item = pot.step([0], [{**goal, "condition_met": True}])[0]
+    without = pot.step([0], [{**goal, "condition_met": False}])[0]
+    other_room = pot.step([0], [{**goal, "room": 3, "condition_met": True}])[0]
+    # task 7's item lies by the goal (picked up at solution step 18 of 19): only the last two
+    # waypoints have it, so the goal without it scores the last waypoint without it
+    assert with_item == 1.0 and without == pytest.approx(17 / 19) and other_room == 0.0
+    with pytest.raises(ExtlearnError, match="needs the task"):
+        load_potential("oracle-progress", None, "")
+    with pytest.raises(ExtlearnError, match="reads no alignment run"):
+        load_potential("oracle-progress", ckpt_dir, "", task=7, ckpt_dir=ckpt_dir)
+
+
+def test_ratchet_pays_each_new_high_once_and_keeps_the_success(ckpt_dir):
+    phi, lang, info = _solution_phi("oracle-progress", ckpt_dir, shaping="ratchet", lam=0.5)
+    assert info["success"] and np.all(lang >= 0)
+    assert lang.sum() == pytest.approx(0.5 * np.maximum.accumulate(phi).max())  # = lambda * the episode's high
+    assert info["episode_returns"]["language"] == pytest.approx(lang.sum())
+
+
+@pytest.mark.unit
+def test_forms_on_a_made_up_phi():
+    """Each form, step by step, on one env whose phi is given: potential and kept differ only at
+    the terminal step; ratchet pays rises above the episode's high; milestone pays lambda once
+    per episode after `hold` steps at or above the threshold."""
+
+    class Given:
+        n_envs, needs_screens = 1, False
+
+        def __init__(self, values):
+            self.values = iter(values)
+
+        def reset(self, i):
+            pass
+
+        def step(self, actions, infos):
+            return np.array([next(self.values)], dtype=np.float32)
+
+    phis = [0.2, 0.6, 0.4, 0.7, 0.7, 0.3, 0.8]
+    end = [False] * 6 + [True]
+
+    def run(cfg):
+        s = _Shaper(Given(phis), cfg)
+        s.reset(0)
+        out = [s.step([0.0], [e], [False], [0], [{}])[0] for e in end]
+        return np.array(out)
+
+    g, lam = 0.9, 2.0
+    pot = run(ShapingConfig(lam, g, "potential"))
+    kept = run(ShapingConfig(lam, g, "kept"))
+    want = lam * (g * np.array(phis) - np.array([0.0] + phis[:-1]))
+    np.testing.assert_allclose(kept, want, rtol=1e-6)
+    np.testing.assert_allclose(pot[:-1], want[:-1], rtol=1e-6)
+    assert pot[-1] == pytest.approx(lam * (0 - 0.3))
+    np.testing.assert_allclose(run(ShapingConfig(lam, g, "ratchet")), lam * np.array([0.2, 0.4, 0, 0.1, 0, 0, 0.1]),
+                               atol=1e-6)
+    np.testing.assert_allclose(run(ShapingConfig(lam, g, "milestone", milestone_threshold=0.6, milestone_hold=2)),
+                               [0, 0, 0, 0, lam, 0, 0])
+    np.testing.assert_allclose(run(ShapingConfig(lam, g, "milestone", milestone_threshold=0.6)), [0, lam, 0, 0, 0, 0, 0])
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize("bad, match", [
+    ({"shaping": "sparse"}, "shaping form 'sparse'"),
+    ({"milestone_threshold": 0.0}, "milestone_threshold must be in"),
+    ({"milestone_threshold": float("nan")}, "milestone_threshold must be a finite"),
+    ({"milestone_hold": 0}, "milestone_hold must be a whole number"),
+])
+def test_bad_shaping_configs_are_refused(bad, match):
+    with pytest.raises(ExtlearnError, match=match):
+        ShapingConfig(**bad)
+
+
+@pytest.mark.unit
+def test_kept_form_is_the_old_zero_at_termination_false():
+    """Runs and grids made with zero_at_termination = false are the kept form's: same ids, and
+    old records and specs still read."""
+    from extlearn.experiments.spec import run_id
+    from extlearn.rl.args import TrainArgs
+    from extlearn.rl.train import args_from_dict
+
+    kept = TrainArgs(task=4, out="", reward="random", shaping="kept")
+    assert kept.identity()["zero_at_termination"] is False and "shaping" not in kept.identity()
+    old = args_from_dict({"task": 4, "out": "", "reward": "random", "zero_at_termination": False})
+    assert old.shaping == "kept" and run_id(old) == run_id(kept)
+    assert args_from_dict({"task": 4, "out": "", "zero_at_termination": True}).shaping == "potential"
+    assert "shaping" not in TrainArgs(task=4, out="", reward="random").identity()
+    rat = TrainArgs(task=4, out="", reward="oracle-progress", shaping="ratchet")
+    assert rat.identity()["shaping"] == "ratchet" and run_id(rat) != run_id(kept)
+    with pytest.raises(ExtlearnError, match="kept form"):
+        args_from_dict({"task": 4, "out": "", "zero_at_termination": False, "shaping": "ratchet"})
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize("bad, match", [
+    ({"reward": "none", "shaping": "ratchet"}, "reward none adds no shaping term"),
+    ({"reward": "random", "milestone_hold": 3}, "for the milestone form only"),
+    ({"reward": "random", "shaping": "milestone", "milestone_threshold": 1.5}, r"expected a number in \(0, 1\]"),
+    ({"reward": "oracle-progress", "align_model": "runs/x"}, "reads no alignment run"),
+    ({"reward": "oracle-milestones", "text": "go left"}, "reads no instruction"),
+])
+def test_bad_form_settings_are_one_line(bad, match):
+    from extlearn.rl.args import TrainArgs, check_text
+
+    with pytest.raises(ExtlearnError, match=match):
+        a = TrainArgs(task=4, out="", **bad).check()
+        check_text(a.text, a.reward)
+
+
+def test_cli_refuses_a_bad_form_and_writes_nothing(learn_dir, tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "never"
+    for extra in (["--reward", "none", "--shaping", "milestone"], ["--reward", "random", "--milestone-threshold", "2"],
+                  ["--reward", "oracle-progress", "--align-model", str(tmp_path)]):
+        p = subprocess.run([sys.executable, "-m", "extlearn", "rl", "train", "--task", "4", "--out", str(out),
+                            "--learn-dir", str(learn_dir), *extra], capture_output=True, text=True)
+        assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1, p.stderr
+        assert not out.exists()
+
+
+def test_episode_records_count_lethal_touches(learn_dir, tmp_path):
+    from extlearn.rl.args import TrainArgs
+    from extlearn.rl.train import train
+
+    out = tmp_path / "run"
+    train(TrainArgs(task=4, out=str(out), reward="oracle-milestones", shaping="ratchet", steps=256, eval_steps=0,
+                    preset="fast", learn_dir=str(learn_dir)), progress=False)
+    recs = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
+    assert recs and all(isinstance(r["lethal_touches"], int) and r["lethal_touches"] >= 0 for r in recs)
+    assert all(r["language_return"] >= 0 for r in recs)  # the ratchet never charges
