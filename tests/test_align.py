@@ -171,6 +171,12 @@ def test_eval_and_score_commands(tiny, learn_dir, tmp_path, capsys):
     assert [t["task"] for t in rise["per_task"]] == list(range(1, 16))
     again = evaluate(tmp_path / "run", learn_dir)  # the same fixed draws and episodes: the same numbers
     assert again["test"] == result["test"] and again["phi_rise"] == rise
+    assert main(["align", "eval", str(tmp_path / "run"), "--learn-dir", str(learn_dir), "--phi-on-play", "--epsilon", "0",
+                 "--max-steps", "40", "--json"]) == 0
+    play = json.loads(capsys.readouterr().out)["phi_on_play"]
+    assert play["tuning"]["tasks"] == [4, 8] and play["report"]["tasks"] == [5, 7, 10, 11]
+    assert [t["task"] for t in play["all"]["per_task"]] == list(range(1, 16))
+    assert all(0 <= t["mean_phi"] <= 1 for t in play["all"]["per_task"]) and play["settings"]["epsilons"] == [0.0]
     pairs = tmp_path / "pairs.jsonl"
     pairs.write_text('{"start_frame": 0, "text": "climb down the ladder"}\n{"start_frame": 400, "text": "jump over the skull"}\n')
     assert main(["align", "score", str(tmp_path / "run"), "--demo", str(DEMO), "--pairs", str(pairs), "--json"]) == 0

@@ -172,3 +172,38 @@ def test_episode_records_count_lethal_touches(learn_dir, tmp_path):
     recs = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
     assert recs and all(isinstance(r["lethal_touches"], int) and r["lethal_touches"] >= 0 for r in recs)
     assert all(r["language_return"] >= 0 for r in recs)  # the ratchet never charges
+
+
+def test_diagnose_tells_a_phi_that_reads_the_game_from_one_that_does_not(learn_dir):
+    """`shaping diagnose`'s measures: the RAM oracle follows progress (Spearman, AUROC near the
+    goal against far from it, both high); the random control, which ignores the frames, does not.
+    A diagnosis that scored both alike would fail here."""
+    from extlearn.shaping.diagnose import Settings, on_play
+
+    settings = Settings(epsilons=(0.0, 1.0), rollouts=1, max_steps=150)
+    oracle = on_play("oracle-progress", None, learn_dir, [4], settings)[0]
+    rand = on_play("random", None, learn_dir, [4], settings)[0]
+    assert oracle["auroc_near_far"] > 0.95 and oracle["spearman"] > 0.5  # progress along the path, not straight
+    assert abs(rand["spearman"]) < 0.2 and abs(rand["auroc_near_far"] - 0.5) < 0.2
+    assert set(oracle["per_epsilon"]) == {"0", "1"} and oracle["per_epsilon"]["0"]["steps"] < oracle["steps"]
+    assert 0.3 < rand["mean_phi"] < 0.7 and 0.3 < rand["fires"] < 0.7
+
+
+def test_diagnose_cli_reads_the_models_kind_and_refuses_bad_input(tiny_runs, learn_dir, tmp_path):
+    import subprocess
+    import sys
+
+    base = [sys.executable, "-m", "extlearn", "shaping", "diagnose", "--learn-dir", str(learn_dir)]
+    p = subprocess.run(base + ["--task", "8", "--align-model", str(tiny_runs["ext-learn"]), "--epsilon", "0",
+                               "--max-steps", "30", "--json"], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr[-2000:]
+    out = json.loads(p.stdout.strip().splitlines()[-1])
+    assert out["reward"] == "ext-learn" and out["tasks"] == [8] and out["per_task"][0]["steps"] > 0
+    for bad, match in ((["--task", "4", "4", "--reward", "random"], "task 4 given twice"),
+                       (["--task", "4", "--reward", "ext-learn"], "needs --align-model"),
+                       (["--task", "4"], "--align-model or --reward"),
+                       (["--task", "4", "--reward", "random", "--epsilon", "2"], "expected distinct probabilities"),
+                       (["--task", "4", "--reward", "random", "--text", "go"], "reads no instruction"),
+                       (["--task", "4", "--align-model", str(tiny_runs["learn"]), "--reward", "ext-learn"], "is a learn run")):
+        p = subprocess.run(base + bad, capture_output=True, text=True)
+        assert p.returncode == 2 and match in p.stderr and len(p.stderr.strip().splitlines()) == 1, (bad, p.stderr)

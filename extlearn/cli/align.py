@@ -62,6 +62,8 @@ def cmd_align_eval(args) -> int:
     one_thread()
     learn_dir = args.learn_dir or os.environ.get(LEARN_DIR_ENV)
     result = evaluate(args.run, learn_dir, args.data)
+    if args.phi_on_play:
+        result["phi_on_play"] = phi_on_play(args, learn_dir)
     if args.json:
         print(json.dumps(result))
     else:
@@ -70,6 +72,29 @@ def cmd_align_eval(args) -> int:
         if learn_dir is None:
             print(f"(pass --learn-dir or set {LEARN_DIR_ENV} for task retrieval on the 45 human instructions)")
     return 0
+
+
+def phi_on_play(args, learn_dir) -> dict:
+    """`shaping diagnose` of the run over every task, by the RL task split: the tuning tasks
+    are for choices, the report tasks are read once."""
+    from extlearn.align.checkpoint import read_config
+    from extlearn.cli.rl import diagnose_settings
+    from extlearn.game.tasks import REPORT_TASKS, TASKS, TUNING_TASKS
+    from extlearn.shaping.diagnose import on_play, summarize
+
+    if learn_dir is None:
+        raise ExtlearnError(f"--phi-on-play needs --learn-dir (or {LEARN_DIR_ENV}): it plays LEARN's tasks")
+    settings = diagnose_settings(args)
+    rows = on_play(read_config(args.run)["model"], args.run, learn_dir, list(TASKS), settings)
+    by_task = {r["task"]: r for r in rows}
+    groups = {"tuning": TUNING_TASKS, "report": REPORT_TASKS,
+              "other": tuple(t for t in TASKS if t not in TUNING_TASKS + REPORT_TASKS)}
+    out = {name: {k: v for k, v in summarize([by_task[t] for t in tasks]).items() if k != "per_task"}
+           for name, tasks in groups.items()}
+    out["all"] = summarize(rows)
+    out["settings"] = {"epsilons": list(settings.epsilons), "rollouts": settings.rollouts,
+                       "max_steps": settings.max_steps, "seed": settings.seed, "instruction": 1}
+    return out
 
 
 def cmd_align_score(args) -> int:
@@ -102,6 +127,12 @@ def add_commands(sub) -> None:
     q.add_argument("run")
     q.add_argument("--data", help="the data set (default: the one the run was trained on)")
     q.add_argument("--learn-dir", help=f"LEARN's files, for task retrieval (env {LEARN_DIR_ENV})")
+    q.add_argument("--phi-on-play", action="store_true",
+                   help="also `shaping diagnose` over all 15 tasks (instruction 1), by tuning / report task")
+    from extlearn.cli.rl import add_diagnose_options
+
+    add_diagnose_options(q)
+    q.add_argument("--seed", type=int, default=0, help="seed of the phi-on-play rollouts")
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_align_eval)
     q = asub.add_parser("score", help="match probabilities of your own (demo clip, instruction) pairs")

@@ -48,7 +48,11 @@ def args_solutions_dir(args) -> Path:
 def args_task_ids(values: list[str] | None) -> list[int]:
     from extlearn.game.tasks import TASKS, get_task
 
-    return [get_task(v).id for v in values] if values else list(TASKS)
+    ids = [get_task(v).id for v in values] if values else list(TASKS)
+    twice = sorted({t for t in ids if ids.count(t) > 1})
+    if twice:
+        raise ExtlearnError(f"--task {' '.join(map(str, values))}: task {twice[0]} given twice")
+    return ids
 
 
 

@@ -1,4 +1,5 @@
-"""`extlearn rl train` (one PPO run) and `extlearn shaping trace` (a language reward, drawn)."""
+"""`extlearn rl train` (one PPO run), `extlearn shaping trace` (a language reward, drawn) and
+`extlearn shaping diagnose` (what phi does on the agent's kind of play)."""
 
 from __future__ import annotations
 
@@ -61,6 +62,77 @@ def cmd_shaping_trace(args) -> int:
     return 0
 
 
+def diagnose_kind(args) -> str:
+    """The reward kind a diagnosis reads: the alignment run's model, or --reward (a control)."""
+    from extlearn.kinds import reward_kind
+
+    if args.align_model:
+        from extlearn.align.checkpoint import read_config
+
+        kind = read_config(args.align_model)["model"]
+        if args.reward and args.reward != kind:
+            raise ExtlearnError(f"--reward {args.reward}: {args.align_model} is a {kind} run")
+        return kind
+    if not args.reward:
+        raise ExtlearnError("--align-model or --reward: expected an alignment run, or a reward kind without a model")
+    if reward_kind(args.reward).model:
+        raise ExtlearnError(f"--reward {args.reward} needs --align-model (an alignment run of that model)")
+    return args.reward
+
+
+def diagnose_settings(args):
+    from extlearn.shaping.diagnose import Settings
+
+    eps = tuple(args.epsilon)
+    if not all(0.0 <= e <= 1.0 for e in eps) or len(set(eps)) != len(eps):  # NaN fails too
+        raise ExtlearnError(f"--epsilon {' '.join(map(str, eps))}: expected distinct probabilities in [0, 1]")
+    if not 1 <= args.rollouts <= 100:
+        raise ExtlearnError(f"--rollouts {args.rollouts}: expected 1..100 per epsilon")
+    if not 1 <= args.max_steps <= 1000:
+        raise ExtlearnError(f"--max-steps {args.max_steps}: expected 1..1,000 agent steps (an episode's cap)")
+    if not 0 <= args.seed <= 2**32 - 1:
+        raise ExtlearnError(f"--seed {args.seed}: expected an integer in 0..{2**32 - 1:,}")
+    return Settings(eps, args.rollouts, args.max_steps, args.seed)
+
+
+def cmd_shaping_diagnose(args) -> int:
+    from extlearn.cli.common import args_task_ids, one_thread
+    from extlearn.rl.args import check_text
+    from extlearn.shaping.diagnose import on_play, summarize
+
+    tasks = args_task_ids(args.task)
+    kind = diagnose_kind(args)
+    settings = diagnose_settings(args)
+    text = check_text(args.text, kind, "--text")
+    learn_dir = args_learn_dir(args)
+    one_thread()
+
+    def show(row):
+        if not args.json:
+            f = {k: "-" if row[k] is None else f"{row[k]:.3f}" for k in ("mean_phi", "fires", "spearman", "auroc_near_far")}
+            print(f"task {row['task']:>2}: mean phi {f['mean_phi']}, fires {f['fires']}, Spearman(phi, progress) "
+                  f"{f['spearman']}, AUROC near/far {f['auroc_near_far']} ({row['steps']} steps)")
+
+    summary = summarize(on_play(kind, args.align_model, learn_dir, tasks, settings, args.instruction, text, show))
+    summary.update(reward=kind, settings={"epsilons": list(settings.epsilons), "rollouts": settings.rollouts,
+                                          "max_steps": settings.max_steps, "seed": settings.seed})
+    if args.json:
+        print(json.dumps(summary))
+    elif len(tasks) > 1:
+        print(f"median over {len(tasks)} tasks: AUROC near/far {summary['median_auroc_near_far']}, "
+              f"Spearman {summary['median_spearman']}")
+    return 0
+
+
+def add_diagnose_options(q) -> None:
+    from extlearn.shaping.diagnose import EPSILONS
+
+    q.add_argument("--epsilon", type=float, nargs="+", default=list(EPSILONS),
+                   help="probabilities of replacing a solution action by a random one (default: 0 0.3 1)")
+    q.add_argument("--rollouts", type=int, default=3, help="rollouts per epsilon > 0 (default: 3)")
+    q.add_argument("--max-steps", type=int, default=300, help="agent steps per rollout (default: 300)")
+
+
 def add_commands(sub) -> None:
     rl = sub.add_parser("rl", help="PPO on a task with language shaping")
     rsub = rl.add_subparsers(dest="command", required=True)
@@ -86,3 +158,17 @@ def add_commands(sub) -> None:
     q.add_argument("--random-steps", type=int, default=200)
     q.add_argument("--learn-dir", help=f"LEARN's data folder (env {LEARN_DIR_ENV})")
     q.set_defaults(func=cmd_shaping_trace)
+    q = ssub.add_parser("diagnose", help="phi on the agent's kind of play: the stored solution with random actions "
+                                         "mixed in, against progress read from RAM")
+    q.add_argument("--task", nargs="+", required=True, help="task id(s) 1..15")
+    q.add_argument("--align-model", help="an alignment run (its model is the reward kind)")
+    from extlearn.kinds import REWARD_KINDS
+
+    q.add_argument("--reward", choices=REWARD_KINDS, help="a reward kind without a model (random, oracle-progress, ...)")
+    q.add_argument("--instruction", type=int, default=1, choices=(1, 2, 3), help="which human instruction (1..3)")
+    q.add_argument("--text", help="your own instruction, in words (instead of --instruction)")
+    add_diagnose_options(q)
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--learn-dir", help=f"LEARN's data folder (env {LEARN_DIR_ENV})")
+    q.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    q.set_defaults(func=cmd_shaping_diagnose)

@@ -96,6 +96,14 @@ TASKS: dict[int, Task] = {
 }
 
 
+# The RL task split (bench/task_split.py, measured in results/task-split/): shaping recipes are
+# tuned on TUNING_TASKS and reported on REPORT_TASKS; on HARD_TASKS uniform random play never
+# reached the goal there (100k steps), so no success comes without guidance.
+TUNING_TASKS = (4, 8)
+REPORT_TASKS = (5, 7, 10, 11)
+HARD_TASKS = (1, 2, 6, 9, 13, 14, 15)
+
+
 def get_task(task_id: int | str) -> Task:
     try:
         return TASKS[int(task_id)]

@@ -1,0 +1,133 @@
+"""What phi does on the agent's own kind of play: the bridge between a reward model's accuracy
+on clips and what PPO feels.
+
+Rollouts of a task's stored solution under its replay preset (deterministic, so epsilon = 0
+reaches the goal), each action replaced by a uniformly random one with probability epsilon;
+once the solution's actions run out, the rest is random play up to ``max_steps``. Each step's
+phi (the potential's own value, before any shaping form) is set beside the player's progress
+read from RAM: 1 - dist(player, goal) / dist(start, goal) in the goal room (clipped to
+[0, 1]; the item or key condition ignored), 0 in any other room. Per epsilon and pooled:
+
+* ``mean_phi`` and ``fires`` (the share of steps with phi >= FIRE);
+* ``spearman``: Spearman's rank correlation of phi with progress (null where either is constant);
+* ``auroc_near_far``: the AUROC of phi for near-goal steps (progress >= NEAR) against far ones
+  (progress < FAR); null when one side is empty. 0.5: phi does not tell them apart.
+
+A potential that ignores the frames (the random control) scores about 0.5 and 0; the RAM oracle
+about 1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from extlearn.align.metrics import auroc
+from extlearn.game.tasks import Task
+
+EPSILONS = (0.0, 0.3, 1.0)
+NEAR, FAR = 0.7, 0.3  # progress of near-goal and far steps
+FIRE = 0.5  # phi at or above this: the potential "fires"
+
+
+@dataclass(frozen=True)
+class Settings:
+    epsilons: tuple[float, ...] = EPSILONS
+    rollouts: int = 3  # per epsilon > 0 (epsilon = 0 is deterministic: one)
+    max_steps: int = 300  # agent steps per rollout
+    seed: int = 0
+
+
+def progress(task: Task, room: int, x: int, y: int) -> float:
+    if room != task.goal_room:
+        return 0.0
+    (sx, sy), (gx, gy) = task.start_xy, task.goal_xy
+    span = max(np.hypot(gx - sx, gy - sy), 1.0)
+    return float(np.clip(1.0 - np.hypot(gx - x, gy - y) / span, 0.0, 1.0))
+
+
+def rollouts(task: Task, ckpt_dir, potential, settings: Settings = Settings()) -> dict[float, dict[str, np.ndarray]]:
+    """{epsilon: {"phi": ..., "progress": ...}}, every step of every rollout."""
+    from extlearn.game.env import make_env, replay_preset
+    from extlearn.game.solutions import load_solution
+    from extlearn.shaping.shaping import LanguageShaping, ShapingConfig
+
+    rec = load_solution(task.id)
+    # kept: phi is not zeroed at a terminal step, so every recorded phi is the potential's own
+    env = LanguageShaping(make_env(task.id, ckpt_dir, replay_preset(rec["frameskip"], rec["noops"])), potential,
+                          ShapingConfig(lam=1.0, shaping="kept"))
+    out = {}
+    for k, eps in enumerate(settings.epsilons):
+        phi, prog = [], []
+        for r in range(1 if eps == 0 else settings.rollouts):
+            rng = np.random.default_rng([settings.seed, k, r])
+            env.reset(seed=settings.seed + r)
+            for t in range(settings.max_steps):
+                planned = rec["actions"][t] if t < len(rec["actions"]) else None
+                a = int(rng.integers(0, 18)) if planned is None or rng.random() < eps else int(planned)
+                *_, terminated, truncated, info = env.step(a)
+                phi.append(info["phi"])
+                prog.append(progress(task, info["room"], info["x"], info["y"]))
+                if terminated or truncated:
+                    break
+        out[eps] = {"phi": np.array(phi, dtype=np.float64), "progress": np.array(prog, dtype=np.float64)}
+    env.close()
+    return out
+
+
+def measures(phi: np.ndarray, prog: np.ndarray) -> dict:
+    from scipy.stats import spearmanr
+
+    near, far = prog >= NEAR, prog < FAR
+    rho = None
+    if len(phi) > 2 and np.ptp(phi) > 0 and np.ptp(prog) > 0:
+        rho = float(spearmanr(phi, prog).statistic)
+    a = None
+    if near.any() and far.any():
+        a = auroc(np.concatenate([phi[near], phi[far]]), np.r_[np.ones(near.sum()), np.zeros(far.sum())])
+    return {"steps": int(len(phi)), "mean_phi": float(phi.mean()) if len(phi) else None,
+            "fires": float((phi >= FIRE).mean()) if len(phi) else None, "spearman": rho, "auroc_near_far": a,
+            "near_steps": int(near.sum()), "far_steps": int(far.sum())}
+
+
+def diagnose(task: Task, ckpt_dir, potential, settings: Settings = Settings()) -> dict:
+    """Per epsilon and pooled measures of ``potential`` (built for one env) on ``task``."""
+    rolls = rollouts(task, ckpt_dir, potential, settings)
+    pooled = measures(np.concatenate([r["phi"] for r in rolls.values()]),
+                      np.concatenate([r["progress"] for r in rolls.values()]))
+    return {"task": task.id, **pooled,
+            "per_epsilon": {f"{eps:g}": measures(r["phi"], r["progress"]) for eps, r in rolls.items()}}
+
+
+def summarize(per_task: list[dict]) -> dict:
+    """Medians over tasks (the nulls left out), and the per-task rows."""
+    def median(key):
+        xs = [t[key] for t in per_task if t[key] is not None]
+        return float(np.median(xs)) if xs else None
+
+    return {"tasks": [t["task"] for t in per_task], "median_auroc_near_far": median("auroc_near_far"),
+            "median_spearman": median("spearman"), "median_mean_phi": median("mean_phi"),
+            "median_fires": median("fires"), "per_task": per_task}
+
+
+def on_play(kind: str, run_dir, learn_dir, tasks, settings: Settings = Settings(), instruction: int = 1,
+            text: str | None = None, progress=None) -> list[dict]:
+    """:func:`diagnose` of reward kind ``kind`` on each task of ``tasks``, a language kind with
+    the task's human instruction ``instruction`` (or ``text``), one potential per task."""
+    from extlearn.game.tasks import get_task, learn_files, task_instruction
+    from extlearn.kinds import reward_kind
+    from extlearn.shaping.potentials import load_potential
+
+    spec = reward_kind(kind)
+    ckpt_dir, instructions = learn_files(learn_dir)
+    out = []
+    for tid in tasks:
+        task = get_task(tid)
+        words = (text or task_instruction(instructions, task, instruction)) if spec.language else ""
+        pot = load_potential(kind, run_dir if spec.model else None, words, 1, seed=settings.seed, task=task.id,
+                             ckpt_dir=ckpt_dir)
+        out.append(diagnose(task, ckpt_dir, pot, settings))
+        if progress is not None:
+            progress(out[-1])
+    return out
