@@ -163,6 +163,7 @@ def test_eval_and_score_commands(tiny, learn_dir, tmp_path, capsys):
         for key in ("accuracy", "accuracy_same_room", "auroc", "auroc_same_room", "text_prior_accuracy"):
             assert 0 <= result[split][key] <= 1, (split, key)
         assert result[split]["pairs"] == 256
+        assert 0 < result[split]["milestone_threshold"] <= 1 and result[split]["milestone_fpr"] == 0.05
     for key in ("task_retrieval_top1", "task_retrieval_top3"):
         assert 0 <= result[key] <= 1
     assert result["instructions"] == 45

@@ -207,3 +207,15 @@ def test_diagnose_cli_reads_the_models_kind_and_refuses_bad_input(tiny_runs, lea
                        (["--task", "4", "--align-model", str(tiny_runs["learn"]), "--reward", "ext-learn"], "is a learn run")):
         p = subprocess.run(base + bad, capture_output=True, text=True)
         assert p.returncode == 2 and match in p.stderr and len(p.stderr.strip().splitlines()) == 1, (bad, p.stderr)
+
+
+@pytest.mark.unit
+def test_false_positive_threshold_is_the_conformal_quantile():
+    from extlearn.align.metrics import false_positive_threshold
+
+    neg = np.arange(1, 100) / 100.0  # 99 negatives: 0.01 .. 0.99
+    assert false_positive_threshold(neg, 0.05) == pytest.approx(0.95)  # the ceil(100 * 0.95) = 95th smallest
+    assert false_positive_threshold(neg[:10], 0.05) == 1.0  # 10 negatives cannot bound a 5% rate
+    rng = np.random.default_rng(0)
+    thr = false_positive_threshold(rng.random(2000), 0.05)
+    assert np.mean(rng.random(100_000) > thr) == pytest.approx(0.05, abs=0.01)

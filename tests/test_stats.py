@@ -112,3 +112,22 @@ def test_paired_by_task_and_seed():
     assert p["final_successes_ratio"] == pytest.approx(((10 + 40) / 2 + 3) / ((10 + 20) / 2 + 0))
     assert p["final_successes_diff"]["mean"] == pytest.approx(((0 + 20) / 2 + 3) / 2)
     assert paired([_run(4, "none", 0, 0.0, 0), _run(4, "learn", 0, 1.0, 1)], "learn")["auc_ratio"] is None
+
+
+@pytest.mark.unit
+def test_robust_comparison_against_hand_values():
+    """IQM of base-normalised scores and the probability of improvement (rliable's), with a
+    stratified bootstrap interval that holds the point estimate."""
+    from extlearn.experiments.stats import iqm, robust_comparison
+
+    assert iqm(np.array([0.0, 1, 2, 3, 4, 5, 6, 100])) == pytest.approx(3.5)  # the middle half: 2..5
+    same = robust_comparison([[1, 2, 3]], [[1, 2, 3]])
+    assert same["prob_improvement"]["value"] == pytest.approx(0.5)  # ties count half
+    better = robust_comparison([[10, 11], [5, 6]], [[1, 2], [0, 0]])
+    assert better["prob_improvement"]["value"] == 1.0 and better["prob_improvement"]["ci"] == [1.0, 1.0]
+    assert better["normalized_tasks"] == 1  # the task whose base mean is 0 cannot be normalised
+    assert better["iqm_normalized"]["value"] == pytest.approx(iqm(np.array([10, 11]) / 1.5))
+    r = robust_comparison([[3, 5, 9, 4]], [[2, 2, 3, 1]])
+    lo, hi = r["iqm_normalized"]["ci"]
+    assert lo <= r["iqm_normalized"]["value"] <= hi and r["iqm_normalized_base"]["value"] == pytest.approx(1.0, abs=0.2)
+    assert robust_comparison([[3, 5, 9, 4]], [[2, 2, 3, 1]]) == r  # fixed seed: the same report every time

@@ -64,12 +64,29 @@ def judged_draws(ds: Dataset, split: str, n: int) -> dict[str, Pairs]:
     return {scheme: PairSampler(ds, split, scheme).sample(n, seed=DRAW_SEED[scheme]) for scheme in JUDGED}
 
 
+MILESTONE_FPR = 0.05  # the milestone shaping form's default false-positive rate
+
+
+def false_positive_threshold(negatives: np.ndarray, fpr: float = MILESTONE_FPR) -> float:
+    """The split-conformal (1 - fpr) quantile of negative pairs' scores: a new negative scores
+    above it with probability at most ``fpr``. 1.0 where there are too few negatives to say."""
+    x = np.sort(np.asarray(negatives, dtype=np.float64))
+    k = int(np.ceil((len(x) + 1) * (1 - fpr)))
+    return float(x[k - 1]) if 1 <= k <= len(x) else 1.0
+
+
 def judge(model, model_name: str, inp: Inputs, draws: dict[str, Pairs], shuffle_frames: bool = False) -> dict:
-    """{"accuracy", "auroc", "loss", "accuracy_same_room", "auroc_same_room", "loss_same_room", "pairs"}."""
+    """{"accuracy", "auroc", "loss", "accuracy_same_room", "auroc_same_room", "loss_same_room", "pairs",
+    "milestone_threshold"}: the last is :func:`false_positive_threshold` of the same-room negatives
+    (on the select rooms, the milestone shaping form's threshold: ``--milestone-threshold``)."""
     out = {}
     for scheme, pairs in draws.items():
-        m = pair_metrics(score_pairs(model, model_name, inp, pairs, shuffle_frames=shuffle_frames), pairs.label)
+        probs = score_pairs(model, model_name, inp, pairs, shuffle_frames=shuffle_frames)
+        m = pair_metrics(probs, pairs.label)
         out.update({f"{k}{JUDGED[scheme]}": v for k, v in m.items()})
+        if scheme == "same-room":
+            out["milestone_threshold"] = false_positive_threshold(probs[pairs.label == 0])
+            out["milestone_fpr"] = MILESTONE_FPR
     out["pairs"] = len(next(iter(draws.values())))
     return out
 

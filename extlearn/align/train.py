@@ -26,6 +26,8 @@ from extlearn.models import MODELS
 
 assert set(MODELS) == set(MODEL_NAMES) and set(SCHEMES) == set(PAIR_SCHEMES)
 
+_NOT_LOGGED = ("pairs", "milestone_threshold", "milestone_fpr")  # per epoch: pair counts and shaping figures
+
 
 def contrastive_loss(model, inp: Inputs, pairs, idx: np.ndarray, desc_clip: np.ndarray, rng: np.random.Generator,
                      shuffle_frames: bool = False) -> torch.Tensor:
@@ -173,7 +175,7 @@ def _train(ds, inp: Inputs, out: Path, cfg: TrainConfig, config: dict, log) -> d
         sel = judge(model, cfg.model, inp, select_draws, shuffle_frames=cfg.shuffle_frames)
         if not np.isfinite(total):
             raise ExtlearnError(f"{out}: training loss is not finite at epoch {epoch} (learning rate {cfg.lr} too large?)")
-        rec = {"epoch": epoch, "train_loss": total / n, **{f"select_{k}": v for k, v in sel.items() if k != "pairs"},
+        rec = {"epoch": epoch, "train_loss": total / n, **{f"select_{k}": v for k, v in sel.items() if k not in _NOT_LOGGED},
                "train_seconds": round(train_seconds, 1), "pairs_per_second": round(n / train_seconds)}
         for k, v in rec.items():
             if k != "epoch":

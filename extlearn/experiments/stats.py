@@ -12,7 +12,9 @@ mean over ExtOnly's on the same task and seed) gets Fieller's interval from the 
 variances of z = a - R b per pair (:func:`ratio_interval`); the delta method's symmetric
 interval used before went below 0 at a few pairs. The percentile bootstrap used before that
 covered about 75% at two runs per task; these cover 93-97% in simulation
-(``tests/test_stats.py``) at 2 to 10 runs per task.
+(``tests/test_stats.py``) at 2 to 10 runs per task. Beside the ratio, each pair of kinds gets
+rliable's interquartile mean of ExtOnly-normalised scores and probability of improvement
+(:func:`robust_comparison`), which one lucky run moves less than a mean.
 """
 
 from __future__ import annotations
@@ -132,6 +134,52 @@ def ratio_interval(a: list, b: list, level: float = 0.95) -> dict:
     return {"ratio": r, "ci": [float(lo), float(hi)], "unbounded": False}
 
 
+BOOTSTRAP = 2000  # stratified bootstrap resamples (fixed seed: a report is the same every time)
+
+
+def iqm(x: np.ndarray, axis: int = -1):
+    """Interquartile mean: the mean of the middle 50% (rliable's; scipy's trim_mean at 0.25)."""
+    from scipy.stats import trim_mean
+
+    return trim_mean(x, 0.25, axis=axis)
+
+
+def _prob_improvement(a: list[np.ndarray], b: list[np.ndarray]) -> np.ndarray:
+    """P(a run of A beats a run of B on the same task), averaged over tasks; ties count half.
+    Each array is (resamples, runs)."""
+    per_task = [((x[:, :, None] > y[:, None, :]) + 0.5 * (x[:, :, None] == y[:, None, :])).mean((1, 2))
+                for x, y in zip(a, b)]
+    return np.mean(per_task, axis=0)
+
+
+def robust_comparison(a: list, b: list, level: float = 0.95, reps: int = BOOTSTRAP, seed: int = 0) -> dict:
+    """rliable's aggregates (Agarwal et al., 2021) beside the ratio of means, for runs of A and
+    B grouped by task: the interquartile mean of each run's score over B's mean on its task
+    (tasks where B's mean is 0 are left out: nothing to normalise by), and the probability of
+    improvement; each with a percentile interval from a bootstrap that resamples runs within
+    each task (stratified; the normalising means stay those of the data). Implemented here:
+    rliable itself breaks on pandas 3."""
+    a = [np.asarray(x, dtype=np.float64) for x in a]
+    b = [np.asarray(x, dtype=np.float64) for x in b]
+    rng = np.random.default_rng(seed)
+    keep = [i for i, y in enumerate(b) if y.mean() > 0]
+    scale = {i: b[i].mean() for i in keep}
+
+    def resample(xs):  # the data itself first, then the resamples: (1 + reps, runs) per task
+        return [np.vstack([x[None, :], x[rng.integers(0, len(x), (reps, len(x)))]]) for x in xs]
+
+    ra, rb = resample(a), resample(b)
+    rows = {"prob_improvement": _prob_improvement(ra, rb)}
+    if keep:
+        rows["iqm_normalized"] = iqm(np.hstack([ra[i] / scale[i] for i in keep]))
+        rows["iqm_normalized_base"] = iqm(np.hstack([rb[i] / scale[i] for i in keep]))
+    q = [50 * (1 - level), 50 * (1 + level)]
+    out = {k: {"value": None, "ci": None} for k in ("iqm_normalized", "iqm_normalized_base")}
+    out.update({k: {"value": float(v[0]), "ci": [float(x) for x in np.percentile(v[1:], q)]} for k, v in rows.items()})
+    out["normalized_tasks"] = len(keep)
+    return out
+
+
 def paired(runs: list[dict], kind: str, base: str = "none") -> dict:
     """``kind`` against ``base`` on the same task and seed: ratio and difference of means,
     with intervals, for each metric. A run without a partner is left out; ``pairs`` counts the
@@ -159,6 +207,7 @@ def paired(runs: list[dict], kind: str, base: str = "none") -> dict:
         out["auc_ratio" if m == "auc" else f"{m}_ratio"], out[ci_key] = ri["ratio"], ri["ci"]
         out[f"{ci_key}_unbounded"] = ri["unbounded"]
         out[f"{m}_diff"] = mean_interval([np.subtract(x, y) for x, y in zip(a, b)])
+        out[f"{m}_robust"] = robust_comparison(a, b)
     return out
 
 
