@@ -94,9 +94,19 @@ MAX_WORDS = 500  # characters of an instruction given by a user (the text encode
 
 
 def check_words(text, where: str) -> str:
-    """An instruction from a user: a non-empty string of at most MAX_WORDS characters."""
+    """An instruction from a user: a non-empty string of at most MAX_WORDS characters, one line
+    of Unicode text: no lone surrogates, and no control or line-separator characters (NUL,
+    tabs, newlines, ANSI escapes, BEL ...) except the plain space. The one check of every
+    instruction: ``--text``, pairs files, grid specs and LEARN's instruction file."""
+    import unicodedata
+
     if not isinstance(text, str) or not text.strip():
-        raise ExtlearnError(f"{where}: expected words, not {text!r}")
+        raise ExtlearnError(f"{where}: expected words, not {text!r:.80}")
     if len(text) > MAX_WORDS:
         raise ExtlearnError(f"{where}: {len(text)} characters; at most {MAX_WORDS}")
+    for i, ch in enumerate(text):
+        cat = unicodedata.category(ch)
+        if cat in ("Cc", "Cs", "Zl", "Zp") or (cat == "Cf" and ch != "\u200d"):
+            what = "a lone surrogate (not Unicode text)" if cat == "Cs" else f"control character U+{ord(ch):04X}"
+            raise ExtlearnError(f"{where}: {what} at character {i + 1}; expected one line of words")
     return text.strip()

@@ -32,22 +32,64 @@ def atomic_write_text(path: str | Path, text: str) -> None:
         tmp.write_text(text)
 
 
-def read_json(path: str | Path, what: str = "a JSON file"):
-    """The JSON object in ``path``; a missing, unreadable or damaged file, or one that holds
-    no object, is a one-line error."""
-    import json
+MAX_JSON_BYTES = 64 * 2**20  # a record, config or solution; the largest the project writes is well under 1 MB
+MAX_RECORDS_BYTES = 256 * 2**20  # an episode-record file, decompressed (a 500k-step run's is about 5 MB)
+
+
+def read_bounded(path: str | Path, cap: int, what: str) -> bytes:
+    """The bytes of ``path``, a regular file of at most ``cap`` bytes (a link to /dev/zero, a
+    FIFO or a huge file is one line, not a read until the kernel stops it); a ``.gz`` file is
+    decompressed, and its decompressed size capped too."""
+    import stat
+    import zlib
 
     from extlearn.errors import ExtlearnError
 
     path = Path(path)
     try:
-        text = path.read_text()
+        st = path.stat()
     except FileNotFoundError:
         raise ExtlearnError(f"{path}: missing ({what})") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise ExtlearnError(f"{path}: unreadable ({getattr(e, 'strerror', None) or e})") from None
+    except OSError as e:
+        raise ExtlearnError(f"{path}: unreadable ({e.strerror or e})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ExtlearnError(f"{path}: not a regular file ({what})")
+    if st.st_size > cap:
+        raise ExtlearnError(f"{path}: {st.st_size:,} bytes; at most {cap:,} expected ({what})")
     try:
-        obj = json.loads(text)
+        with open(path, "rb") as f:
+            data = f.read(cap + 1)
+    except OSError as e:
+        raise ExtlearnError(f"{path}: unreadable ({e.strerror or e})") from None
+    if path.suffix != ".gz":
+        return data
+    d = zlib.decompressobj(wbits=31)  # gzip
+    try:
+        out = d.decompress(data, cap + 1)
+    except zlib.error as e:
+        raise ExtlearnError(f"{path}: not a gzip file ({e})") from None
+    if len(out) > cap or d.unconsumed_tail:
+        raise ExtlearnError(f"{path}: decompresses to more than {cap:,} bytes ({what})")
+    if not d.eof:
+        raise ExtlearnError(f"{path}: a gzip stream cut short ({what})")
+    return out
+
+
+def read_json(path: str | Path, what: str = "a JSON file", cap: int = MAX_JSON_BYTES):
+    """The JSON object in ``path``; a missing, unreadable, oversized or damaged file, one that
+    is not UTF-8 or nests too deep, or one that holds no object, is a one-line error."""
+    import json
+
+    from extlearn.errors import ExtlearnError
+
+    path = Path(path)
+    data = read_bounded(path, cap, what)
+    try:
+        obj = json.loads(data.decode("utf-8"))
+    except UnicodeDecodeError as e:
+        raise ExtlearnError(f"{path}: not UTF-8 text ({what}): {e.reason} at byte {e.start}") from None
+    except RecursionError:
+        raise ExtlearnError(f"{path}: JSON nested too deep ({what})") from None
     except ValueError as e:
         raise ExtlearnError(f"{path}: not valid JSON ({e})") from None
     if not isinstance(obj, dict):

@@ -21,8 +21,10 @@ def read_pairs(path: str | Path, frames: int) -> list[tuple[int, str]]:
     if not path.is_file():
         raise ExtlearnError(f"{path}: no such file", setting="pairs")
     out = []
+    from extlearn.fileio import MAX_JSON_BYTES, read_bounded
+
     try:
-        text = path.read_text()
+        text = read_bounded(path, MAX_JSON_BYTES, "a pairs file").decode("utf-8")
     except UnicodeDecodeError:
         raise ExtlearnError(f"{path}: not UTF-8 text (expected JSON lines)") from None
     for n, line in enumerate(text.splitlines(), 1):
@@ -31,7 +33,7 @@ def read_pairs(path: str | Path, frames: int) -> list[tuple[int, str]]:
         try:
             rec = json.loads(line)
             s, text = rec["start_frame"], rec["text"]
-        except (ValueError, KeyError, TypeError):
+        except (ValueError, KeyError, TypeError, RecursionError):
             rec = s = None
         if not isinstance(rec, dict) or not isinstance(s, int) or isinstance(s, bool):
             raise ExtlearnError(f'{path}:{n}: expected {{"start_frame": S (an integer), "text": "..."}}')

@@ -84,7 +84,7 @@ def check_out(out: str | Path, force: bool) -> None:
     if card.is_file():
         try:
             ours = json.loads(card.read_text()).get("format") == FORMAT
-        except (ValueError, AttributeError, OSError, UnicodeDecodeError):
+        except (ValueError, AttributeError, OSError, UnicodeDecodeError, RecursionError):
             ours = False
     if not ours:
         raise ExtlearnError(f"{out}: a folder that is not an extlearn data set and not empty: never replaced, even with "
@@ -219,8 +219,8 @@ def load_dataset(path: str | Path) -> Dataset:
             arr = np.load(f, mmap_mode="r", allow_pickle=False)
         except FileNotFoundError:
             raise ExtlearnError(f"{f}: missing array") from None
-        except (ValueError, OSError) as e:
-            raise ExtlearnError(f"{f}: corrupt array ({e})") from None
+        except (ValueError, OSError, EOFError) as e:  # an empty file is an EOFError
+            raise ExtlearnError(f"{f}: corrupt array ({type(e).__name__}: {e})") from None
         if arr.shape != (n, *shape) or arr.dtype != np.uint8:
             raise ExtlearnError(f"{f}: expected uint8 of shape {(n, *shape)}, found {arr.dtype} {arr.shape}")
         arrays[name] = arr

@@ -41,7 +41,7 @@ def _complete(folder: Path, ds: Dataset, arrays: dict[str, int]) -> bool:
         return False
     try:
         m = json.loads(meta.read_text())
-    except ValueError:
+    except (ValueError, RecursionError, UnicodeDecodeError):
         return False
     if not isinstance(m, dict) or m.get("dataset_created") != ds.card.get("created"):
         return False

@@ -17,15 +17,15 @@ import shutil
 from pathlib import Path
 
 from extlearn.errors import ExtlearnError
-from extlearn.rl.train import read_episodes
+from extlearn.rl.train import finished_episodes
 
 
 def pack_grid(grid_dir: str | Path, out: str | Path) -> dict:
     grid_dir, out = Path(grid_dir), Path(out)
     if not (grid_dir / "grid.json").is_file():
         raise ExtlearnError(f"{grid_dir}: not a grid folder (no grid.json)")
-    if out.resolve() == grid_dir.resolve():
-        raise ExtlearnError(f"{out}: is the grid itself; pack into another folder")
+    if out.resolve() == grid_dir.resolve() or grid_dir.resolve() in out.resolve().parents:
+        raise ExtlearnError(f"{out}: inside the grid it packs ({grid_dir}); pack into a folder outside it", setting="out")
     if out.exists() and any(out.iterdir()) and not (out / "grid.json").is_file():
         raise ExtlearnError(f"{out}: a folder that is not a packed grid; choose another")
     if (out / "grid.json").is_file() and (out / "grid.json").read_bytes() != (grid_dir / "grid.json").read_bytes():
@@ -33,7 +33,7 @@ def pack_grid(grid_dir: str | Path, out: str | Path) -> dict:
     from extlearn.experiments.stats import load_runs
 
     for run in load_runs(grid_dir)[1]:  # every record checked before anything is written
-        read_episodes(run["folder"] / "episodes.jsonl")
+        finished_episodes(run["folder"], run)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     shutil.copyfile(grid_dir / "grid.json", out / "grid.json")
     packed = skipped = 0

@@ -42,6 +42,8 @@ def rerun(grid_dir: str | Path, run: str, out: str | Path, learn_dir: str | None
     from extlearn.fileio import check_record, read_json
     from extlearn.rl.train import args_from_dict, read_episodes, read_result, train
 
+    if not run or run in (".", "..") or "/" in run or "\\" in run or "\0" in run:
+        raise ExtlearnError(f"{run!r}: expected a run id (a folder name under {Path(grid_dir) / 'runs'})", setting="run")
     folder = Path(grid_dir) / "runs" / run
     if not (folder / "result.json").is_file():
         raise ExtlearnError(f"{folder}: no finished run there (no result.json); the runs are in {Path(grid_dir) / 'runs'}",

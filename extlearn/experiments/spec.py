@@ -181,10 +181,14 @@ def load_spec(path: str | Path) -> GridSpec:
     path = Path(path)
     if not path.is_file():
         raise ExtlearnError(f"{path}: no such grid spec (a TOML file; see extlearn/experiments/spec.py)")
+    from extlearn.fileio import MAX_JSON_BYTES, read_bounded
+
     try:
-        raw = tomllib.loads(path.read_text())
+        raw = tomllib.loads(read_bounded(path, MAX_JSON_BYTES, "a grid spec").decode("utf-8"))
     except UnicodeDecodeError:
         raise ExtlearnError(f"{path}: not UTF-8 text (a grid spec is TOML)") from None
+    except RecursionError:
+        raise ExtlearnError(f"{path}: TOML nested too deep (a grid spec)") from None
     except tomllib.TOMLDecodeError as e:
         raise ExtlearnError(f"{path}: not valid TOML ({e})") from None
     own = {f.name for f in fields(GridSpec)} - {"settings"}

@@ -26,7 +26,7 @@ import numpy as np
 from extlearn.errors import ExtlearnError
 from extlearn.kinds import KINDS, REWARD_KINDS
 from extlearn.rl.metrics import cumulative_successes
-from extlearn.rl.train import read_episodes, read_result
+from extlearn.rl.train import finished_episodes, read_result
 
 METRICS = ("auc", "final_successes")
 
@@ -51,7 +51,7 @@ def load_runs(grid_dir: str | Path) -> tuple[dict, list[dict]]:
     for res in sorted((grid_dir / "runs").glob("*/result.json")):
         r = read_result(res)
         runs.append({**r["identity"], "auc": r["auc"], "final_successes": r["final_successes"], "steps_done": r["steps"],
-                     "folder": res.parent})
+                     "episodes": r["episodes"], "folder": res.parent})
     return spec, runs
 
 
@@ -253,7 +253,7 @@ def curves(grid_dir: str | Path, points: int = 50):
     grid = np.linspace(0, spec["steps"], points + 1)
     out: dict = {}
     for r in runs:
-        eps = read_episodes(Path(r["folder"]) / "episodes.jsonl")
+        eps = finished_episodes(r["folder"], r)
         c = cumulative_successes([e["step"] for e in eps], [e["success"] for e in eps], grid)
         out.setdefault(r["reward"], {}).setdefault(r["task"], []).append(c)
     return grid, {k: {t: np.array(v) for t, v in sorted(out[k].items())} for k in REWARD_KINDS if k in out}

@@ -41,9 +41,11 @@ def load_solution(task_id: int, directory: Path = SOLUTIONS_DIR) -> dict:
     path = solution_path(task_id, directory)
     if not path.is_file():
         raise ExtlearnError(f"{path}: no stored solution for task {task_id} (run `extlearn tasks solve --task {task_id}`)")
+    from extlearn.fileio import MAX_JSON_BYTES, read_bounded
+
     try:
-        rec = json.loads(path.read_text())
-    except (ValueError, UnicodeDecodeError) as e:
+        rec = json.loads(read_bounded(path, MAX_JSON_BYTES, "a solution").decode("utf-8"))
+    except (ValueError, UnicodeDecodeError, RecursionError) as e:
         raise ExtlearnError(f"{path}: not a solution file ({type(e).__name__}: {e})") from None
     if not isinstance(rec, dict) or not {"actions", "frameskip", "noops"} <= set(rec):
         raise ExtlearnError(f"{path}: not a solution file (expected a JSON object with task, frameskip, noops, actions)")

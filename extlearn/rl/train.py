@@ -44,8 +44,11 @@ def read_result(path: Path) -> dict:
     from extlearn.fileio import check_record
     from extlearn.kinds import KINDS
 
-    r = check_record(read_json(path, "a PPO run's result"), path, identity="dict", steps="int", episodes="int",
-                     successes="int", auc="number")
+    r = check_record(read_json(path, "a PPO run's result"), path, version="int", identity="dict", steps="int",
+                     episodes="int", successes="int", auc="number")
+    if r["version"] != RESULT_VERSION:
+        raise ExtlearnError(f"{path}: version {r['version']!r}; this extlearn reads version {RESULT_VERSION} "
+                            "(written by another extlearn?)")
     if r.get("eval") is not None or r.get("final_successes") is not None:  # null: a run without a final evaluation
         check_record(r, path, final_successes="int", eval="dict")
     ident = check_record(r["identity"], f"{path}: identity", task="int", reward="str", seed="int")
@@ -57,27 +60,36 @@ def read_result(path: Path) -> dict:
     return r
 
 
+def finished_episodes(folder: Path, result: dict) -> list[dict]:
+    """A finished run's episode records, as many as its result counts (a file cut short, emptied
+    or swapped would otherwise give curves of another length without a word)."""
+    eps = read_episodes(Path(folder) / "episodes.jsonl")
+    if len(eps) != result["episodes"]:
+        raise ExtlearnError(f"{Path(folder) / 'episodes.jsonl'}: {len(eps)} episode records, but result.json counts "
+                            f"{result['episodes']} (a damaged or foreign file)")
+    return eps
+
+
 def read_episodes(path: Path, limit: int | None = None) -> list[dict]:
     """A run's episode records; from ``episodes.jsonl.gz`` beside it in a packed grid."""
+    from extlearn.fileio import MAX_RECORDS_BYTES, read_bounded
+
     path = Path(path)
     packed = path.with_name(path.name + ".gz")
-    try:
-        if path.is_file():
-            text = path.read_text()
-        elif packed.is_file():
-            import gzip
-
-            path, text = packed, gzip.decompress(packed.read_bytes()).decode()
-        else:
+    if not path.exists() and not path.is_symlink():
+        if not packed.exists() and not packed.is_symlink():
             return []
-    except (UnicodeDecodeError, OSError, EOFError) as e:  # gzip's BadGzipFile is an OSError
+        path = packed
+    try:
+        text = read_bounded(path, MAX_RECORDS_BYTES, "episode records").decode("utf-8")
+    except UnicodeDecodeError as e:
         raise ExtlearnError(f"{path}: unreadable episode records ({e})") from None
     out = []
     for n, line in enumerate(text.splitlines(), 1):
         if line.strip():
             try:
                 rec = json.loads(line)
-            except ValueError:  # a line cut by a kill: everything before it is intact
+            except (ValueError, RecursionError):  # a line cut by a kill: everything before it is intact
                 break
             if not isinstance(rec, dict):
                 raise ExtlearnError(f"{path}:{n}: not an episode record")
@@ -194,17 +206,21 @@ def _save_checkpoint(folder: Path, model, episodes: int) -> None:
     _atomic_json(folder / "state.json", {"steps": int(model.num_timesteps), "episodes": int(episodes)})
 
 
-def _load_checkpoint(folder: Path, model) -> dict:
-    """The checkpoint into ``model``; a damaged one (written atomically, so damaged from outside)
-    is a one-line error that says how to start the run again."""
+def _load_checkpoint(folder: Path, model, max_steps: int) -> dict:
+    """The checkpoint into ``model``; a damaged one (written atomically, so damaged from outside:
+    a state missing beside its weights, unreadable, or claiming more steps than the run's budget
+    and one rollout) is a one-line error that says how to start the run again; nothing is
+    overwritten."""
     from safetensors.torch import load_model
 
-    state = read_json(folder / "state.json", "a PPO checkpoint's state")
     try:
+        state = read_json(folder / "state.json", "a PPO checkpoint's state")
         check_record(state, folder / "state.json", steps="int", episodes="int")
         steps, episodes = state["steps"], state["episodes"]
         if steps < 0 or episodes < 0:
             raise ValueError(f"steps {steps}, episodes {episodes}: negative")
+        if steps > max_steps:
+            raise ValueError(f"{steps:,} steps, beyond this run's budget ({max_steps:,} with its last rollout)")
         load_model(model.policy, str(folder / "policy.safetensors"))
         model.policy.optimizer.load_state_dict(torch.load(folder / "optimizer.pt", weights_only=True))
     except Exception as e:  # safetensors, pickle, shape and key errors alike: the files are not ours as written
@@ -268,7 +284,9 @@ def _train(args: TrainArgs, prepared: Prepared, out: Path, identity: dict, progr
     episodes = 0
     if ckpt.exists() and not ckpt.is_dir():
         raise damaged(ckpt, NotADirectoryError("not a folder"), "delete it to train this run again from step 0")
-    state = _load_checkpoint(ckpt, model) if (ckpt / "state.json").is_file() else None
+    # any checkpoint file there means a checkpoint: one without its state is refused, not retrained over
+    found = ckpt.is_dir() and any(f.name in ("state.json", "policy.safetensors", "optimizer.pt") for f in ckpt.iterdir())
+    state = _load_checkpoint(ckpt, model, args.steps + p.n_steps * p.n_envs) if found else None
     if state:
         episodes = state["episodes"]
         kept = read_episodes(out / "episodes.jsonl", episodes)  # drop episodes after the checkpoint

@@ -1,0 +1,222 @@
+"""Hostile input, round two (issue 26): each case is one line naming the file or flag, exit 2,
+nothing of the input changed, and nothing reaches main()'s last-resort net ("unexpected")."""
+
+import gzip
+import json
+import os
+import shutil
+import zlib
+from pathlib import Path
+
+import pytest
+
+from extlearn.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+PACK = ROOT / "results" / "tune-50k" / "base"
+RUNS = ("t04-none-s0-e8a302552a", "t04-none-s1-23f8484744")
+
+
+def snapshot(*folders) -> dict:
+    out = {}
+    for folder in folders:
+        for p in sorted(Path(folder).rglob("*")):
+            if p.is_symlink():
+                out[str(p)] = ("link", os.readlink(p))
+            elif p.is_file():
+                out[str(p)] = p.read_bytes()
+            else:
+                out[str(p)] = "dir"
+    return out
+
+
+def refused(capsys, argv, *inputs, names: str) -> str:
+    """Runs the command: exit 2, one stderr line naming ``names``, the inputs unchanged."""
+    before = snapshot(*inputs)
+    code = main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert names in err[0] and "unexpected" not in err[0], err[0]
+    assert snapshot(*inputs) == before
+    return err[0]
+
+
+@pytest.fixture
+def grid(tmp_path):
+    """Two finished ExtOnly runs of the committed tuning pack, as a grid folder."""
+    g = tmp_path / "grid"
+    (g / "runs").mkdir(parents=True)
+    shutil.copyfile(PACK / "grid.json", g / "grid.json")
+    for r in RUNS:
+        shutil.copytree(PACK / "runs" / r, g / "runs" / r)
+    return g
+
+
+# -- text is text -------------------------------------------------------------------------------
+
+BAD_TEXTS = {"NUL": "go\x00left", "newline": "go left\nthen right", "ANSI escape": "\x1b[31mred\x1b[0m",
+             "BEL": "ding\x07", "tab": "go\tleft", "lone surrogate": "go \udc80left", "line separator": "go\u2028left"}
+
+
+@pytest.mark.parametrize("what", BAD_TEXTS)
+def test_text_that_is_not_one_line_of_words_is_refused(what, tiny_runs, learn_dir, tmp_path, capsys):
+    out = tmp_path / "run"
+    refused(capsys, ["rl", "train", "--task", "4", "--reward", "learn", "--align-model", str(tiny_runs["learn"]), "--text",
+                     BAD_TEXTS[what], "--steps", "64", "--learn-dir", str(learn_dir), "--out", str(out)], tiny_runs["learn"],
+            names="text")
+    assert not out.exists()
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize("line, names", [('{"start_frame": 0, "text": "jump\\u0007"}', ":1: text"),
+                                         ('{"start_frame": 0, "text": "a\\nb"}', ":1: text"),
+                                         ("[" * 100_000, ":1: expected")])
+def test_pairs_texts_are_checked(tmp_path, line, names):
+    from extlearn.align.score import read_pairs
+    from extlearn.errors import ExtlearnError
+
+    f = tmp_path / "pairs.jsonl"
+    f.write_text(line + "\n")
+    with pytest.raises(ExtlearnError, match=names):
+        read_pairs(f, 1000)
+
+
+def test_a_spec_text_with_a_control_character_is_refused(tmp_path, learn_dir, capsys):
+    spec = tmp_path / "s.toml"
+    spec.write_text(f'tasks = [4]\nrewards = ["random"]\nseeds = [0]\nsteps = 64\nlearn_dir = "{learn_dir}"\n'
+                    'text = "go\\u001bleft"\n')
+    refused(capsys, ["experiments", "run", str(spec), "--out", str(tmp_path / "g")], tmp_path, names=str(spec))
+    assert not (tmp_path / "g").exists()
+
+
+# -- bounded, typed reads -----------------------------------------------------------------------
+
+def test_a_result_that_links_to_dev_zero_is_refused(grid, capsys):
+    res = grid / "runs" / RUNS[0] / "result.json"
+    res.unlink()
+    res.symlink_to("/dev/zero")
+    refused(capsys, ["experiments", "report", str(grid)], grid, names=f"{res}: not a regular file")
+    refused(capsys, ["experiments", "pack", str(grid), "--out", str(grid.parent / "p")], grid, names=str(res))
+    assert not (grid.parent / "p").exists()
+
+
+def test_a_result_of_another_version_is_refused(grid, capsys):
+    res = grid / "runs" / RUNS[0] / "result.json"
+    res.write_text(json.dumps({**json.loads(res.read_text()), "version": 99}))
+    refused(capsys, ["experiments", "report", str(grid)], grid, names=f"{res}: version 99")
+
+
+@pytest.mark.parametrize("damage, names", [
+    ("empty", "0 episode records, but result.json counts"),
+    ("blanks", "decompresses to more than"),
+    ("cut", "a gzip stream cut short"),
+])
+def test_episode_records_are_checked_against_the_result(grid, capsys, damage, names):
+    f = grid / "runs" / RUNS[1] / "episodes.jsonl.gz"
+    if damage == "empty":
+        f.write_bytes(gzip.compress(b"", mtime=0))
+    elif damage == "blanks":  # 257 MB of spaces, 250 kB on disk
+        c = zlib.compressobj(9, zlib.DEFLATED, 31)
+        with open(f, "wb") as w:
+            for _ in range(257):
+                w.write(c.compress(b" " * 2**20))
+            w.write(c.flush())
+    else:
+        f.write_bytes(f.read_bytes()[:200])
+    refused(capsys, ["experiments", "report", str(grid)], grid, names=names)
+
+
+@pytest.mark.parametrize("name", ["grid.json", f"runs/{RUNS[0]}/result.json"])
+def test_json_nested_too_deep_is_one_line(grid, capsys, name):
+    f = grid / name
+    f.write_text('{"a": ' + "[" * 100_000 + "]" * 100_000 + "}")
+    refused(capsys, ["experiments", "report", str(grid)], grid, names=f"{f}: JSON nested too deep")
+
+
+def test_a_solution_nested_too_deep_is_one_line(tmp_path, learn_dir, capsys):
+    sols = tmp_path / "sols"
+    sols.mkdir()
+    (sols / "task_04.json").write_text("[" * 100_000)
+    refused(capsys, ["tasks", "verify", "--task", "4", "--solutions", str(sols), "--learn-dir", str(learn_dir)], sols,
+            names="task_04.json")
+
+
+@pytest.mark.unit
+def test_a_deep_toml_spec_is_one_line(tmp_path, capsys):
+    spec = tmp_path / "s.toml"
+    spec.write_text("tasks = " + "[" * 100_000 + "]" * 100_000 + "\n")
+    refused(capsys, ["experiments", "run", str(spec), "--out", str(tmp_path / "g")], tmp_path, names="nested too deep")
+
+
+@pytest.mark.unit
+def test_a_huge_json_is_refused_before_it_is_read(tmp_path):
+    from extlearn.errors import ExtlearnError
+    from extlearn.fileio import read_json
+
+    f = tmp_path / "big.json"
+    with open(f, "wb") as w:
+        w.truncate(65 * 2**20)  # sparse: nothing is written
+    with pytest.raises(ExtlearnError, match="at most"):
+        read_json(f)
+    fifo = tmp_path / "fifo.json"
+    os.mkfifo(fifo)
+    with pytest.raises(ExtlearnError, match="not a regular file"):
+        read_json(fifo)  # would block forever if opened
+
+
+# -- records believed without a look ------------------------------------------------------------
+
+def test_a_pack_inside_its_own_grid_is_refused(grid, capsys):
+    refused(capsys, ["experiments", "pack", str(grid), "--out", str(grid / "runs" / "packed")], grid,
+            names="inside the grid it packs")
+    assert not (grid / "runs" / "packed").exists()
+
+
+@pytest.mark.parametrize("run", ["../../x", "..", "a/b"])
+def test_rerun_takes_run_ids_only(grid, tmp_path, capsys, run):
+    refused(capsys, ["experiments", "rerun", str(grid), run, "--out", str(tmp_path / "again")], grid, names="run id")
+    assert not (tmp_path / "again").exists()
+
+
+def test_a_task_given_twice_is_refused(learn_dir, capsys):
+    refused(capsys, ["tasks", "verify", "--task", "4", "4", "--learn-dir", str(learn_dir)], names="task 4 given twice")
+
+
+# -- checkpoints that never vanish silently -----------------------------------------------------
+
+@pytest.fixture(scope="module")
+def checkpointed(tmp_path_factory, learn_dir):
+    """A PPO run stopped after its checkpoint (its result.json taken away: as if killed at the end)."""
+    from extlearn.rl.args import TrainArgs
+    from extlearn.rl.train import train
+
+    out = tmp_path_factory.mktemp("ckpt") / "run"
+    train(TrainArgs(task=4, out=str(out), steps=1024, eval_steps=0, preset="fast", learn_dir=str(learn_dir)),
+          progress=False)
+    (out / "result.json").unlink()
+    return out
+
+
+@pytest.mark.parametrize("damage, names", [
+    ("missing", "state.json: missing"),
+    ("dev-zero", "not a regular file"),
+    ("beyond budget", "1,000,000,000 steps, beyond this run's budget"),
+    ("more episodes", "episode records, but the checkpoint counts"),
+])
+def test_a_checkpoint_whose_state_is_gone_or_wrong_is_refused(checkpointed, tmp_path, learn_dir, capsys, damage, names):
+    run = tmp_path / "run"
+    shutil.copytree(checkpointed, run)
+    state = run / "checkpoint" / "state.json"
+    good = json.loads(state.read_text())
+    if damage == "missing":
+        state.unlink()
+    elif damage == "dev-zero":
+        state.unlink()
+        state.symlink_to("/dev/zero")
+    elif damage == "beyond budget":
+        state.write_text(json.dumps({**good, "steps": 10**9}))
+    else:
+        state.write_text(json.dumps({**good, "episodes": good["episodes"] + 1000}))
+    err = refused(capsys, ["rl", "train", "--task", "4", "--steps", "1024", "--eval-steps", "0", "--preset", "fast",
+                           "--learn-dir", str(learn_dir), "--out", str(run)], run, names=names)
+    assert "train this run again from step 0" in err
