@@ -156,3 +156,31 @@ def check_record(record: dict, path, **kinds: str) -> dict:
         if not ok:
             raise ExtlearnError(f"{path}: {key} = {v!r:.60}: expected {_KINDS[kind]}")
     return record
+
+
+def check_output(path: str | Path, flag: str, folder: bool = False, inside: str | Path | None = None) -> Path:
+    """An output path checked before any work is done, so that an hour's search or build is
+    not lost on the final write: not a dangling link, not under a file, in a folder this
+    process may write to, and (``inside``) not inside the input it is made from. ``folder``:
+    the path is a folder to create or fill (an existing file there is refused)."""
+    from extlearn.errors import ExtlearnError
+
+    path = Path(path)
+    if path.is_symlink() and not path.exists():
+        raise ExtlearnError(f"{path}: a dangling link; give a real path", setting=flag)
+    if path.exists() and folder != path.is_dir():
+        raise ExtlearnError(f"{path}: {'a file, not a folder' if folder else 'a folder, not a file'}", setting=flag)
+    if inside is not None:
+        src = Path(inside).resolve()
+        if path.resolve() == src or src in path.resolve().parents:
+            raise ExtlearnError(f"{path}: inside its own input {inside}; write it elsewhere", setting=flag)
+    probe = path if folder and path.is_dir() else path.parent
+    while not probe.exists():  # the nearest folder that exists: the rest will be created in it
+        if probe.is_symlink():
+            raise ExtlearnError(f"{probe}: a dangling link on the way to {path}", setting=flag)
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ExtlearnError(f"{path}: under {probe}, which is a file, not a folder", setting=flag)
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise ExtlearnError(f"{path}: {probe} is not writable", setting=flag)
+    return path

@@ -220,3 +220,44 @@ def test_a_checkpoint_whose_state_is_gone_or_wrong_is_refused(checkpointed, tmp_
     err = refused(capsys, ["rl", "train", "--task", "4", "--steps", "1024", "--eval-steps", "0", "--preset", "fast",
                            "--learn-dir", str(learn_dir), "--out", str(run)], run, names=names)
     assert "train this run again from step 0" in err
+
+
+# -- output paths checked before the work -------------------------------------------------------
+
+@pytest.mark.parametrize("where", ["read-only", "under a file", "dangling link"])
+def test_outputs_are_checked_before_the_work(where, tmp_path, learn_dir, capsys):
+    if where == "read-only":
+        if os.geteuid() == 0:
+            pytest.skip("root writes anywhere: os.access says yes")
+        base = tmp_path / "ro"
+        base.mkdir()
+        base.chmod(0o555)
+        target = base / "x"
+    elif where == "under a file":
+        (tmp_path / "file").write_text("mine")
+        target = tmp_path / "file" / "x"
+    else:
+        target = tmp_path / "link"
+        target.symlink_to(tmp_path / "nowhere")
+    demo = ROOT.parent / "shared" / "data" / "atari-demo" / "MontezumaRevenge.demo"
+    for argv, flag in (
+        (["tasks", "solve", "--task", "4", "--force", "--seconds", "300", "--solutions", str(target),
+          "--learn-dir", str(learn_dir)], "solutions"),
+        (["shaping", "trace", "--align-model", str(tmp_path), "--task", "4", "--out", str(target) + ".png",
+          "--learn-dir", str(learn_dir)], "out"),
+        (["data", "build", "--demo", str(demo), "--out", str(target)], "out"),
+    ):
+        if where == "dangling link" and argv[1] == "trace":
+            (tmp_path / "link.png").symlink_to(tmp_path / "nowhere.png")
+        refused(capsys, argv, tmp_path, names=flag)
+
+
+def test_data_build_force_never_follows_a_link(tmp_path, capsys):
+    real = tmp_path / "real"
+    real.mkdir()
+    (real / "keep.txt").write_text("mine")
+    link = tmp_path / "ds"
+    link.symlink_to(real)
+    demo = ROOT.parent / "shared" / "data" / "atari-demo" / "MontezumaRevenge.demo"
+    refused(capsys, ["data", "build", "--demo", str(demo), "--out", str(link), "--force"], tmp_path,
+            names="a symbolic link")

@@ -40,6 +40,9 @@ def cmd_shaping_trace(args) -> int:
     task = get_task(args.task)
     if not str(args.out).lower().endswith(".png"):
         raise ExtlearnError(f"--out {args.out}: expected a .png file name")
+    from extlearn.fileio import check_output
+
+    check_output(args.out, "out")  # before the trace is computed
     if not 1 <= args.random_steps <= 100_000:
         raise ExtlearnError(f"--random-steps {args.random_steps}: expected 1..100,000 agent steps")
     if not 0 <= args.seed <= 2**32 - 1:

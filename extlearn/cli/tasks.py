@@ -102,8 +102,9 @@ def cmd_tasks_solve(args) -> int:
     if not 0 <= args.seed <= 2**31 - 1:  # ALE's random_seed is a C int: outside it, a traceback from setInt
         raise ExtlearnError(f"{args.seed}: expected an integer in 0..{2**31 - 1}", setting="seed")
     ckpt, out_dir = args_ckpt_dir(args), args_solutions_dir(args)
-    if out_dir.exists() and not out_dir.is_dir():  # found before the search, not after it
-        raise ExtlearnError(f"{out_dir}: a file, not a folder of solutions", setting="solutions")
+    from extlearn.fileio import check_output
+
+    check_output(out_dir, "solutions", folder=True)  # found before the search, not after it
     preset = replay_preset()
     failed = []
     for tid in args_task_ids(args.task):

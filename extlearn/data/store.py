@@ -70,6 +70,11 @@ def check_out(out: str | Path, force: bool) -> None:
     if not str(out).strip() or Path(out).name in ("", ".."):  # the partial folder is named after it
         raise ExtlearnError(f"{str(out)!r}: expected the path of a folder, ending in its name", setting="out")
     out = Path(out)
+    if out.is_symlink():  # force never follows a link to replace what it points at
+        raise ExtlearnError(f"{out}: a symbolic link; give the folder's own path", setting="out")
+    from extlearn.fileio import check_output
+
+    check_output(out, "out", folder=True)  # writable, not under a file: before minutes of work
     inside = next((p for p in out.resolve().parents if (p / CARD).is_file()), None)
     if inside is not None:  # a data set's folder is its own: a build inside it would be replaced with it
         raise ExtlearnError(f"{out}: inside the data set {inside}; choose a path outside it", setting="out")
