@@ -306,3 +306,19 @@ def test_default_loss_is_the_models_and_is_recorded(tiny, tmp_path):
     _, ds, _ = tiny
     train(ds.path, tmp_path / "learn", quick_cfg(model="learn", loss=None, epochs=1), {"width": 32}, log=lambda m: None)
     assert json.loads((tmp_path / "learn" / "config.json").read_text())["train_config"]["loss"] == "bce"
+
+
+def test_a_diverging_model_is_a_failure_not_a_result(tiny, tmp_path):
+    """--lr 10 blows the loss up: one line naming the run folder, and no best weights."""
+    _, ds, _ = tiny
+    with pytest.raises(ExtlearnError, match="diverged|not finite"):
+        train(ds.path, tmp_path / "run", quick_cfg(epochs=1, lr=10.0), TINY, log=lambda m: None)
+    assert not (tmp_path / "run" / "best.safetensors").exists()
+
+
+def test_a_misspelt_text_encoder_is_one_line_at_once():
+    from extlearn.encoders.text import DOWNLOAD_ENV, make_text_encoder
+
+    with pytest.raises(ExtlearnError, match=f"cannot load it.*{DOWNLOAD_ENV}=1") as e:
+        make_text_encoder("bert-bsae-uncased")
+    assert "\n" not in str(e.value)

@@ -26,6 +26,7 @@ from extlearn.models import MODELS
 
 assert set(MODELS) == set(MODEL_NAMES) and set(SCHEMES) == set(PAIR_SCHEMES)
 
+MAX_LOSS = 100.0  # an epoch's mean training loss above it: the model diverged
 _NOT_LOGGED = ("pairs", "milestone_threshold", "milestone_fpr")  # per epoch: pair counts and shaping figures
 
 
@@ -175,6 +176,9 @@ def _train(ds, inp: Inputs, out: Path, cfg: TrainConfig, config: dict, log) -> d
         sel = judge(model, cfg.model, inp, select_draws, shuffle_frames=cfg.shuffle_frames)
         if not np.isfinite(total):
             raise ExtlearnError(f"{out}: training loss is not finite at epoch {epoch} (learning rate {cfg.lr} too large?)")
+        if total / n > MAX_LOSS:  # a chance model's BCE is 0.69, InfoNCE's log(batch): this is divergence
+            raise ExtlearnError(f"{out}: training diverged at epoch {epoch} (mean loss {total / n:.3g} > {MAX_LOSS}; "
+                                f"learning rate {cfg.lr} too large?); nothing of this epoch was kept as best")
         rec = {"epoch": epoch, "train_loss": total / n, **{f"select_{k}": v for k, v in sel.items() if k not in _NOT_LOGGED},
                "train_seconds": round(train_seconds, 1), "pairs_per_second": round(n / train_seconds)}
         for k, v in rec.items():

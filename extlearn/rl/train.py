@@ -177,7 +177,11 @@ def _make_callback(out: Path, n_done_episodes: int, every: int, save):
                 self.logger.record_mean("extlearn/episode_length", rec["length"])
             return True
 
-        def _on_rollout_start(self):
+        def _on_rollout_start(self):  # after each update: a diverged policy is never checkpointed or trained on
+            if not all(torch.isfinite(p).all() for p in self.model.policy.parameters()):
+                raise ExtlearnError(f"{out}: PPO diverged (non-finite weights after the update before step "
+                                    f"{self.num_timesteps:,}); its last good checkpoint is kept (lower the learning "
+                                    "rate or --lam)")
             if self.num_timesteps - self.last_ckpt >= every:
                 self.checkpoint()
 
