@@ -261,3 +261,13 @@ def test_data_build_force_never_follows_a_link(tmp_path, capsys):
     demo = ROOT.parent / "shared" / "data" / "atari-demo" / "MontezumaRevenge.demo"
     refused(capsys, ["data", "build", "--demo", str(demo), "--out", str(link), "--force"], tmp_path,
             names="a symbolic link")
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize("value", [-1, 1.5, True])
+def test_dropout_is_named_as_a_probability(value):
+    from extlearn.align.checkpoint import build_model
+    from extlearn.errors import ExtlearnError
+
+    with pytest.raises(ExtlearnError, match=r"dropout = .*: expected a probability in \[0, 1\)"):
+        build_model({"model": "learn", "model_config": {"dropout": value}})

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict
+from dataclasses import asdict, fields
 from pathlib import Path
 
 import torch
@@ -78,10 +78,14 @@ def build_model(cfg: dict) -> torch.nn.Module:
         model_cfg = kind.config(**cfg["model_config"])
     except TypeError as e:
         raise ExtlearnError(f"model_config does not fit {cfg['model']} ({e})") from None
+    declared = {f.name: str(f.type) for f in fields(model_cfg)}
     for k, v in asdict(model_cfg).items():
-        if isinstance(v, int) and not isinstance(v, bool) and v < 1:
+        if declared[k] == "float":  # dropout, the one number that is not a size (given as 0 or -1 too)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 <= v < 1:
+                raise ExtlearnError(f"model_config {k} = {v!r}: expected a probability in [0, 1)")
+        elif isinstance(v, int) and not isinstance(v, bool) and v < 1:
             raise ExtlearnError(f"model_config {k} = {v!r}: expected a positive integer")
-        if isinstance(v, float) and not 0 <= v < 1:  # dropout, the one number that is not a size
+        if isinstance(v, float) and not 0 <= v < 1:
             raise ExtlearnError(f"model_config {k} = {v!r}: expected a probability in [0, 1)")
     try:  # torch's own checks (heads dividing the width, a dropout probability, known options) as one line
         return kind.model(model_cfg)

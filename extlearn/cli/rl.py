@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 
 from extlearn.cli.common import LEARN_DIR_ENV, args_learn_dir
 from extlearn.config import add_arguments
@@ -21,7 +22,7 @@ def train_args(args):
 def cmd_rl_train(args) -> int:
     from extlearn.rl.train import train
 
-    r = train(train_args(args), progress=not args.json)
+    r = train(train_args(args), progress=not args.json and sys.stderr.isatty())  # a bar on a terminal only
     if args.json:
         print(json.dumps(r))
     else:

@@ -113,7 +113,7 @@ def cmd_tasks_solve(args) -> int:
             print(f"task {tid:>2}: solution exists ({solution_path(tid, out_dir)}); --force to search again")
             continue
         cfg = SolverConfig(max_seconds=args.seconds, seed=args.seed)
-        with tqdm(total=int(args.seconds), desc=f"task {tid:>2}", unit="s", leave=False) as bar:
+        with tqdm(total=int(args.seconds), desc=f"task {tid:>2}", unit="s", leave=False, disable=None) as bar:
 
             def progress(elapsed: float, cells: int) -> None:
                 bar.n = int(elapsed)

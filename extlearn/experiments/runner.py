@@ -76,7 +76,7 @@ def prepare_grid(spec: GridSpec, grid_dir: str | Path) -> list[dict]:
 def _progress(total: int, already: int):
     from tqdm import tqdm
 
-    return tqdm(total=total, initial=already, unit="run", desc="grid", dynamic_ncols=True)
+    return tqdm(total=total, initial=already, unit="run", desc="grid", dynamic_ncols=True, disable=None)  # None: a terminal only
 
 
 def run_grid(spec: GridSpec, grid_dir: str | Path, backend: str = "local", workers: int | None = None,
