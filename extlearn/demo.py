@@ -76,7 +76,9 @@ def run_demo(demo_path: str | Path, learn_dir: str | Path, out: str | Path, cfg:
     from extlearn.experiments.spec import load_spec
 
     check_demo_config(cfg)
-    demo_path, learn_dir, out = Path(demo_path), Path(learn_dir), Path(out)
+    from extlearn.fileio import check_output
+
+    demo_path, learn_dir, out = Path(demo_path), Path(learn_dir), check_output(out, "out", folder=True)
     if not demo_path.is_file():
         raise ExtlearnError(f"{demo_path}: no such file (the atari-demo MontezumaRevenge.demo)", setting="demo")
     from extlearn.game.tasks import learn_files

@@ -108,6 +108,12 @@ def exclusive(path: str | Path, what: str):
     from extlearn.errors import ExtlearnError
 
     path = Path(path)
+    new_dirs = []  # the folders this call creates, deepest last
+    for p in [path.parent, *path.parent.parents]:
+        if p.exists() or p.is_symlink():
+            break
+        new_dirs.insert(0, p)
+    new_lock = not path.exists()
     path.parent.mkdir(parents=True, exist_ok=True)
     fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
     try:
@@ -120,6 +126,14 @@ def exclusive(path: str | Path, what: str):
         os.ftruncate(fd, 0)
         os.pwrite(fd, str(os.getpid()).encode(), 0)
         yield
+    except BaseException:  # a command that fails leaves no lock or empty folder of its own making
+        if new_lock:
+            with contextlib.suppress(OSError):
+                path.unlink()
+        for p in reversed(new_dirs):
+            with contextlib.suppress(OSError):  # not empty: the work in it is kept
+                p.rmdir()
+        raise
     finally:
         os.close(fd)  # releases the lock
 
@@ -167,7 +181,7 @@ def check_output(path: str | Path, flag: str, folder: bool = False, inside: str 
 
     path = Path(path)
     if path.is_symlink() and not path.exists():
-        raise ExtlearnError(f"{path}: a dangling link; give a real path", setting=flag)
+        raise ExtlearnError(f"{path}: a link that leads nowhere (dangling, or a loop); give a real path", setting=flag)
     if path.exists() and folder != path.is_dir():
         raise ExtlearnError(f"{path}: {'a file, not a folder' if folder else 'a folder, not a file'}", setting=flag)
     if inside is not None:

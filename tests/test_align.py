@@ -231,6 +231,12 @@ def test_wrong_encoder_and_missing_features(tiny, tmp_path):
     train(ds.path, tmp_path / "run", quick_cfg(epochs=1), TINY, log=lambda m: None)
     with pytest.raises(ExtlearnError, match="trained on image encoder"):
         load_model(tmp_path / "run", image_encoder="image-resnet18-abc")
+    cfg_path = tmp_path / "run" / "config.json"
+    cfg = json.loads(cfg_path.read_text())
+    cfg["encoders"]["text"] = "text-bert-base-uncased-hub-t32"  # another text encoder's features
+    cfg_path.write_text(json.dumps(cfg))
+    with pytest.raises(ExtlearnError, match="trained on text features 'text-bert-base-uncased-hub-t32'"):
+        evaluate(tmp_path / "run")  # before any number, with or without --learn-dir
     build(DEMO, tmp_path / "bare", BuildConfig(explore=0, explore_train=0, demo_frames=400))
     with pytest.raises(ExtlearnError, match="no text features.*extlearn align features"):
         Inputs.load(load_dataset(tmp_path / "bare"), "efficientnet-lite0", "minilm", build=False)

@@ -271,3 +271,43 @@ def test_dropout_is_named_as_a_probability(value):
 
     with pytest.raises(ExtlearnError, match=r"dropout = .*: expected a probability in \[0, 1\)"):
         build_model({"model": "learn", "model_config": {"dropout": value}})
+
+
+# -- no leftovers; an --out that is a file or a loop --------------------------------------------
+
+@pytest.mark.unit
+def test_a_failed_command_leaves_no_lock_or_folder_of_its_own(tmp_path):
+    from extlearn.fileio import exclusive
+
+    with pytest.raises(RuntimeError):
+        with exclusive(tmp_path / "new" / "run" / ".lock", "run"):
+            raise RuntimeError("failed before its first write")
+    assert list(tmp_path.iterdir()) == []
+    (tmp_path / "kept").mkdir()
+    with pytest.raises(RuntimeError):
+        with exclusive(tmp_path / "kept" / ".lock", "run"):
+            (tmp_path / "kept" / "work.txt").write_text("half done")
+            raise RuntimeError("failed after writing")
+    assert sorted(p.name for p in (tmp_path / "kept").iterdir()) == ["work.txt"]  # the work stays, the lock goes
+
+
+@pytest.mark.parametrize("what", ["file", "loop"])
+def test_an_out_that_is_a_file_or_a_link_loop_is_named(what, tmp_path, learn_dir, capsys):
+    out = tmp_path / "out"
+    if what == "file":
+        out.write_text("mine")
+    else:
+        out.symlink_to(tmp_path / "out2")
+        (tmp_path / "out2").symlink_to(out)
+    spec = tmp_path / "s.toml"
+    spec.write_text(f'tasks = [4]\nrewards = ["none"]\nseeds = [0]\nsteps = 64\nlearn_dir = "{learn_dir}"\n')
+    for argv in (["rl", "train", "--task", "4", "--steps", "64", "--learn-dir", str(learn_dir), "--out", str(out)],
+                 ["experiments", "run", str(spec), "--out", str(out)]):
+        err = refused(capsys, argv, tmp_path, names=str(out))
+        assert ("a file, not a folder" if what == "file" else "leads nowhere") in err
+
+
+def test_show_refuses_a_solutions_folder_that_is_not_there(tmp_path, learn_dir, capsys):
+    refused(capsys, ["tasks", "show", "4", "--solutions", str(tmp_path / "nowhere"), "--out", str(tmp_path / "t.png"),
+                     "--learn-dir", str(learn_dir)], tmp_path, names="no such folder of solutions")
+    assert not (tmp_path / "t.png").exists()

@@ -154,6 +154,7 @@ def evaluate(run_dir: str | Path, learn_dir: str | Path | None = None, data: str
     if ds.card["created"] != cfg["data"]["created"]:
         raise ExtlearnError(f"{ds.path}: not the data set {run_dir} was trained on (rebuilt since?)")
     inp = Inputs.load(ds, tc.image_encoder, tc.text_encoder, need_frames=run.kind.frames, build=False)
+    run.check_features(inp)  # the features read are the ones it was trained on, before any number
     prior = text_prior(ds, tc.scheme, seed=tc.seed)
     result = {"model": cfg["model"], "train_scheme": tc.scheme,
               "split": {"train_rooms": list(TRAIN_ROOMS), "select_rooms": list(SELECT_ROOMS), "test_rooms": list(TEST_ROOMS)}}

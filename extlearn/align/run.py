@@ -41,6 +41,12 @@ class AlignmentRun:
             raise ExtlearnError(f"{self.path}: trained on {what} features {trained!r}, but the installed encoders give "
                                 f"{installed!r} (install the weights it was trained with)")
 
+    def check_features(self, inp) -> None:
+        """Cached features (:class:`~extlearn.align.features.Inputs`) are those of the run's encoders."""
+        self._check("text", inp.text_encoder)
+        if self.kind.frames:
+            self._check("image", inp.image_encoder)
+
     def text_encoder(self):
         """The run's text encoder (cached), checked to be the one it was trained on."""
         if "text" not in self._encoders:

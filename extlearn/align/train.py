@@ -21,7 +21,7 @@ from extlearn.data.pairs import SCHEMES as PAIR_SCHEMES
 from extlearn.data.pairs import PairSampler
 from extlearn.data.store import load_dataset
 from extlearn.errors import ExtlearnError
-from extlearn.fileio import atomic_path, atomic_write_text, damaged, exclusive, read_json
+from extlearn.fileio import atomic_path, atomic_write_text, check_output, damaged, exclusive, read_json
 from extlearn.models import MODELS
 
 assert set(MODELS) == set(MODEL_NAMES) and set(SCHEMES) == set(PAIR_SCHEMES)
@@ -80,7 +80,7 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: 
         raise ExtlearnError(f"loss {cfg.loss}: the contrastive term needs separate clip and text encodings (ext-learn only)")
     torch.manual_seed(cfg.seed)
     ds = load_dataset(data)
-    out = Path(out)
+    out = check_output(out, "out", folder=True)
     try:
         model_cfg = kind.config(**(model_overrides or {}))
     except TypeError as e:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+from pathlib import Path
 
 from extlearn.cli.common import (LEARN_DIR_ENV, add_learn_args, args_ckpt_dir, args_instructions, args_solutions_dir,
                                  args_task_ids)
@@ -42,8 +43,13 @@ def cmd_tasks_show(args) -> int:
     from extlearn.game.solutions import load_solution, replay_solution, solution_path
     from extlearn.game.tasks import get_task
 
+    from extlearn.fileio import check_output
+
     task = get_task(args.task)
     ckpt = args_ckpt_dir(args)
+    check_output(args.out, "out")
+    if args.solutions and not Path(args.solutions).is_dir():  # a folder asked for by name must be there
+        raise ExtlearnError(f"{args.solutions}: no such folder of solutions", setting="solutions")
     goal_frame = None
     if solution_path(task.id, args_solutions_dir(args)).is_file():
         rep = replay_solution(task, load_solution(task.id, args_solutions_dir(args)), ckpt, keep_frames=True)

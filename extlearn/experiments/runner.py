@@ -91,10 +91,10 @@ def run_grid(spec: GridSpec, grid_dir: str | Path, backend: str = "local", worke
         raise ExtlearnError("is for the ray backend", setting="address")
     if backend == "ray" and address and address != "auto":
         _check_reachable(address)  # before anything is written or started
-    from extlearn.fileio import exclusive
+    from extlearn.fileio import check_output, exclusive
 
     spec.check_inputs()  # before anything is written
-    grid_dir = Path(grid_dir)
+    grid_dir = check_output(grid_dir, "out", folder=True)
     reuse = [Path(r) for r in reuse]
     for other in reuse:
         if not (other / "grid.json").is_file():

@@ -28,7 +28,7 @@ from pathlib import Path
 import torch
 
 from extlearn.errors import ExtlearnError
-from extlearn.fileio import atomic_path, atomic_write_text, check_record, damaged, exclusive, read_json
+from extlearn.fileio import atomic_path, atomic_write_text, check_output, check_record, damaged, exclusive, read_json
 from extlearn.rl.args import TrainArgs
 
 RESULT_VERSION = 1
@@ -254,7 +254,7 @@ def evaluate(model, prepared: Prepared, steps: int, seed: int) -> dict:
 def train(args: TrainArgs, progress: bool = True) -> dict:
     """Train (or resume, or return the result of a finished run in ``args.out``); one process
     at a time per run folder."""
-    out = Path(args.out)
+    out = check_output(args.out, "out", folder=True)
     identity = args.identity()
     if (out / "config.json").is_file():
         old = read_json(out / "config.json", "a PPO run's config")
