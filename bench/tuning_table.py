@@ -20,7 +20,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from extlearn.experiments.stats import load_runs, mean_interval, paired  # noqa: E402
 
-SHAPING = ("lam", "form", "phi_floor", "full_window", "phi_smooth", "zero_at_termination", "normalize_advantage", "preset")
+SHAPING = ("lam", "form", "shaping", "phi_floor", "full_window", "phi_smooth", "zero_at_termination", "normalize_advantage",
+           "preset")
 
 
 def main() -> None:
@@ -47,11 +48,13 @@ def main() -> None:
             tasks = sorted({r["task"] for r in mine})
             row = {"grid": g.name, "reward": kind, "runs": len(mine), "tasks": tasks,
                    "recipe": {k: mine[0].get(k) for k in SHAPING if mine[0].get(k) is not None}}
-            for m in ("auc", "final_successes"):
-                row[m] = {str(t): round(mean_interval([[r[m] for r in mine if r["task"] == t]])["mean"], 2) for t in tasks}
+            means = {m: {t: mean_interval([[r[m] for r in mine if r["task"] == t]])["mean"] for t in tasks}
+                     for m in ("auc", "final_successes")}
+            for m in means:
+                row[m] = {str(t): round(v, 2) for t, v in means[m].items()}
             if kind != "none":
                 base_auc = {t: [r["auc"] for r in partners if r["task"] == t] for t in tasks}
-                per_task = {str(t): round(row["auc"][str(t)] / (sum(base_auc[t]) / len(base_auc[t])), 3)
+                per_task = {str(t): round(means["auc"][t] / (sum(base_auc[t]) / len(base_auc[t])), 3)  # rounded once
                             for t in tasks if base_auc[t] and sum(base_auc[t]) > 0}
                 row["auc_ratio_per_task"] = per_task
                 if per_task:  # the choosing figure: every tuning task counts alike, whatever its AUC scale
