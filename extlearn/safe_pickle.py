@@ -39,20 +39,22 @@ class _RestrictedUnpickler(pickle.Unpickler):
             raise pickle.UnpicklingError(f"refused global {module}.{name}") from None
 
 
+MAX_PICKLE_BYTES = 1 << 30  # the human demo is 53 MB; LEARN's instruction file 0.2 MB
+
+
 def load_pickle(path: str | Path, encoding: str = "latin1") -> Any:
     """Load a pickle that may hold only containers, strings, numbers and numpy arrays.
 
     ``encoding="latin1"`` reads Python 2 pickles of numpy arrays correctly. Any other type,
     or a damaged file, raises :class:`ExtlearnError` naming the file.
     """
+    from extlearn.fileio import read_bounded
+
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except OSError as e:
-        raise ExtlearnError(f"{path}: cannot read ({e.strerror or e})") from None
+    data = read_bounded(path, MAX_PICKLE_BYTES, "a pickle")  # a regular file: /dev/zero is refused, not read
     try:
         return _RestrictedUnpickler(io.BytesIO(data), encoding=encoding).load()
     except pickle.UnpicklingError as e:
         raise ExtlearnError(f"{path}: not a plain-data pickle ({e})") from None
-    except (EOFError, ValueError, TypeError, AttributeError, IndexError, KeyError) as e:
+    except (EOFError, ValueError, TypeError, AttributeError, IndexError, KeyError, RecursionError) as e:
         raise ExtlearnError(f"{path}: damaged or truncated pickle ({type(e).__name__}: {e})") from None

@@ -311,3 +311,20 @@ def test_show_refuses_a_solutions_folder_that_is_not_there(tmp_path, learn_dir, 
     refused(capsys, ["tasks", "show", "4", "--solutions", str(tmp_path / "nowhere"), "--out", str(tmp_path / "t.png"),
                      "--learn-dir", str(learn_dir)], tmp_path, names="no such folder of solutions")
     assert not (tmp_path / "t.png").exists()
+
+
+def test_pickles_that_link_to_dev_zero_are_refused(tmp_path, learn_dir, capsys):
+    demo = tmp_path / "MontezumaRevenge.demo"
+    demo.symlink_to("/dev/zero")
+    refused(capsys, ["data", "build", "--demo", str(demo), "--out", str(tmp_path / "ds")], tmp_path, names="--demo")
+    assert not (tmp_path / "ds").exists()
+    learn = tmp_path / "learn"
+    learn.mkdir()
+    (learn / "game_state_ckpts").symlink_to(learn_dir / "game_state_ckpts")
+    (learn / "test_lang_data.pkl").symlink_to("/dev/zero")
+    refused(capsys, ["tasks", "list", "--learn-dir", str(learn)], tmp_path, names="test_lang_data.pkl")
+    from extlearn.errors import ExtlearnError
+    from extlearn.safe_pickle import load_pickle
+
+    with pytest.raises(ExtlearnError, match="not a regular file"):  # the reader itself, whoever calls it
+        load_pickle(demo)
