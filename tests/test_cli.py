@@ -4,7 +4,9 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
+import pytest
 from PIL import Image
 
 from conftest import SHARED
@@ -144,3 +146,14 @@ def test_demo_on_a_tiny_configuration_prints_only_its_stages(tmp_path, learn_dir
     assert not any("warn" in s.lower() for s in lines), [s for s in lines if "warn" in s.lower()][:3]
     again = subprocess.run([sys.executable, "-m", "extlearn", *args], capture_output=True, text=True, timeout=300)
     assert again.returncode == 0 and "epoch 1:" not in again.stderr
+
+
+@pytest.mark.unit
+def test_docs_cli_reference_matches_the_parsers():
+    """docs/cli.md's option reference is what the parsers say (regenerate it with
+    `python -m extlearn.cli.reference docs/cli.md` after changing an option)."""
+    from extlearn.cli.reference import MARKER, reference
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "cli.md").read_text()
+    assert MARKER in text, "docs/cli.md lost its marker line"
+    assert text.split(MARKER)[1].strip() == reference().strip()

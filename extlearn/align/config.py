@@ -11,7 +11,7 @@ from extlearn.encoders import DEFAULT_IMAGE_FEATURES
 MODEL_NAMES = ("ext-learn", "learn")
 SCHEMES = ("same-room", "trajectory", "learn")  # extlearn.data.pairs.SCHEMES
 LOSSES = ("bce", "bce+nce")
-# Chosen on the select rooms (README, "Data scale, inputs, objective"): Ext-LEARN with the
+# Chosen on the select rooms (docs/alignment.md, "Data scale, inputs, objective"; results/align-scale): Ext-LEARN with the
 # contrastive term beside BCE reached 0.78 select-room accuracy against 0.69 with BCE alone.
 # LEARN's model scores a pair from one vector per side through one MLP: BCE only.
 DEFAULT_LOSS = {"ext-learn": "bce+nce", "learn": "bce"}
@@ -28,7 +28,7 @@ class TrainConfig:
     weight_decay: float = option(0.01, "AdamW weight decay")
     patience: int = option(4, "epochs without a better select-room accuracy before stopping")
     # Chosen on the select rooms: the paper's any-section negatives gave the full-screen
-    # Ext-LEARN 0.623 select accuracy vs 0.603 with same-room negatives (README).
+    # Ext-LEARN 0.623 select accuracy vs 0.603 with same-room negatives (docs/alignment.md; results/align-protocol).
     scheme: str = option("trajectory", "training negatives: trajectory (the paper's), same-room or learn", choices=SCHEMES)
     shuffle_frames: bool = option(False, "ablation: frames in random order (training and evaluation)")
     train_clips: int | None = option(None, "train on about N training clips (every human one, then whole exploration "

@@ -28,7 +28,7 @@ class BuildConfig:
     # More exploration clips started in the training rooms only (the held-out clips stay
     # those of the build without them: they come after, from their own random stream).
     # 30,000 (ten times the default build's training clips) was chosen on the select rooms:
-    # same-room accuracy 0.694 against 0.648 with none (README, "Data scale").
+    # same-room accuracy 0.694 against 0.648 with none (docs/alignment.md, "Data scale"; results/align-scale).
     explore_train: int = 30_000
     human_descriptions: int = 8  # per human clip: 6,880 on the full demo (860 clips after the split), the paper had 6,870
     explore_descriptions: int = 2  # per exploration clip

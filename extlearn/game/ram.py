@@ -15,7 +15,7 @@ SCORE = (19, 20, 21)  # BCD digits, most significant first
 PLAYER_X = 42
 PLAYER_Y = 43
 SKULL_X = 47
-ROOM_ITEM = 49  # non-zero while the current room's collectible is still there (see README)
+ROOM_ITEM = 49  # non-zero while the current room's collectible is still there (docs/game.md)
 POSE = 52
 LEVEL = 57
 LIVES = 58  # spare lives; ale.lives() == RAM[58] + 1

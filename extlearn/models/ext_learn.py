@@ -19,7 +19,7 @@ class ExtLearnConfig:
     token_dim: int = 384
     n_frames: int = 15
     max_tokens: int = 32
-    # Defaults as measured best on the held-out rooms (README, "Alignment results").
+    # Defaults as measured best on the held-out rooms (docs/alignment.md, "Alignment results"; results/align-protocol).
     width: int = 128
     layers: int = 1
     heads: int = 4

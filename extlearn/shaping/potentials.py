@@ -10,7 +10,7 @@ Both read a trained alignment run (``extlearn align train``) and a fixed instruc
   (actions weighted by the emulator frames they were held, as the training clips count them).
 
 ``form``: ``"prob"`` gives phi = P(match); ``"learn"`` gives LEARN's phi = p_related -
-p_unrelated = 2 P(match) - 1. The default is chosen by measurement (README, "Language shaping").
+p_unrelated = 2 P(match) - 1. The default is chosen by measurement (bench/potential_form.py; docs/shaping.md).
 ``floor`` (prob form) makes phi a confident bonus: max(0, (p - floor) / (1 - floor)), 0 below
 the floor (false positives hurt shaping more than false negatives). ``full_window``
 (Ext-LEARN) keeps phi at 0 until the window holds 15 real frames. ``smooth`` (Ext-LEARN) takes
