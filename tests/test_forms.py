@@ -219,3 +219,35 @@ def test_false_positive_threshold_is_the_conformal_quantile():
     rng = np.random.default_rng(0)
     thr = false_positive_threshold(rng.random(2000), 0.05)
     assert np.mean(rng.random(100_000) > thr) == pytest.approx(0.05, abs=0.01)
+
+
+def test_the_oracle_through_the_gymnasium_vector_wrapper_matches_one_env(ckpt_dir):
+    """The vector wrapper hands the oracle each sub-env's place, reset steps included, and
+    each env's phi is the single-env one."""
+    import gymnasium as gym
+
+    from extlearn.shaping import LanguageShapingVector
+
+    det = replay_preset()
+    rng = np.random.default_rng(5)
+    acts = rng.integers(0, 18, size=(2, 120))  # long enough that an episode ends and the env resets
+
+    def single(a):
+        env = LanguageShaping(make_env(4, ckpt_dir, det), load_potential("oracle-progress", None, "", task=4,
+                                                                         ckpt_dir=ckpt_dir))
+        env.reset(seed=0)
+        out = []
+        for x in a:
+            *_, term, trunc, info = env.step(int(x))
+            out.append(info["phi"])
+            if term or trunc:
+                break
+        return out
+
+    want = [single(a) for a in acts]
+    pot = load_potential("oracle-progress", None, "", n_envs=2, task=4, ckpt_dir=ckpt_dir)
+    genv = LanguageShapingVector(gym.vector.SyncVectorEnv([lambda: make_env(4, ckpt_dir, det)] * 2), pot)
+    genv.reset(seed=0)
+    got = [genv.step(acts[:, k])[-1]["phi"] for k in range(acts.shape[1])]
+    for i in range(2):
+        np.testing.assert_allclose(np.array(got)[: len(want[i]), i], want[i], atol=1e-6)

@@ -191,7 +191,7 @@ class LanguageShapingVector(gym.vector.VectorWrapper):
                    for i in range(self.num_envs)]
         for i in np.flatnonzero(self._resetting):  # this step was a reset: nothing played, nothing shaped
             self.shaper.reset(i)
-            per_env[i] = {"clip_screens": []}
+            per_env[i] = {**per_env[i], "clip_screens": [], "success": False, "lethal_touch": False}
         shaped = self.shaper.step(rewards, terminated, truncated, actions, per_env)
         for i in np.flatnonzero(self._resetting):
             shaped[i], per_env[i]["lang_reward"] = rewards[i], 0.0
