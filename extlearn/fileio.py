@@ -67,11 +67,11 @@ def read_bounded(path: str | Path, cap: int, what: str) -> bytes:
     try:
         out = d.decompress(data, cap + 1)
     except zlib.error as e:
-        raise ExtlearnError(f"{path}: not a gzip file ({e})") from None
+        raise ExtlearnError(f"{path}: unreadable {what} (not a gzip stream: {e})") from None
     if len(out) > cap or d.unconsumed_tail:
         raise ExtlearnError(f"{path}: decompresses to more than {cap:,} bytes ({what})")
     if not d.eof:
-        raise ExtlearnError(f"{path}: a gzip stream cut short ({what})")
+        raise ExtlearnError(f"{path}: unreadable {what} (a gzip stream cut short)")
     return out
 
 
@@ -87,7 +87,7 @@ def read_json(path: str | Path, what: str = "a JSON file", cap: int = MAX_JSON_B
     try:
         obj = json.loads(data.decode("utf-8"))
     except UnicodeDecodeError as e:
-        raise ExtlearnError(f"{path}: not UTF-8 text ({what}): {e.reason} at byte {e.start}") from None
+        raise ExtlearnError(f"{path}: unreadable, not UTF-8 text ({what}): {e.reason} at byte {e.start}") from None
     except RecursionError:
         raise ExtlearnError(f"{path}: JSON nested too deep ({what})") from None
     except ValueError as e:

@@ -36,7 +36,7 @@ def test_short_ppo_run_writes_records_and_result(tiny_runs, learn_dir, tmp_path)
     out = tmp_path / "run"
     eps = read_episodes(out / "episodes.jsonl")
     assert r["steps"] == 320 and r["episodes"] == len(eps) >= 1
-    assert set(eps[0]) == {"step", "success", "length", "env_return", "language_return"}
+    assert set(eps[0]) == {"step", "success", "length", "env_return", "language_return", "lethal_touches"}
     assert all(0 < e["step"] <= 320 for e in eps) and [e["step"] for e in eps] == sorted(e["step"] for e in eps)
     assert r["eval"]["steps"] == 300 and r["eval"]["episodes"] >= 1 and r["final_successes"] == r["eval"]["successes"]
     assert r["instruction_text"] and r["image_encodings"] > 0

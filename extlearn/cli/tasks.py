@@ -110,6 +110,8 @@ def cmd_tasks_solve(args) -> int:
     ckpt, out_dir = args_ckpt_dir(args), args_solutions_dir(args)
     from extlearn.fileio import check_output
 
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ExtlearnError(f"{out_dir}: a file, not a folder of solutions", setting="solutions")
     check_output(out_dir, "solutions", folder=True)  # found before the search, not after it
     preset = replay_preset()
     failed = []
