@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from conftest import SHARED
+
 from extlearn.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -239,7 +241,7 @@ def test_outputs_are_checked_before_the_work(where, tmp_path, learn_dir, capsys)
     else:
         target = tmp_path / "link"
         target.symlink_to(tmp_path / "nowhere")
-    demo = ROOT.parent / "shared" / "data" / "atari-demo" / "MontezumaRevenge.demo"
+    demo = SHARED / "atari-demo" / "MontezumaRevenge.demo"
     for argv, flag in (
         (["tasks", "solve", "--task", "4", "--force", "--seconds", "300", "--solutions", str(target),
           "--learn-dir", str(learn_dir)], "solutions"),
@@ -258,7 +260,7 @@ def test_data_build_force_never_follows_a_link(tmp_path, capsys):
     (real / "keep.txt").write_text("mine")
     link = tmp_path / "ds"
     link.symlink_to(real)
-    demo = ROOT.parent / "shared" / "data" / "atari-demo" / "MontezumaRevenge.demo"
+    demo = SHARED / "atari-demo" / "MontezumaRevenge.demo"
     refused(capsys, ["data", "build", "--demo", str(demo), "--out", str(link), "--force"], tmp_path,
             names="a symbolic link")
 
