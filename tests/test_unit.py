@@ -164,3 +164,21 @@ def test_a_result_without_a_final_evaluation_reads(tmp_path):
     (tmp_path / "result.json").write_text(json.dumps({**result, "final_successes": "many"}))
     with pytest.raises(ExtlearnError, match="final_successes = 'many': expected an integer"):
         read_result(tmp_path / "result.json")
+
+
+def test_the_committed_random_play_rows_give_the_pinned_task_split():
+    """game.tasks pins the split; the measured rows in results/task-split must still give it."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from extlearn.game.tasks import HARD_TASKS, REPORT_TASKS, TUNING_TASKS
+
+    root = Path(__file__).resolve().parents[1]
+    files = sorted(str(p) for p in (root / "results" / "task-split").glob("*.json"))
+    out = subprocess.run([sys.executable, str(root / "bench" / "task_split.py"), "--from", *files],
+                         capture_output=True, text=True, check=True).stdout
+    split = json.loads(out)
+    assert (tuple(split["tune"]), tuple(split["report"])) == (TUNING_TASKS, REPORT_TASKS)
+    never = {r["task"] for r in split["tasks"] if r["successes"] == 0}
+    assert never == set(HARD_TASKS) and len(split["tasks"]) == 15
