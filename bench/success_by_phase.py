@@ -35,7 +35,7 @@ def main() -> None:
     ap.add_argument("--project", type=int, help="also the AUC ratio extrapolated to this budget (see above)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
-    from extlearn.errors import ExtlearnError
+    from extlearn.common.errors import ExtlearnError
 
     try:
         spec, runs = load_runs(a.grid)

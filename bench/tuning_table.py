@@ -30,7 +30,7 @@ def main() -> None:
     ap.add_argument("--base", type=Path, help="grid whose ExtOnly runs are the partners (default: every grid's)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
-    from extlearn.errors import ExtlearnError
+    from extlearn.common.errors import ExtlearnError
 
     try:  # a file among the globbed folders (a README) is passed over
         loaded = {g: load_runs(g) for g in a.grids if g.is_dir()}

@@ -37,7 +37,7 @@ REWARD_KINDS = tuple(KINDS)
 
 
 def reward_kind(name: str) -> RewardKind:
-    from extlearn.errors import ExtlearnError
+    from extlearn.common.errors import ExtlearnError
 
     try:
         return KINDS[name]

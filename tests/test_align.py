@@ -17,8 +17,8 @@ from extlearn.cli import main
 from extlearn.data.build import BuildConfig, build
 from extlearn.data.pairs import PairSampler
 from extlearn.data.store import load_dataset
-from extlearn.errors import ExtlearnError
-from extlearn.models import ExtLearn, ExtLearnConfig
+from extlearn.common.errors import ExtlearnError
+from extlearn.models.ext_learn import ExtLearn, ExtLearnConfig
 
 DEMO = SHARED / "atari-demo" / "MontezumaRevenge.demo"
 TINY = {"width": 32, "layers": 1, "heads": 2, "dropout": 0.0}  # frames_in="centered" by default
@@ -301,7 +301,7 @@ def test_contrastive_loss_learns_and_is_refused_for_learn(tiny, tmp_path):
     assert np.isfinite(first) and float(loss) < 0.5 * first
     state = train(ds.path, tmp_path / "nce", quick_cfg(epochs=1, loss="bce+nce", nce_pairs=16), TINY, log=lambda m: None)
     assert state["epoch"] == 1 and np.isfinite(state["history"][0]["train_loss"])
-    with pytest.raises(ExtlearnError, match="ext-learn only"):
+    with pytest.raises(ExtlearnError, match="a learn model trains with bce only"):
         train(ds.path, tmp_path / "learn-nce", quick_cfg(model="learn", loss="bce+nce"), {"width": 32}, log=lambda m: None)
 
 

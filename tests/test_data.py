@@ -17,7 +17,7 @@ from extlearn.data.learn_format import action_frequencies, load_annotations, rea
 from extlearn.data.pairs import PairSampler
 from extlearn.data.splits import SELECT_ROOMS, SPLITS, TEST_ROOMS, TRAIN_ROOMS, split_of
 from extlearn.data.store import load_dataset
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 from extlearn.game import ram as R
 from extlearn.game.emulator import make_ale, write_ram
 from extlearn.game.solutions import load_solution
@@ -138,7 +138,7 @@ def test_every_frame_of_a_clip_is_in_its_split(small_ds):
     assert dropped["human"] > 0 and ds.card["counts"]["human_clips"] + dropped["human"] == (11_500 - 150) // 150 + 1
     assert {"train", "select", "test"} == set(ds.split)
     assert not (set(TRAIN_ROOMS) & set(SELECT_ROOMS)) and not (set(SELECT_ROOMS) & set(TEST_ROOMS))
-    assert set(TEST_ROOMS) == {t.start_room for t in TASKS.values()} and len(TRAIN_ROOMS) == 14
+    assert set(TEST_ROOMS) == {0, 3, 4, 8, 9, 10} and len(TRAIN_ROOMS) == 14 and len(SELECT_ROOMS) == 4
 
 
 def test_small_build_loads_and_pairs(small_ds):

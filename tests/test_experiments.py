@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 from extlearn.experiments.runner import prepare_grid, run_grid
 from extlearn.experiments.spec import load_spec
 

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 from extlearn.game.env import make_env, replay_preset
 from extlearn.game.solutions import load_solution
 from extlearn.shaping import LanguageShaping, ShapingConfig, load_potential

@@ -75,7 +75,7 @@ def test_text_that_is_not_one_line_of_words_is_refused(what, tiny_runs, learn_di
                                          ("[" * 100_000, ":1: expected")])
 def test_pairs_texts_are_checked(tmp_path, line, names):
     from extlearn.align.score import read_pairs
-    from extlearn.errors import ExtlearnError
+    from extlearn.common.errors import ExtlearnError
 
     f = tmp_path / "pairs.jsonl"
     f.write_text(line + "\n")
@@ -152,8 +152,8 @@ def test_a_deep_toml_spec_is_one_line(tmp_path, capsys):
 
 @pytest.mark.unit
 def test_a_huge_json_is_refused_before_it_is_read(tmp_path):
-    from extlearn.errors import ExtlearnError
-    from extlearn.fileio import read_json
+    from extlearn.common.errors import ExtlearnError
+    from extlearn.common.fileio import read_json
 
     f = tmp_path / "big.json"
     with open(f, "wb") as w:
@@ -269,7 +269,7 @@ def test_data_build_force_never_follows_a_link(tmp_path, capsys):
 @pytest.mark.parametrize("value", [-1, 1.5, True])
 def test_dropout_is_named_as_a_probability(value):
     from extlearn.align.checkpoint import build_model
-    from extlearn.errors import ExtlearnError
+    from extlearn.common.errors import ExtlearnError
 
     with pytest.raises(ExtlearnError, match=r"dropout = .*: expected a probability in \[0, 1\)"):
         build_model({"model": "learn", "model_config": {"dropout": value}})
@@ -279,7 +279,7 @@ def test_dropout_is_named_as_a_probability(value):
 
 @pytest.mark.unit
 def test_a_failed_command_leaves_no_lock_or_folder_of_its_own(tmp_path):
-    from extlearn.fileio import exclusive
+    from extlearn.common.fileio import exclusive
 
     with pytest.raises(RuntimeError):
         with exclusive(tmp_path / "new" / "run" / ".lock", "run"):
@@ -325,8 +325,8 @@ def test_pickles_that_link_to_dev_zero_are_refused(tmp_path, learn_dir, capsys):
     (learn / "game_state_ckpts").symlink_to(learn_dir / "game_state_ckpts")
     (learn / "test_lang_data.pkl").symlink_to("/dev/zero")
     refused(capsys, ["tasks", "list", "--learn-dir", str(learn)], tmp_path, names="test_lang_data.pkl")
-    from extlearn.errors import ExtlearnError
-    from extlearn.safe_pickle import load_pickle
+    from extlearn.common.errors import ExtlearnError
+    from extlearn.common.safe_pickle import load_pickle
 
     with pytest.raises(ExtlearnError, match="not a regular file"):  # the reader itself, whoever calls it
         load_pickle(demo)

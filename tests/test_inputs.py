@@ -16,7 +16,7 @@ import pyarrow.parquet as pq
 import pytest
 from conftest import SHARED
 
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = SHARED / "atari-demo" / "MontezumaRevenge.demo"
@@ -171,7 +171,7 @@ def test_a_data_set_out_without_a_name_is_refused(out):
 
 @pytest.fixture(scope="module")
 def demo_head():
-    from extlearn.safe_pickle import load_pickle
+    from extlearn.common.safe_pickle import load_pickle
 
     d = load_pickle(DEMO)
     return {"actions": list(d["actions"][:300]), "checkpoints": d["checkpoints"][:2],

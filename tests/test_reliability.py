@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from extlearn.errors import ExtlearnError
-from extlearn.fileio import exclusive
+from extlearn.common.errors import ExtlearnError
+from extlearn.common.fileio import exclusive
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "OMP_NUM_THREADS": "1"}
@@ -22,7 +22,7 @@ ENV = {**os.environ, "OMP_NUM_THREADS": "1"}
 def test_a_second_writer_is_refused_with_the_holders_pid(tmp_path):
     lock = tmp_path / "run" / ".lock"
     with exclusive(lock, "run"):
-        code = ("import sys; sys.path.insert(0, %r)\nfrom extlearn.fileio import exclusive\nfrom extlearn.errors import "
+        code = ("import sys; sys.path.insert(0, %r)\nfrom extlearn.common.fileio import exclusive\nfrom extlearn.common.errors import "
                 "ExtlearnError\ntry:\n    with exclusive(%r, 'run'): print('got it')\nexcept ExtlearnError as e: print(e)")
         out = subprocess.run([sys.executable, "-c", code % (str(ROOT), str(lock))], capture_output=True, text=True).stdout
         assert out.strip() == f"run: in use by another extlearn process (pid {os.getpid()}); let it finish or stop it"

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 from extlearn.rl.metrics import auc, cumulative_successes
 from extlearn.rl.train import TrainArgs, read_episodes, train
 

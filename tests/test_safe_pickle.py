@@ -6,8 +6,8 @@ import pickle
 import numpy as np
 import pytest
 
-from extlearn.errors import ExtlearnError
-from extlearn.safe_pickle import load_pickle
+from extlearn.common.errors import ExtlearnError
+from extlearn.common.safe_pickle import load_pickle
 
 
 class _Exploit:

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from extlearn.data.clip import ClipPlayer
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 from extlearn.game.env import get_preset, make_env
 from extlearn.game.tasks import get_task, start_ram
 from extlearn.shaping import (

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 from extlearn.game.ram import RamState
 from extlearn.game.state import load_state_file, ram_from_serialized
 from extlearn.game.tasks import TASKS, start_ram

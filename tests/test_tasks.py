@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from conftest import step
 
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 from extlearn.game import ram as R
 from extlearn.game.env import get_preset, make_env
 from extlearn.game.solutions import load_solution, replay_solution

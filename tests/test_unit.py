@@ -8,8 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from extlearn.config import add_arguments, check_value, from_namespace
-from extlearn.errors import ExtlearnError
+from extlearn.common.config import add_arguments, check_value, from_namespace
+from extlearn.common.errors import ExtlearnError
 from extlearn.experiments.spec import GridSpec, run_id
 from extlearn.kinds import KINDS, REWARD_KINDS, reward_kind
 from extlearn.rl.args import GRID_SETTINGS, TrainArgs, check_text
@@ -182,3 +182,53 @@ def test_the_committed_random_play_rows_give_the_pinned_task_split():
     assert (tuple(split["tune"]), tuple(split["report"])) == (TUNING_TASKS, REPORT_TASKS)
     never = {r["task"] for r in split["tasks"] if r["successes"] == 0}
     assert never == set(HARD_TASKS) and len(split["tasks"]) == 15
+
+
+# The floors, lowest first: a module imports only its own floor and those below it.
+FLOORS = ("common", "kinds", "game", "data", "encoders", "models", "align", "shaping", "rl", "experiments", "cli")
+
+
+def test_no_module_imports_a_floor_above_its_own():
+    import ast
+    from pathlib import Path
+
+    def floor(module: str) -> str | None:
+        parts = module.split(".")
+        return None if parts[0] != "extlearn" or len(parts) < 2 or parts[1] == "__main__" else parts[1]
+
+    package = Path(__file__).resolve().parents[1] / "extlearn"
+    upward = []
+    for f in sorted(package.rglob("*.py")):
+        mine = floor(".".join(f.relative_to(package.parent).with_suffix("").parts))
+        if mine is None or mine == "__init__":
+            continue
+        assert mine in FLOORS, f"{f}: a package on no floor (add it to FLOORS)"
+        for node in ast.walk(ast.parse(f.read_text())):
+            names = [node.module] if isinstance(node, ast.ImportFrom) and node.module else \
+                [a.name for a in node.names] if isinstance(node, ast.Import) else []
+            for name in names:
+                theirs = floor(name)
+                if theirs in FLOORS and FLOORS.index(theirs) > FLOORS.index(mine):
+                    upward.append(f"{f.relative_to(package.parent)}:{node.lineno} imports {name}")
+    assert not upward, "\n".join(upward)
+
+
+def test_a_model_kind_computes_only_the_play_inputs_it_reads():
+    import torch
+
+    from extlearn.models import MODELS
+
+    def never():
+        raise AssertionError("computed an input the model does not read")
+
+    frames, freq = torch.zeros(3, 15, 8), torch.full((3, 18), 1 / 18)
+    assert MODELS["ext-learn"].play_inputs(lambda: frames, never)[0] is frames
+    assert MODELS["learn"].play_inputs(never, lambda: freq)[0] is freq
+    text = (torch.zeros(2, 4, 6), torch.ones(2, 4, dtype=torch.bool), torch.zeros(2, 6))
+    assert [t.shape for t in MODELS["ext-learn"].text_inputs(text)] == [(2, 4, 6), (2, 4)]
+    assert [t.shape for t in MODELS["learn"].text_inputs(text)] == [(2, 6)]
+    for kind in MODELS.values():  # the default loss is one the kind takes, and align.train implements it
+        from extlearn.align.config import LOSSES
+
+        assert kind.default_loss in kind.losses and set(kind.losses) <= set(LOSSES)
+        assert "text" in kind.features and set(kind.features) <= {"text", "image"}

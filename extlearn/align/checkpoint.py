@@ -9,8 +9,8 @@ import torch
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
-from extlearn.errors import ExtlearnError, first_line
-from extlearn.fileio import atomic_path, check_record, read_json
+from extlearn.common.errors import ExtlearnError, first_line
+from extlearn.common.fileio import atomic_path, check_record, read_json
 from extlearn.models import MODELS
 
 RUN_VERSION = 1

@@ -30,15 +30,14 @@ import torch
 
 from extlearn.align.run import AlignmentRun
 from extlearn.align.features import Inputs
-from extlearn.align.metrics import judge, judged_draws, text_prior
+from extlearn.align.metrics import judge, judged_draws, rise, text_prior
 from extlearn.data.clip import ClipPlayer, MODEL_FRAMES, SAMPLE_EVERY
 from extlearn.data.learn_format import action_frequencies
 from extlearn.data.splits import SELECT_ROOMS, TEST_ROOMS, TRAIN_ROOMS
 from extlearn.data.store import load_dataset
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 from extlearn.game.solutions import load_solution
 from extlearn.game.tasks import TASKS, learn_files, load_instructions, start_ram
-from extlearn.shaping.trace import rise
 
 WINDOW = MODEL_FRAMES
 RANDOM_EPISODES = 3  # per task, for phi rise
@@ -89,23 +88,24 @@ class WindowScorer:
 
     def __init__(self, run: AlignmentRun, instructions: list[str]):
         encoded = run.text_encoder().encode(instructions)
-        self.tokens, self.mask, self.pooled = (torch.from_numpy(np.asarray(x)) for x in encoded)
-        self.image = run.image_features() if run.kind.frames else None
-        self.model = run.model
+        self.text = run.kind.text_inputs(tuple(torch.from_numpy(np.asarray(x)) for x in encoded))
+        self.run, self.model = run, run.model
 
     @torch.no_grad()
     def probs(self, task_id: int, ckpt_dir, actions: np.ndarray) -> np.ndarray:
         """(instructions, sampled frames) probabilities along the episode of ``actions``."""
-        n = len(self.tokens)
-        if self.image is not None:
-            frames = episode_frames(task_id, ckpt_dir, actions)
-            w = torch.from_numpy(windows(self.image.encode_at(frames, range(0, len(frames), SAMPLE_EVERY))))
-            out = [torch.sigmoid(self.model(w, self.tokens[i : i + 1].expand(len(w), -1, -1),
-                                            self.mask[i : i + 1].expand(len(w), -1))) for i in range(n)]
-        else:  # LEARN: action frequencies of the episode so far, as its potential reads them
+        def frames():  # the window ending at each sampled frame
+            screens = episode_frames(task_id, ckpt_dir, actions)
+            return torch.from_numpy(windows(self.run.image_features().encode_at(screens, range(0, len(screens), SAMPLE_EVERY))))
+
+        def action_freq():  # LEARN: action frequencies of the episode so far, as its potential reads them
             ends = range(0, len(actions), SAMPLE_EVERY)
-            af = torch.from_numpy(np.concatenate([action_frequencies(actions[: e + 1]) for e in ends]))
-            out = [torch.sigmoid(self.model(af, self.pooled[i : i + 1].expand(len(af), -1))) for i in range(n)]
+            return torch.from_numpy(np.concatenate([action_frequencies(actions[: e + 1]) for e in ends]))
+
+        play = self.run.kind.play_inputs(frames, action_freq)
+        rows = len(play[0])
+        out = [torch.sigmoid(self.model(*play, *(x[i : i + 1].expand(rows, *x.shape[1:]) for x in self.text)))
+               for i in range(len(self.text[0]))]
         return torch.stack(out).numpy()
 
 
@@ -153,7 +153,7 @@ def evaluate(run_dir: str | Path, learn_dir: str | Path | None = None, data: str
     ds = load_dataset(run.data_path(data))
     if ds.card["created"] != cfg["data"]["created"]:
         raise ExtlearnError(f"{ds.path}: not the data set {run_dir} was trained on (rebuilt since?)")
-    inp = Inputs.load(ds, tc.image_encoder, tc.text_encoder, need_frames=run.kind.frames, build=False)
+    inp = Inputs.load(ds, tc.image_encoder, tc.text_encoder, need_frames="image" in run.kind.features, build=False)
     run.check_features(inp)  # the features read are the ones it was trained on, before any number
     prior = text_prior(ds, tc.scheme, seed=tc.seed)
     result = {"model": cfg["model"], "train_scheme": tc.scheme,

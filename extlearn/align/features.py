@@ -39,31 +39,7 @@ class Inputs:
 
 
 def batch_inputs(model_name: str, inp: Inputs, pairs: Pairs, idx: np.ndarray, rng: np.random.Generator, shuffle_frames: bool = False):
-    """Arguments of ``model(*args)`` for rows ``idx`` of ``pairs``."""
+    """Arguments of ``model(*args)`` for rows ``idx`` of ``pairs`` (the model kind builds them)."""
     from extlearn.models import MODELS
 
-    clip, desc = pairs.clip[idx], pairs.desc[idx]
-    rand = pairs.random_actions[idx]
-    if not MODELS[model_name].frames:
-        af = inp.action_freq[clip].clone()
-        if rand.any():  # LEARN's scheme: a random action vector instead of the clip's
-            af[torch.from_numpy(rand)] = torch.from_numpy(rng.dirichlet(np.ones(af.shape[1]), int(rand.sum())).astype(np.float32))
-        return af, inp.pooled[desc].float()
-    if rand.any():
-        clip = clip.copy()
-        clip[rand] = rng.integers(0, len(inp.frames), int(rand.sum()))
-    return (clip_frames(inp, clip, rng, shuffle_frames), *description_tokens(inp, desc))
-
-
-def clip_frames(inp: Inputs, clip: np.ndarray, rng: np.random.Generator, shuffle_frames: bool = False) -> torch.Tensor:
-    frames = inp.frames[clip].float()
-    if shuffle_frames:  # ablation: order in time destroyed
-        perm = torch.from_numpy(np.argsort(rng.random((len(clip), frames.shape[1])), axis=1))
-        frames = torch.gather(frames, 1, perm[..., None].expand_as(frames))
-    return frames
-
-
-def description_tokens(inp: Inputs, desc: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
-    mask = inp.mask[desc]
-    L = max(1, int(mask.sum(1).max()))  # drop columns that are padding in every row: same result, less work
-    return inp.tokens[desc, :L].float(), mask[:, :L]
+    return MODELS[model_name].batch(inp, pairs.clip[idx], pairs.desc[idx], pairs.random_actions[idx], rng, shuffle_frames)

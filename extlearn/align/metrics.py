@@ -130,3 +130,11 @@ def text_prior(ds: Dataset, scheme: str, seed: int = 0) -> TextPrior:
     """The control as a run trained with ``scheme`` negatives would have learnt it."""
     pairs = PairSampler(ds, "train", scheme).sample(PRIOR_TRAIN_PAIRS, seed=seed)
     return TextPrior(ds, pairs, event_signatures(ds))
+
+
+def rise(phi: np.ndarray, terminal: bool = True) -> float:
+    """How much phi grows along an episode: mean of its last third minus mean of its first
+    third (with ``terminal``, the last step's phi, set to 0 by the shaping, is left out)."""
+    x = np.asarray(phi[:-1] if terminal and len(phi) > 3 else phi, dtype=np.float64)
+    k = max(1, len(x) // 3)
+    return float(x[-k:].mean() - x[:k].mean())

@@ -9,7 +9,7 @@ from pathlib import Path
 import torch
 
 from extlearn.align.checkpoint import load_model
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 from extlearn.models import MODELS, ModelKind
 
 
@@ -43,9 +43,8 @@ class AlignmentRun:
 
     def check_features(self, inp) -> None:
         """Cached features (:class:`~extlearn.align.features.Inputs`) are those of the run's encoders."""
-        self._check("text", inp.text_encoder)
-        if self.kind.frames:
-            self._check("image", inp.image_encoder)
+        for what in self.kind.features:
+            self._check(what, {"text": inp.text_encoder, "image": inp.image_encoder}[what])
 
     def text_encoder(self):
         """The run's text encoder (cached), checked to be the one it was trained on."""
@@ -59,7 +58,7 @@ class AlignmentRun:
 
     def image_features(self, threads: int = 1):
         """The run's image features (cached), checked; only for a model that reads frames."""
-        if not self.kind.frames:
+        if "image" not in self.kind.features:
             raise ExtlearnError(f"{self.path}: a {self.kind.name} run reads no frames")
         if "image" not in self._encoders:
             from extlearn.encoders.image import ImageFeatures

@@ -12,8 +12,8 @@ from extlearn.align.run import AlignmentRun
 from extlearn.data.clip import CLIP_FRAMES, FRAME_INDICES, ClipPlayer
 from extlearn.data.demo import load_demo, replay_demo
 from extlearn.data.learn_format import action_frequencies
-from extlearn.config import check_words
-from extlearn.errors import ExtlearnError
+from extlearn.common.config import check_words
+from extlearn.common.errors import ExtlearnError
 
 
 def read_pairs(path: str | Path, frames: int) -> list[tuple[int, str]]:
@@ -21,7 +21,7 @@ def read_pairs(path: str | Path, frames: int) -> list[tuple[int, str]]:
     if not path.is_file():
         raise ExtlearnError(f"{path}: no such file", setting="pairs")
     out = []
-    from extlearn.fileio import MAX_JSON_BYTES, read_bounded
+    from extlearn.common.fileio import MAX_JSON_BYTES, read_bounded
 
     try:
         text = read_bounded(path, MAX_JSON_BYTES, "a pairs file").decode("utf-8")
@@ -52,15 +52,16 @@ def score_demo_pairs(run_dir: str | Path, demo_path: str | Path, pairs_path: str
     model = run.model
     demo = load_demo(demo_path)
     pairs = read_pairs(pairs_path, demo.frames)
-    last = max(s for s, _ in pairs) + CLIP_FRAMES
-    rams = replay_demo(demo.head(((last + 99) // 100) * 100 + 100)).rams  # only as far as the pairs reach
-    tokens, mask, pooled = run.text_encoder().encode([t for _, t in pairs])
-    if not run.kind.frames:
-        af = torch.from_numpy(action_frequencies(np.stack([demo.actions[s : s + CLIP_FRAMES] for s, _ in pairs])))
-        return torch.sigmoid(model(af, torch.from_numpy(pooled))).numpy()
-    image = run.image_features()
-    player = ClipPlayer()
-    every = tuple(range(CLIP_FRAMES))
-    feats = np.stack([image.encode_at(player.play(rams[s], demo.actions[s : s + CLIP_FRAMES], every), FRAME_INDICES)
-                      for s, _ in pairs])
-    return torch.sigmoid(model(torch.from_numpy(feats), torch.from_numpy(tokens), torch.from_numpy(mask))).numpy()
+    text = tuple(torch.from_numpy(np.asarray(x)) for x in run.text_encoder().encode([t for _, t in pairs]))
+
+    def frames():  # each clip's 15 frame features, from a replay of the demo as far as the pairs reach
+        last = max(s for s, _ in pairs) + CLIP_FRAMES
+        rams = replay_demo(demo.head(((last + 99) // 100) * 100 + 100)).rams
+        image, player, every = run.image_features(), ClipPlayer(), tuple(range(CLIP_FRAMES))
+        return torch.from_numpy(np.stack([image.encode_at(player.play(rams[s], demo.actions[s : s + CLIP_FRAMES], every),
+                                                          FRAME_INDICES) for s, _ in pairs]))
+
+    def action_freq():
+        return torch.from_numpy(action_frequencies(np.stack([demo.actions[s : s + CLIP_FRAMES] for s, _ in pairs])))
+
+    return torch.sigmoid(model(*run.kind.play_inputs(frames, action_freq), *run.kind.text_inputs(text))).numpy()

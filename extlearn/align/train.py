@@ -14,17 +14,17 @@ from torch.nn import functional as F
 from tqdm import tqdm
 
 from extlearn.align.checkpoint import build_model, read_config, run_config, save_weights
-from extlearn.align.config import LOSSES, MODEL_NAMES, SCHEMES, TrainConfig
-from extlearn.align.features import Inputs, batch_inputs, clip_frames, description_tokens
+from extlearn.align.config import LOSSES, SCHEMES, TrainConfig
+from extlearn.align.features import Inputs, batch_inputs
 from extlearn.align.metrics import judge, judged_draws
 from extlearn.data.pairs import SCHEMES as PAIR_SCHEMES
 from extlearn.data.pairs import PairSampler
 from extlearn.data.store import load_dataset
-from extlearn.errors import ExtlearnError
-from extlearn.fileio import atomic_path, atomic_write_text, check_output, damaged, exclusive, read_json
-from extlearn.models import MODELS
+from extlearn.common.errors import ExtlearnError
+from extlearn.common.fileio import atomic_path, atomic_write_text, check_output, claim_folder, damaged, exclusive, read_json
+from extlearn.models import MODELS, FramesAndTokens
 
-assert set(MODELS) == set(MODEL_NAMES) and set(SCHEMES) == set(PAIR_SCHEMES)
+assert set(SCHEMES) == set(PAIR_SCHEMES) and {loss for k in MODELS.values() for loss in k.losses} == set(LOSSES)
 
 MAX_LOSS = 100.0  # an epoch's mean training loss above it: the model diverged
 _NOT_LOGGED = ("pairs", "milestone_threshold", "milestone_fpr")  # per epoch: pair counts and shaping figures
@@ -40,8 +40,8 @@ def contrastive_loss(model, inp: Inputs, pairs, idx: np.ndarray, desc_clip: np.n
     desc = pairs.desc[idx]
     own = desc_clip[desc]
     cands = np.unique(np.concatenate([own, pairs.clip[idx]]))
-    v = model.encode_frames(clip_frames(inp, cands, rng, shuffle_frames))  # (M, w)
-    t = model.encode_text(*description_tokens(inp, desc))  # (K, w)
+    v = model.encode_frames(FramesAndTokens.clip_frames(inp, cands, rng, shuffle_frames))  # (M, w)
+    t = model.encode_text(*FramesAndTokens.description_tokens(inp, desc))  # (K, w)
     K, M = len(desc), len(cands)
     scores = model.logit(v.unsqueeze(0).expand(K, M, -1).reshape(K * M, -1),
                          t.unsqueeze(1).expand(K, M, -1).reshape(K * M, -1)).view(K, M)
@@ -69,6 +69,12 @@ def training_subset(ds, n: int, seed: int = 0) -> np.ndarray:
     return np.sort(np.concatenate(keep))
 
 
+def _is_alignment_run(folder: Path) -> bool:
+    cfg_path = folder / "config.json"
+    theirs = read_json(cfg_path, "an alignment run's config") if cfg_path.is_file() else {}  # a damaged one is named
+    return theirs.get("model") in MODELS and "train_config" in theirs
+
+
 def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: dict | None = None, log=print) -> dict:
     if cfg.model not in MODELS:
         raise ExtlearnError(f"model {cfg.model!r}: expected one of {', '.join(MODELS)}")
@@ -76,8 +82,9 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: 
     if cfg.loss not in LOSSES:
         raise ExtlearnError(f"loss {cfg.loss!r}: expected one of {', '.join(LOSSES)}")
     kind = MODELS[cfg.model]
-    if cfg.loss != "bce" and not kind.frames:
-        raise ExtlearnError(f"loss {cfg.loss}: the contrastive term needs separate clip and text encodings (ext-learn only)")
+    if cfg.loss not in kind.losses:
+        raise ExtlearnError(f"loss {cfg.loss}: a {kind.name} model trains with {' or '.join(kind.losses)} only (the "
+                            "contrastive term needs separate clip and text encodings)", setting="loss")
     torch.manual_seed(cfg.seed)
     ds = load_dataset(data)
     out = check_output(out, "out", folder=True)
@@ -92,17 +99,9 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: 
         if f.name in (model_overrides or {}) and not (
                 type(value) is type(default) or (isinstance(default, float) and type(value) is int)):
             raise ExtlearnError(f"model setting {f.name}={value!r}: expected {type(default).__name__} like {default!r}")
-    if out.is_dir() and any(p.name != ".lock" for p in out.iterdir()):
-        cfg_path = out / "config.json"
-        theirs = read_json(cfg_path, "an alignment run's config") if cfg_path.is_file() else {}
-        if theirs.get("model") not in MODELS or "train_config" not in theirs:
-            raise ExtlearnError(f"{out}: a folder that is not an alignment run and not empty; choose another (nothing of it "
-                                "is touched)", setting="out")
-    inp = Inputs.load(ds, cfg.image_encoder, cfg.text_encoder, need_frames=kind.frames)
-    if kind.frames:
-        model_cfg.frame_dim, model_cfg.token_dim, model_cfg.max_tokens = inp.frames.shape[2], inp.tokens.shape[2], inp.tokens.shape[1]
-    else:
-        model_cfg.sentence_dim = inp.pooled.shape[1]
+    claim_folder(out, "an alignment run", ours=_is_alignment_run)
+    inp = Inputs.load(ds, cfg.image_encoder, cfg.text_encoder, need_frames="image" in kind.features)
+    kind.fit(model_cfg, inp)
     # The data set's absolute path: `align eval RUN` must find it from any working directory.
     data_ref = {"path": str(Path(ds.path).resolve()), "created": ds.card["created"]}
     config = run_config(cfg.model, model_cfg, cfg, inp.image_encoder, inp.text_encoder, data_ref)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from extlearn.errors import ExtlearnError, first_line
+from extlearn.common.errors import ExtlearnError, first_line
 
 GROUPS = ("tasks", "data", "align", "rl", "experiments", "demo")  # extlearn/cli/<group>.py
 

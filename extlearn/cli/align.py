@@ -7,9 +7,9 @@ import os
 import sys
 
 from extlearn.cli.common import LEARN_DIR_ENV, one_thread
-from extlearn.config import add_arguments
+from extlearn.common.config import add_arguments
 from extlearn.encoders import DEFAULT_IMAGE_FEATURES
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 
 
 def cmd_align_features(args) -> int:
@@ -37,7 +37,7 @@ def cmd_align_features(args) -> int:
 def cmd_align_train(args) -> int:
     from extlearn.align.config import TrainConfig
     from extlearn.align.train import train
-    from extlearn.config import from_namespace
+    from extlearn.common.config import from_namespace
 
     one_thread()
     cfg = from_namespace(TrainConfig, args)
@@ -131,8 +131,7 @@ def add_commands(sub) -> None:
                    help="also `shaping diagnose` over all 15 tasks (instruction 1), by tuning / report task")
     from extlearn.cli.rl import add_diagnose_options
 
-    add_diagnose_options(q)
-    q.add_argument("--seed", type=int, default=0, help="seed of the phi-on-play rollouts")
+    add_diagnose_options(q)  # with --seed: of the phi-on-play rollouts
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_align_eval)
     q = asub.add_parser("score", help="match probabilities of your own (demo clip, instruction) pairs")

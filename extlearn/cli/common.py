@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 
 LEARN_DIR_ENV = "EXTLEARN_LEARN_DIR"
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 
 
 def cmd_data_build(args) -> int:

@@ -10,7 +10,7 @@ def cmd_experiments_run(args) -> int:
     from extlearn.experiments.spec import load_spec
 
     if args.workers is not None and args.workers < 1:
-        from extlearn.errors import ExtlearnError
+        from extlearn.common.errors import ExtlearnError
 
         raise ExtlearnError(f"--workers {args.workers}: expected at least 1")
     spec = load_spec(args.spec)

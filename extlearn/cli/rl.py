@@ -8,12 +8,11 @@ import os
 import sys
 
 from extlearn.cli.common import LEARN_DIR_ENV, args_learn_dir
-from extlearn.config import add_arguments
-from extlearn.errors import ExtlearnError
+from extlearn.common.config import add_arguments, from_namespace
+from extlearn.common.errors import ExtlearnError
 
 
 def train_args(args):
-    from extlearn.config import from_namespace
     from extlearn.rl.args import TrainArgs
 
     return from_namespace(TrainArgs, args, learn_dir=args.learn_dir or os.environ.get(LEARN_DIR_ENV) or "")
@@ -36,20 +35,18 @@ def cmd_rl_train(args) -> int:
 def cmd_shaping_trace(args) -> int:
     from extlearn.game.tasks import get_task, learn_files, task_instruction
     from extlearn.shaping import load_potential
-    from extlearn.shaping.trace import play, plot, rise, solution_trace
+    from extlearn.align.metrics import rise
+    from extlearn.shaping.trace import play, plot, solution_trace
 
     task = get_task(args.task)
     if not str(args.out).lower().endswith(".png"):
         raise ExtlearnError(f"--out {args.out}: expected a .png file name")
-    from extlearn.fileio import check_output
+    from extlearn.common.fileio import check_output
 
     check_output(args.out, "out")  # before the trace is computed
-    if not 1 <= args.random_steps <= 100_000:
-        raise ExtlearnError(f"--random-steps {args.random_steps}: expected 1..100,000 agent steps")
-    if not 0 <= args.seed <= 2**32 - 1:
-        raise ExtlearnError(f"--seed {args.seed}: expected an integer in 0..{2**32 - 1:,}")
-    if not 0 <= args.lam <= 1000:  # NaN fails too
-        raise ExtlearnError(f"--lam {args.lam!r}: expected a number in 0..1000")
+    from extlearn.shaping.trace import TraceArgs
+
+    from_namespace(TraceArgs, args).check()
     learn_dir = args_learn_dir(args)
     from extlearn.align.checkpoint import read_config
     from extlearn.rl.args import check_text
@@ -87,16 +84,7 @@ def diagnose_kind(args) -> str:
 def diagnose_settings(args):
     from extlearn.shaping.diagnose import Settings
 
-    eps = tuple(args.epsilon)
-    if not all(0.0 <= e <= 1.0 for e in eps) or len(set(eps)) != len(eps):  # NaN fails too
-        raise ExtlearnError(f"--epsilon {' '.join(map(str, eps))}: expected distinct probabilities in [0, 1]")
-    if not 1 <= args.rollouts <= 100:
-        raise ExtlearnError(f"--rollouts {args.rollouts}: expected 1..100 per epsilon")
-    if not 1 <= args.max_steps <= 1000:
-        raise ExtlearnError(f"--max-steps {args.max_steps}: expected 1..1,000 agent steps (an episode's cap)")
-    if not 0 <= args.seed <= 2**32 - 1:
-        raise ExtlearnError(f"--seed {args.seed}: expected an integer in 0..{2**32 - 1:,}")
-    return Settings(eps, args.rollouts, args.max_steps, args.seed)
+    return from_namespace(Settings, args, epsilons=tuple(float(e) for e in args.epsilon)).check()
 
 
 def cmd_shaping_diagnose(args) -> int:
@@ -133,8 +121,9 @@ def add_diagnose_options(q) -> None:
 
     q.add_argument("--epsilon", type=float, nargs="+", default=list(EPSILONS),
                    help="probabilities of replacing a solution action by a random one (default: 0 0.3 1)")
-    q.add_argument("--rollouts", type=int, default=3, help="rollouts per epsilon > 0 (default: 3)")
-    q.add_argument("--max-steps", type=int, default=300, help="agent steps per rollout (default: 300)")
+    from extlearn.shaping.diagnose import Settings
+
+    add_arguments(q, Settings)  # rollouts, max steps, seed: default, range and help from there
 
 
 def add_commands(sub) -> None:
@@ -151,15 +140,9 @@ def add_commands(sub) -> None:
     shaping = sub.add_parser("shaping", help="look at a language reward")
     ssub = shaping.add_subparsers(dest="command", required=True)
     q = ssub.add_parser("trace", help="plot phi and the language reward along a task's solution and a random episode")
-    q.add_argument("--align-model", required=True)
-    q.add_argument("--task", type=int, required=True)
-    q.add_argument("--instruction", type=int, default=1, help="which of the task's human instructions, 1..3")
-    q.add_argument("--text", help="your own instruction, in words (instead of --instruction)")
-    q.add_argument("--out", required=True, help="PNG file")
-    q.add_argument("--lam", type=float, default=1.0)
-    q.add_argument("--form", default="prob", help="prob (p, default) or learn (2p-1)")
-    q.add_argument("--seed", type=int, default=0, help="seed of the random episode")
-    q.add_argument("--random-steps", type=int, default=200)
+    from extlearn.shaping.trace import TraceArgs
+
+    add_arguments(q, TraceArgs)  # every field of TraceArgs, its default, range and help from there
     q.add_argument("--learn-dir", help=f"LEARN's data folder (env {LEARN_DIR_ENV})")
     q.set_defaults(func=cmd_shaping_trace)
     q = ssub.add_parser("diagnose", help="phi on the agent's kind of play: the stored solution with random actions "
@@ -172,7 +155,6 @@ def add_commands(sub) -> None:
     q.add_argument("--instruction", type=int, default=1, choices=(1, 2, 3), help="which human instruction (1..3)")
     q.add_argument("--text", help="your own instruction, in words (instead of --instruction)")
     add_diagnose_options(q)
-    q.add_argument("--seed", type=int, default=0)
     q.add_argument("--learn-dir", help=f"LEARN's data folder (env {LEARN_DIR_ENV})")
     q.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     q.set_defaults(func=cmd_shaping_diagnose)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from extlearn.cli.common import (LEARN_DIR_ENV, add_learn_args, args_ckpt_dir, args_instructions, args_solutions_dir,
                                  args_task_ids)
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 
 
 def cmd_tasks_list(args) -> int:
@@ -43,7 +43,7 @@ def cmd_tasks_show(args) -> int:
     from extlearn.game.solutions import load_solution, replay_solution, solution_path
     from extlearn.game.tasks import get_task
 
-    from extlearn.fileio import check_output
+    from extlearn.common.fileio import check_output
 
     task = get_task(args.task)
     ckpt = args_ckpt_dir(args)
@@ -108,7 +108,7 @@ def cmd_tasks_solve(args) -> int:
     if not 0 <= args.seed <= 2**31 - 1:  # ALE's random_seed is a C int: outside it, a traceback from setInt
         raise ExtlearnError(f"{args.seed}: expected an integer in 0..{2**31 - 1}", setting="seed")
     ckpt, out_dir = args_ckpt_dir(args), args_solutions_dir(args)
-    from extlearn.fileio import check_output
+    from extlearn.common.fileio import check_output
 
     if out_dir.exists() and not out_dir.is_dir():
         raise ExtlearnError(f"{out_dir}: a file, not a folder of solutions", setting="solutions")

@@ -16,7 +16,7 @@ from extlearn.data import narrator
 from extlearn.data.clip import CLIP_FRAMES, FRAME_INDICES
 from extlearn.data.demo import DEMO_SOURCE, load_demo, replay_demo
 from extlearn.data.sources import STRIDE, ClipBatch, exploration_clips, human_clips
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 from extlearn.data.splits import SELECT_ROOMS, SPLITS, TEST_ROOMS, TRAIN_ROOMS, VAL_ROOMS, clip_split
 from extlearn.data.store import FORMAT, VERSION, write_dataset
 from extlearn.game import ram as R
@@ -90,7 +90,7 @@ def training_room_exploration(demo_rams: np.ndarray, n: int, seed: int) -> ClipB
 def build(demo_path: str | Path, out: str | Path, cfg: BuildConfig = BuildConfig(), force: bool = False, log=print) -> dict:
     """Build a data set into ``out``; one build per folder at a time (a lock file beside it)."""
     from extlearn.data.store import check_out
-    from extlearn.fileio import exclusive
+    from extlearn.common.fileio import exclusive
 
     out = Path(out)
     check_config(cfg)

@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from extlearn.game.emulator import make_ale, write_ram
+from extlearn.game.emulator import FRAME_SHAPE, make_ale, write_ram
 
 CLIP_FRAMES = 150
 SAMPLE_EVERY = 10
 FRAME_INDICES = tuple(range(0, CLIP_FRAMES, SAMPLE_EVERY))  # 0, 10, ..., 140: the 15 model frames
 MODEL_FRAMES = len(FRAME_INDICES)  # the window an image-reading model sees
+MOTION_GAP = 5  # frames between the two screens whose difference shows what moved (motion encoders)
 
 
 class ClipPlayer:
@@ -30,7 +31,7 @@ class ClipPlayer:
         ale.reset_game()
         write_ram(ale, start_ram)
         wanted = set(frame_indices)
-        frames = np.zeros((len(frame_indices), 210, 160, 3), dtype=np.uint8)
+        frames = np.zeros((len(frame_indices), *FRAME_SHAPE), dtype=np.uint8)
         slot = {f: k for k, f in enumerate(frame_indices)}
         rams = np.zeros((len(actions) + 1, 128), dtype=np.uint8) if trace else None
         if trace:

@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 from extlearn.game import ram as R
 from extlearn.game.emulator import make_ale, write_ram
 from extlearn.game.state import ram_from_serialized
-from extlearn.safe_pickle import load_pickle
+from extlearn.common.safe_pickle import load_pickle
 
 DEMO_SOURCE = "https://github.com/openai/atari-reset/blob/master/demos/MontezumaRevenge.demo"
 SEGMENT = 100  # frames between the demo's checkpoints

@@ -31,7 +31,7 @@ from scipy import sparse
 from extlearn.data.clip import CLIP_FRAMES
 from extlearn.data.splits import SPLITS
 from extlearn.data.store import Dataset
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 
 SCHEMES = ("same-room", "trajectory", "learn")
 

@@ -7,7 +7,7 @@ from PIL import Image, ImageDraw
 
 from extlearn.data.clip import FRAME_INDICES, ClipPlayer
 from extlearn.data.store import Dataset
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 from extlearn.game.render import font as _font
 
 

@@ -14,8 +14,12 @@ from __future__ import annotations
 
 import numpy as np
 
-TEST_ROOMS = (0, 3, 4, 8, 9, 10)  # LEARN's task rooms
-SELECT_ROOMS = (6, 12, 18, 22)
+from extlearn.game.tasks import TASKS
+
+# Every room a task starts or ends in (LEARN's six: 0, 3, 4, 8, 9, 10), derived, so that a task
+# added in a new room takes its room out of training instead of leaking its clips into it.
+TEST_ROOMS = tuple(sorted({room for t in TASKS.values() for room in (t.start_room, t.goal_room)}))
+SELECT_ROOMS = tuple(r for r in (6, 12, 18, 22) if r not in TEST_ROOMS)
 VAL_ROOMS = tuple(sorted(SELECT_ROOMS + TEST_ROOMS))  # every held-out room
 TRAIN_ROOMS = tuple(r for r in range(24) if r not in VAL_ROOMS)
 SPLITS = ("train", "select", "test")

@@ -24,7 +24,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 
 FORMAT = "extlearn-dataset"
 VERSION = 2  # 2: three-way split by the room of every frame, crossing clips dropped
@@ -64,6 +64,13 @@ class Dataset:
         return [self.desc_text[i] for i in np.nonzero(self.desc_clip == clip)[0]]
 
 
+def _is_dataset(folder: Path) -> bool:
+    try:
+        return json.loads((folder / CARD).read_text()).get("format") == FORMAT
+    except (ValueError, AttributeError, OSError, UnicodeDecodeError, RecursionError):
+        return False
+
+
 def check_out(out: str | Path, force: bool) -> None:
     """Where a data set may be written: a new path, an empty folder, or (with ``force``) a data
     set of this project, which is replaced. Anything else is never deleted."""
@@ -72,7 +79,7 @@ def check_out(out: str | Path, force: bool) -> None:
     out = Path(out)
     if out.is_symlink():  # force never follows a link to replace what it points at
         raise ExtlearnError(f"{out}: a symbolic link; give the folder's own path", setting="out")
-    from extlearn.fileio import check_output
+    from extlearn.common.fileio import check_output, claim_folder
 
     check_output(out, "out", folder=True)  # writable, not under a file: before minutes of work
     inside = next((p for p in out.resolve().parents if (p / CARD).is_file()), None)
@@ -84,16 +91,8 @@ def check_out(out: str | Path, force: bool) -> None:
         raise ExtlearnError(f"{out}: a file, not a folder", setting="out")
     if not any(out.iterdir()):
         return
-    card = out / CARD
-    ours = False
-    if card.is_file():
-        try:
-            ours = json.loads(card.read_text()).get("format") == FORMAT
-        except (ValueError, AttributeError, OSError, UnicodeDecodeError, RecursionError):
-            ours = False
-    if not ours:
-        raise ExtlearnError(f"{out}: a folder that is not an extlearn data set and not empty: never replaced, even with "
-                            "force; choose another", setting="out")
+    claim_folder(out, "an extlearn data set", ours=_is_dataset, leftovers=(), after="never replaced, even with force; "
+                 "choose another")
     if not force:
         raise ExtlearnError(f"{out}: already exists (force replaces it)", setting="out")
 
@@ -185,7 +184,7 @@ def load_dataset(path: str | Path) -> Dataset:
     card_path = path / CARD
     if not card_path.is_file():
         raise ExtlearnError(f"{card_path}: missing card (an unfinished or foreign folder)")
-    from extlearn.fileio import read_json
+    from extlearn.common.fileio import read_json
 
     card = read_json(card_path, "a data-set card")
     if card.get("format") != FORMAT:

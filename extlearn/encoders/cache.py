@@ -24,7 +24,7 @@ from tqdm import tqdm
 
 from extlearn.data.clip import FRAME_INDICES
 from extlearn.data.store import Dataset
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 
 CHUNK = 16  # clips per work item
 
@@ -74,7 +74,7 @@ def clip_frames(player, encoder, start_ram, actions) -> np.ndarray:
     """The screens an encoder reads for one clip: (15, ...) frames, or (15, 2, ...) pairs
     (frame t and frame t + MOTION_GAP) for a motion encoder."""
     if getattr(encoder, "pairs", False):
-        from extlearn.encoders.image import MOTION_GAP
+        from extlearn.data.clip import MOTION_GAP
 
         idx = tuple(sorted(set(FRAME_INDICES) | {i + MOTION_GAP for i in FRAME_INDICES}))
         frames = player.play(start_ram, actions, idx)
@@ -111,7 +111,7 @@ def _build_frames(ds, image_name, encoder, folder: Path, workers):
     folder.mkdir(parents=True, exist_ok=True)
     n, T = len(ds), len(FRAME_INDICES)
     if getattr(encoder, "reads_ram", False):  # the RAM oracle: straight from the trace, no emulator
-        from extlearn.encoders.image import MOTION_GAP
+        from extlearn.data.clip import MOTION_GAP
 
         # Screen i is the one after action i: the RAM row after it is i + 1.
         rams = np.asarray(ds.ram_trace)

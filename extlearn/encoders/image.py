@@ -11,10 +11,11 @@ from pathlib import Path
 
 import numpy as np
 
+from extlearn.data.clip import MOTION_GAP
 from extlearn.encoders.base import ImageEncoder
+from extlearn.game.emulator import FRAME_SHAPE
 
 DEFAULT_IMAGE = "efficientnet-lite0"
-FRAME_SHAPE = (210, 160, 3)
 
 
 def cache_dir() -> Path:
@@ -156,9 +157,6 @@ class FeatureMemo:
         return np.stack(rows)
 
 
-MOTION_GAP = 5  # frames between the two screens whose difference shows what moved
-
-
 class MotionLite0:
     """Motion through the same frozen network: features of the difference between a screen
     and the screen ``MOTION_GAP`` frames later. A room's picture is static, so the difference
@@ -212,7 +210,7 @@ IMAGE_ENCODERS = {
 
 def make_image_encoder(name: str = DEFAULT_IMAGE, threads: int = 1) -> ImageEncoder:
     if name not in IMAGE_ENCODERS:
-        from extlearn.errors import ExtlearnError
+        from extlearn.common.errors import ExtlearnError
 
         raise ExtlearnError(f"image encoder {name!r}: unknown (available: {', '.join(IMAGE_ENCODERS)})")
     return IMAGE_ENCODERS[name](threads)

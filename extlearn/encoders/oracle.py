@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 from extlearn.game import ram as R
 
 ORACLE_VERSION = 1

@@ -13,7 +13,7 @@ import torch
 
 from extlearn.encoders.base import TextEncoder
 
-from extlearn.errors import ExtlearnError, first_line
+from extlearn.common.errors import ExtlearnError, first_line
 
 DEFAULT_TEXT = "minilm"
 DOWNLOAD_ENV = "EXTLEARN_ALLOW_DOWNLOAD"  # "1": a text encoder named by the hub may be downloaded

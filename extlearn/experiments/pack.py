@@ -16,7 +16,7 @@ import gzip
 import shutil
 from pathlib import Path
 
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 from extlearn.rl.train import finished_episodes
 
 

@@ -151,7 +151,7 @@ ExtOnly's on the same tasks and seeds, [95% interval].</p>
 body{{font-family:sans-serif;max-width:1000px;margin:2em auto}} table{{border-collapse:collapse;margin:1em 0}}
 td,th{{border:1px solid #ccc;padding:3px 8px;font-size:13px}} img{{max-width:100%}}</style></head>
 <body>{body}</body></html>"""
-    from extlearn.fileio import atomic_write_text
+    from extlearn.common.fileio import atomic_write_text
 
     out = grid_dir / "report.html"
     atomic_write_text(out, page)

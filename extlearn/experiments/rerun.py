@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 
 MACHINE_FIELDS = ("train_wall_s", "sps")  # how fast, not what happened
 
@@ -39,7 +39,7 @@ def rerun(grid_dir: str | Path, run: str, out: str | Path, learn_dir: str | None
     "episodes": n}`` (an empty list: the same run, figure for figure and episode for episode)."""
     from dataclasses import replace
 
-    from extlearn.fileio import check_record, read_json
+    from extlearn.common.fileio import check_record, read_json
     from extlearn.rl.train import args_from_dict, read_episodes, read_result, train
 
     if not run or run in (".", "..") or "/" in run or "\\" in run or "\0" in run:

@@ -18,7 +18,7 @@ import traceback
 from dataclasses import asdict, replace
 from pathlib import Path
 
-from extlearn.errors import ExtlearnError, first_line
+from extlearn.common.errors import ExtlearnError, first_line
 from extlearn.experiments.spec import GridSpec, run_id
 from extlearn.rl.train import args_from_dict
 
@@ -58,11 +58,9 @@ def prepare_grid(spec: GridSpec, grid_dir: str | Path) -> list[dict]:
             raise ExtlearnError(f"{grid_dir}: results of another grid ({old['spec']['name']!r}, hash "
                                 f"{old['digest']}); this spec's hash is {digest}: use another folder")
     else:
-        from extlearn.fileio import atomic_write_text
+        from extlearn.common.fileio import atomic_write_text, claim_folder
 
-        if grid_dir.is_dir() and any(p.name != ".lock" for p in grid_dir.iterdir()):
-            raise ExtlearnError(f"{grid_dir}: a folder that is not a grid and not empty; choose another (nothing of it is "
-                                "touched)", setting="out")
+        claim_folder(grid_dir, "a grid")
         grid_dir.mkdir(parents=True, exist_ok=True)
         atomic_write_text(meta, json.dumps({"digest": digest, "spec": spec.as_dict()}, indent=2))
     todo = []
@@ -91,7 +89,7 @@ def run_grid(spec: GridSpec, grid_dir: str | Path, backend: str = "local", worke
         raise ExtlearnError("is for the ray backend", setting="address")
     if backend == "ray" and address and address != "auto":
         _check_reachable(address)  # before anything is written or started
-    from extlearn.fileio import check_output, exclusive
+    from extlearn.common.fileio import check_output, exclusive
 
     spec.check_inputs()  # before anything is written
     grid_dir = check_output(grid_dir, "out", folder=True)

@@ -29,8 +29,8 @@ import tomllib
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
-from extlearn.config import check_value
-from extlearn.errors import ExtlearnError
+from extlearn.common.config import check_value
+from extlearn.common.errors import ExtlearnError
 from extlearn.kinds import KINDS, REWARD_KINDS
 from extlearn.rl.args import GRID_SETTINGS, TrainArgs, legacy_settings
 
@@ -181,7 +181,7 @@ def load_spec(path: str | Path) -> GridSpec:
     path = Path(path)
     if not path.is_file():
         raise ExtlearnError(f"{path}: no such grid spec (a TOML file; see extlearn/experiments/spec.py)")
-    from extlearn.fileio import MAX_JSON_BYTES, read_bounded
+    from extlearn.common.fileio import MAX_JSON_BYTES, read_bounded
 
     try:
         raw = tomllib.loads(read_bounded(path, MAX_JSON_BYTES, "a grid spec").decode("utf-8"))

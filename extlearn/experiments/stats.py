@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 from extlearn.kinds import KINDS, REWARD_KINDS
 from extlearn.rl.metrics import cumulative_successes
 from extlearn.rl.train import finished_episodes, read_result
@@ -33,7 +33,7 @@ METRICS = ("auc", "final_successes")
 
 def read_grid_record(path: Path) -> dict:
     """grid.json: the spec and its hash, as the runner wrote them."""
-    from extlearn.fileio import check_record, read_json
+    from extlearn.common.fileio import check_record, read_json
 
     record = check_record(read_json(path, "a grid's record"), path, digest="str", spec="dict")
     check_record(record["spec"], f"{path}: spec", name="str", tasks="list", rewards="list", seeds="list", steps="int")

@@ -17,6 +17,7 @@ ALEInterface.setLoggerMode(ale_py.LoggerMode.Error)
 
 ROM_ID = "montezuma_revenge"
 GYM_ID = "ALE/MontezumaRevenge-v5"
+FRAME_SHAPE = (210, 160, 3)  # an Atari screen, RGB
 N_ACTIONS = 18  # Montezuma's minimal action set is the full joystick set, in ALE order
 ACTION_NAMES = (
     "NOOP", "FIRE", "UP", "RIGHT", "LEFT", "DOWN", "UPRIGHT", "UPLEFT", "DOWNRIGHT",

@@ -9,7 +9,7 @@ import ale_py
 import gymnasium as gym
 from gymnasium.wrappers import FrameStackObservation, ReshapeObservation, ResizeObservation
 
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 from extlearn.game.emulator import GYM_ID  # also silences ALE's banner
 from extlearn.game.tasks import MAX_EPISODE_STEPS, get_task, start_ram
 from extlearn.game.wrappers import FrameSkip, TaskEpisode

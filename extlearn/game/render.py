@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 from extlearn.game.emulator import make_ale, write_ram
 from extlearn.game.tasks import GOAL_TOLERANCE, TASKS, Task, start_ram
 

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from extlearn.errors import ExtlearnError
-from extlearn.fileio import atomic_write_text
+from extlearn.common.errors import ExtlearnError
+from extlearn.common.fileio import atomic_write_text
 from extlearn.game.env import make_env
 from extlearn.game.tasks import MAX_EPISODE_STEPS, Task
 
@@ -41,7 +41,7 @@ def load_solution(task_id: int, directory: Path = SOLUTIONS_DIR) -> dict:
     path = solution_path(task_id, directory)
     if not path.is_file():
         raise ExtlearnError(f"{path}: no stored solution for task {task_id} (run `extlearn tasks solve --task {task_id}`)")
-    from extlearn.fileio import MAX_JSON_BYTES, read_bounded
+    from extlearn.common.fileio import MAX_JSON_BYTES, read_bounded
 
     try:
         rec = json.loads(read_bounded(path, MAX_JSON_BYTES, "a solution").decode("utf-8"))

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 
 _TAG = b"M6532"
 RAM_SIZE = 128

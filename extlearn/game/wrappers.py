@@ -11,7 +11,7 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 from extlearn.game import ram as R
 from extlearn.game.emulator import make_ale, survives, write_ram
 from extlearn.game.tasks import MAX_EPISODE_STEPS, Task

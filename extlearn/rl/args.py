@@ -4,9 +4,11 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
 
-from extlearn.config import option
+from extlearn.common.config import Range, option
 from extlearn.kinds import DEFAULT_FORM, DEFAULT_SHAPING, FORMS, KINDS, MAX_SMOOTH, REWARD_KINDS, SHAPINGS
 from extlearn.rl.presets import PPO_PRESETS
+
+MAX_STEPS = 10**9  # agent steps of one run (the paper's runs are 5 * 10**5)
 
 
 @dataclass
@@ -14,73 +16,57 @@ class TrainArgs:
     """One PPO run. The command line (``extlearn rl train``) and the grid spec's settings
     are generated from these fields: their defaults are stated here only."""
 
-    task: int = option(help="task id 1..15")
+    task: int = option(help="task id 1..15", range=Range(1, 10**3))
     out: str = option(help="run folder (resumed if it holds this run's checkpoint)")
     reward: str = option("none", "; ".join(f"{k.name}: {k.label}" for k in KINDS.values()), choices=REWARD_KINDS)
     align_model: str | None = option(None, "alignment run folder (extlearn align train) for learn / ext-learn")
     instruction: int = option(1, "which of the task's three human instructions (1..3)", choices=(1, 2, 3))
     text: str | None = option(None, "your own instruction, in words (instead of a human one by --instruction)")
-    steps: int = option(500_000, "agent steps to train")
-    seed: int = option(0, "seed of PPO and the envs")
+    steps: int = option(500_000, "agent steps to train", range=Range(1, MAX_STEPS))
+    seed: int = option(0, "seed of PPO and the envs", range=Range(0, 2**32 - 1))
     preset: str = option("learn", "PPO preset: learn (LEARN's settings), default (RL-Zoo's Atari PPO) or fast "
                                   "(default with 2 epochs)", choices=tuple(PPO_PRESETS))
-    lam: float = option(1.0, "language reward weight lambda")
+    lam: float = option(1.0, "language reward weight lambda", range=Range(0, 1000))
     lam_fade: int = option(0, "the language term fades out over the first N successful training episodes: an episode "
-                              "begun after n successes is shaped with lambda * max(0, 1 - n/N) (0: never fades)")
+                              "begun after n successes is shaped with lambda * max(0, 1 - n/N) (0: never fades)",
+                           range=Range(0, MAX_STEPS, "a whole number of episodes"))
     form: str = option(DEFAULT_FORM, "potential: prob (phi = p, measured default) or learn (LEARN's 2p - 1)", choices=FORMS)
     phi_floor: float = option(0.0, "confident potential: phi = max(0, (p - floor) / (1 - floor)), a bonus only once the "
-                                   "model is sure (prob form; 0 = off)")
+                                   "model is sure (prob form; 0 = off)", range=Range(0, 1, high_open=True))
     full_window: bool = option(False, "Ext-LEARN: phi = 0 until the window holds 15 real frames (instead of repeating "
                                       "its oldest frame, which the model never saw in training)")
     phi_smooth: int = option(1, "Ext-LEARN: P(match) as the mean of the episode's last N windows (1: the latest "
-                                "alone); neighbouring windows differ by noise as much as by progress")
+                                "alone); neighbouring windows differ by noise as much as by progress",
+                            range=Range(1, MAX_SMOOTH, "a whole number of windows"))
     shaping: str = option(DEFAULT_SHAPING, "shaping form: potential (lambda (gamma phi' - phi), phi = 0 at "
                                            "termination), kept (the same, phi kept at termination: LEARN's), ratchet "
                                            "(lambda x each new episode high of phi) or milestone (a one-off bonus "
                                            "lambda)", choices=SHAPINGS)
-    milestone_threshold: float = option(0.5, "milestone form: phi at or above this (in (0, 1]) ...")
-    milestone_hold: int = option(1, "... for this many consecutive steps pays the bonus, once per episode")
+    milestone_threshold: float = option(0.5, "milestone form: phi at or above this (in (0, 1]) ...",
+                                        range=Range(0, 1, low_open=True))
+    milestone_hold: int = option(1, "... for this many consecutive steps pays the bonus, once per episode",
+                                 range=Range(1, 1000, "a whole number of steps"))
     normalize_advantage: bool = option(True, "PPO's per-minibatch advantage normalisation")
     learn_dir: str = option("", "LEARN's data folder (game_state_ckpts/, test_lang_data.pkl)", flag=False)
-    eval_steps: int = option(10_000, "final-policy evaluation length (0: none)")
-    checkpoint_every: int = option(25_000, "steps between checkpoints")
+    eval_steps: int = option(10_000, "final-policy evaluation length (0: none)", range=Range(0, MAX_STEPS))
+    checkpoint_every: int = option(25_000, "steps between checkpoints", range=Range(1, MAX_STEPS))
 
     def check(self) -> "TrainArgs":
         """Every field's type and range, one line naming the field on the first that is wrong."""
-        from extlearn.config import check_value
-        from extlearn.errors import ExtlearnError
+        from extlearn.common.config import check_value
+        from extlearn.common.errors import ExtlearnError
 
         for f in fields(self):
             if f.name not in ("out", "learn_dir"):
                 check_value(TrainArgs, f.name, getattr(self, f.name), "run settings")
-        for name, low, high in (("task", 1, 10**3), ("steps", 1, MAX_STEPS), ("seed", 0, 2**32 - 1),
-                                ("eval_steps", 0, MAX_STEPS), ("checkpoint_every", 1, MAX_STEPS)):
-            value = getattr(self, name)
-            if not low <= value <= high:
-                raise ExtlearnError(f"{value!r}: expected an integer in {low}..{high:,}", setting=name)
-        if not 0 <= self.lam_fade <= MAX_STEPS:
-            raise ExtlearnError(f"{self.lam_fade!r}: expected a whole number of episodes in 0..{MAX_STEPS:,}",
-                                setting="lam_fade")
-        if not 0 <= self.lam <= 1000:
-            raise ExtlearnError(f"{self.lam!r}: expected a number in 0..1000", setting="lam")
         kind = KINDS.get(self.reward)
         if kind is not None and not kind.model and self.align_model:
             raise ExtlearnError(f"{self.align_model}: reward {self.reward} reads no alignment run", setting="align_model")
-        if not 0 <= self.phi_floor < 1:
-            raise ExtlearnError(f"{self.phi_floor!r}: expected a number in [0, 1)", setting="phi_floor")
-        if not 0 < self.milestone_threshold <= 1:
-            raise ExtlearnError(f"{self.milestone_threshold!r}: expected a number in (0, 1]", setting="milestone_threshold")
-        if not 1 <= self.milestone_hold <= 1000:
-            raise ExtlearnError(f"{self.milestone_hold!r}: expected a whole number of steps in 1..1000",
-                                setting="milestone_hold")
         if kind is not None and not kind.shapes and self.shaping != DEFAULT_SHAPING:
             raise ExtlearnError(f"{self.shaping}: reward {self.reward} adds no shaping term", setting="shaping")
         if self.shaping != "milestone" and (self.milestone_threshold, self.milestone_hold) != (0.5, 1):
             raise ExtlearnError("set for the milestone form only (shaping = milestone)",
                                 setting="milestone_threshold" if self.milestone_threshold != 0.5 else "milestone_hold")
-        if not 1 <= self.phi_smooth <= MAX_SMOOTH:
-            raise ExtlearnError(f"{self.phi_smooth!r}: expected a whole number of windows in 1..{MAX_SMOOTH}",
-                                setting="phi_smooth")
         return self
 
     def identity(self) -> dict:
@@ -123,7 +109,6 @@ class TrainArgs:
 
 _OMITTED_AT_DEFAULT = ("text", "phi_floor", "full_window", "phi_smooth", "normalize_advantage", "lam_fade", "shaping",
                        "milestone_threshold", "milestone_hold")
-MAX_STEPS = 10**9  # agent steps of one run (the paper's runs are 5 * 10**5)
 _DEFAULTS = {f.name: f.default for f in fields(TrainArgs)}
 # Settings a grid spec gives for all its runs (the rest are the grid's axes or where it writes).
 GRID_SETTINGS = tuple(f.name for f in fields(TrainArgs)
@@ -136,7 +121,7 @@ def legacy_settings(d: dict, where: str) -> dict:
     ``zero_at_termination = false`` (true: the potential form)."""
     if "zero_at_termination" not in d:
         return d
-    from extlearn.errors import ExtlearnError
+    from extlearn.common.errors import ExtlearnError
 
     d = dict(d)
     zero = d.pop("zero_at_termination")
@@ -151,9 +136,9 @@ def legacy_settings(d: dict, where: str) -> dict:
 
 def check_text(text: str | None, reward: str, where: str = "text") -> str | None:
     """An own instruction: words, for a reward kind that reads them."""
-    from extlearn.errors import ExtlearnError
+    from extlearn.common.errors import ExtlearnError
 
-    from extlearn.config import check_words
+    from extlearn.common.config import check_words
 
     if text is None:
         return None

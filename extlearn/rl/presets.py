@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 
 
 @dataclass(frozen=True)

@@ -27,8 +27,8 @@ from pathlib import Path
 
 import torch
 
-from extlearn.errors import ExtlearnError
-from extlearn.fileio import atomic_path, atomic_write_text, check_output, check_record, damaged, exclusive, read_json
+from extlearn.common.errors import ExtlearnError
+from extlearn.common.fileio import atomic_path, atomic_write_text, check_output, check_record, claim_folder, damaged, exclusive, read_json
 from extlearn.rl.args import TrainArgs
 
 RESULT_VERSION = 1
@@ -41,7 +41,7 @@ def _atomic_json(path: Path, obj) -> None:
 def read_result(path: Path) -> dict:
     """A finished run's result.json, every figure a report reads checked (a file changed by hand
     is one line naming it, not a KeyError in a plot)."""
-    from extlearn.fileio import check_record
+    from extlearn.common.fileio import check_record
     from extlearn.kinds import KINDS
 
     r = check_record(read_json(path, "a PPO run's result"), path, version="int", identity="dict", steps="int",
@@ -72,7 +72,7 @@ def finished_episodes(folder: Path, result: dict) -> list[dict]:
 
 def read_episodes(path: Path, limit: int | None = None) -> list[dict]:
     """A run's episode records; from ``episodes.jsonl.gz`` beside it in a packed grid."""
-    from extlearn.fileio import MAX_RECORDS_BYTES, read_bounded
+    from extlearn.common.fileio import MAX_RECORDS_BYTES, read_bounded
 
     path = Path(path)
     packed = path.with_name(path.name + ".gz")
@@ -263,9 +263,7 @@ def train(args: TrainArgs, progress: bool = True) -> dict:
         if (out / "result.json").is_file():
             return read_result(out / "result.json")
     prepared = Prepared(args)  # all checks before any training
-    if out.is_dir() and not (out / "config.json").is_file() and any(p.name not in (".lock", "error.txt") for p in out.iterdir()):
-        raise ExtlearnError(f"{out}: a folder that is not a PPO run and not empty; choose another (nothing of it is touched)",
-                            setting="out")
+    claim_folder(out, "a PPO run", ours=lambda d: (d / "config.json").is_file(), leftovers=(".lock", "error.txt"))
     with exclusive(out / ".lock", str(out)):
         return _train(args, prepared, out, identity, progress)
 

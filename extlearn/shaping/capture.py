@@ -13,8 +13,8 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from extlearn.data.clip import SAMPLE_EVERY
-from extlearn.encoders.image import FRAME_SHAPE, MOTION_GAP
+from extlearn.data.clip import MOTION_GAP, SAMPLE_EVERY
+from extlearn.game.emulator import FRAME_SHAPE
 from extlearn.game.wrappers import FrameSkip
 
 

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from extlearn.align.metrics import auroc
+from extlearn.common.config import Range, option
 from extlearn.game.tasks import Task
 
 EPSILONS = (0.0, 0.3, 1.0)
@@ -33,10 +34,27 @@ FIRE = 0.5  # phi at or above this: the potential "fires"
 
 @dataclass(frozen=True)
 class Settings:
-    epsilons: tuple[float, ...] = EPSILONS
-    rollouts: int = 3  # per epsilon > 0 (epsilon = 0 is deterministic: one)
-    max_steps: int = 300  # agent steps per rollout
-    seed: int = 0
+    epsilons: tuple[float, ...] = option(EPSILONS, flag=False)  # checked by check(): distinct probabilities
+    rollouts: int = option(3, "rollouts per epsilon > 0 (epsilon = 0 is deterministic: one)",
+                           range=Range(1, 100, "a number of rollouts"))
+    max_steps: int = option(300, "agent steps per rollout (an episode's cap)",
+                            range=Range(1, 1000, "a number of agent steps"))
+    seed: int = option(0, "seed of the random actions", range=Range(0, 2**32 - 1))
+
+    def check(self) -> "Settings":
+        from dataclasses import fields
+
+        from extlearn.common.config import check_value
+        from extlearn.common.errors import ExtlearnError
+
+        eps = self.epsilons
+        if not all(isinstance(e, float) and 0.0 <= e <= 1.0 for e in eps) or len(set(eps)) != len(eps):  # NaN fails too
+            raise ExtlearnError(f"{' '.join(map(str, eps))}: expected distinct probabilities in [0, 1]",
+                                setting="epsilon")
+        for f in fields(self):
+            if f.name != "epsilons":
+                check_value(Settings, f.name, getattr(self, f.name), "diagnose settings")
+        return self
 
 
 def progress(task: Task, room: int, x: int, y: int) -> float:

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 from extlearn.game import ram as R
 from extlearn.kinds import DEFAULT_FORM, FORMS, MAX_SMOOTH, REWARD_KINDS, reward_kind
 

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 from extlearn.kinds import DEFAULT_SHAPING, SHAPINGS
 from extlearn.shaping.capture import CaptureClipScreens, find_wrapper
 

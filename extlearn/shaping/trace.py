@@ -8,6 +8,34 @@ from pathlib import Path
 
 import numpy as np
 
+from extlearn.common.config import Range, option
+from extlearn.kinds import DEFAULT_FORM, FORMS
+
+
+@dataclass
+class TraceArgs:
+    """``extlearn shaping trace``: its options are generated from these fields."""
+
+    align_model: str = option(help="alignment run folder (extlearn align train)")
+    task: int = option(help="task id 1..15")
+    out: str = option(help="PNG file")
+    instruction: int = option(1, "which of the task's human instructions (1..3)", choices=(1, 2, 3))
+    text: str | None = option(None, "your own instruction, in words (instead of --instruction)")
+    lam: float = option(1.0, "language reward weight lambda", range=Range(0, 1000))
+    form: str = option(DEFAULT_FORM, "potential: prob (p) or learn (2p - 1)", choices=FORMS)
+    seed: int = option(0, "seed of the random episode", range=Range(0, 2**32 - 1))
+    random_steps: int = option(200, "agent steps of the random episode",
+                               range=Range(1, 100_000, "a number of agent steps"))
+
+    def check(self) -> "TraceArgs":
+        from dataclasses import fields
+
+        from extlearn.common.config import check_value
+
+        for f in fields(self):
+            check_value(TraceArgs, f.name, getattr(self, f.name), "trace settings")
+        return self
+
 
 @dataclass
 class Trace:
@@ -48,14 +76,6 @@ def solution_trace(task_id: int, ckpt_dir, potential, **kw) -> Trace:
     rec = load_solution(task_id)
     return play(task_id, ckpt_dir, potential, rec["actions"], rec["frameskip"], rec["noops"],
                 title=f"task {task_id}: stored solution", **kw)
-
-
-def rise(phi: np.ndarray, terminal: bool = True) -> float:
-    """How much phi grows along an episode: mean of its last third minus mean of its first
-    third (with ``terminal``, the last step's phi, set to 0 by the shaping, is left out)."""
-    x = np.asarray(phi[:-1] if terminal and len(phi) > 3 else phi, dtype=np.float64)
-    k = max(1, len(x) // 3)
-    return float(x[-k:].mean() - x[:k].mean())
 
 
 def plot(traces: list[Trace], out: str | Path, heading: str = "", strip: int = 6) -> Path:

@@ -1,30 +1,58 @@
 """Configured things are dataclasses; their fields' metadata say the rest, once.
 
-A field's ``metadata`` may hold ``help`` (one line), ``choices`` and ``flag`` (False: not a
-command-line option). From that, :func:`add_arguments` writes the argparse options (defaults
-taken from the dataclass, so they are stated in one place) and :func:`check_value` checks a
-value from a TOML file or the Python API against the field's type, with an error that names
-the field as the user wrote it (``--lam`` on the command line, ``lam`` in a spec).
+A field's ``metadata`` may hold ``help`` (one line), ``choices``, ``range`` (a :class:`Range`)
+and ``flag`` (False: not a command-line option). From that, :func:`add_arguments` writes the
+argparse options (defaults taken from the dataclass, so they are stated in one place) and
+:func:`check_value` checks a value from a TOML file, the command line or the Python API against
+the field's type and range, with an error that names the field as the user wrote it (``--lam``
+on the command line, ``lam`` in a spec). A range is declared once, on its field.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-from dataclasses import MISSING, Field, fields
+from dataclasses import MISSING, Field, dataclass, fields
 
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 
 _TYPES = {"int": int, "float": float, "str": str, "bool": bool, "str | None": str, "int | None": int,
           "tuple[int, ...]": int}
 _WHAT = {int: "an integer", float: "a number", str: "a string", bool: "a boolean"}
 
 
-def option(default=MISSING, help: str = "", choices=None, flag: bool = True, **kw) -> Field:
-    """A dataclass field with its documentation."""
+@dataclass(frozen=True)
+class Range:
+    """The values a number field takes: ``low``..``high``, each end closed unless marked open.
+    ``what`` names the values in the error ("a whole number of windows"); ``says`` replaces
+    the whole expectation where the interval is not worth stating ("a positive integer")."""
+
+    low: float
+    high: float
+    what: str = ""
+    low_open: bool = False
+    high_open: bool = False
+    says: str = ""
+
+    def __contains__(self, value) -> bool:
+        above = value > self.low if self.low_open else value >= self.low
+        below = value < self.high if self.high_open else value <= self.high
+        return above and below
+
+    def describe(self, kind: type) -> str:
+        if self.says:
+            return self.says
+        what = self.what or _WHAT[kind]
+        if not (self.low_open or self.high_open):
+            return f"{what} in {self.low}..{self.high:,}" if kind is int else f"{what} in {self.low:g}..{self.high:g}"
+        return f"{what} in {'(' if self.low_open else '['}{self.low:g}, {self.high:g}{')' if self.high_open else ']'}"
+
+
+def option(default=MISSING, help: str = "", choices=None, flag: bool = True, range: Range | None = None, **kw) -> Field:
+    """A dataclass field with its documentation (and its range, checked by check_value)."""
     from dataclasses import field
 
-    meta = {"help": help, "choices": tuple(choices) if choices else None, "flag": flag}
+    meta = {"help": help, "choices": tuple(choices) if choices else None, "flag": flag, "range": range}
     return field(default=default, metadata=meta, **kw) if default is not MISSING else field(metadata=meta, **kw)
 
 
@@ -87,6 +115,9 @@ def check_value(cls, name: str, value, where: str):
     choices = f.metadata.get("choices")
     if choices and value not in choices:
         raise ExtlearnError(f"{where}: {name} {value!r}: expected one of {', '.join(map(str, choices))}")
+    bounds = f.metadata.get("range")
+    if bounds is not None and value not in bounds:  # named as the setting alone: the same line from every source
+        raise ExtlearnError(f"{value!r}: expected {bounds.describe(kind)}", setting=name)
     return value
 
 

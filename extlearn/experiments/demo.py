@@ -16,9 +16,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from extlearn.config import option
+from extlearn.common.config import option
 from extlearn.data.sources import STRIDE
-from extlearn.errors import ExtlearnError
+from extlearn.common.errors import ExtlearnError
 from extlearn.rl.presets import PPO_PRESETS
 
 
@@ -76,7 +76,7 @@ def run_demo(demo_path: str | Path, learn_dir: str | Path, out: str | Path, cfg:
     from extlearn.experiments.spec import load_spec
 
     check_demo_config(cfg)
-    from extlearn.fileio import check_output
+    from extlearn.common.fileio import check_output, claim_folder
 
     demo_path, learn_dir, out = Path(demo_path), Path(learn_dir), check_output(out, "out", folder=True)
     if not demo_path.is_file():
@@ -91,9 +91,7 @@ def run_demo(demo_path: str | Path, learn_dir: str | Path, out: str | Path, cfg:
     for task in cfg.tasks:  # what stage 3 reads, checked in the first second
         start_ram(get_task(task), ckpt_dir)
     load_instructions(instructions)
-    if out.is_dir() and any(p.name not in _OURS for p in out.iterdir()):
-        raise ExtlearnError(f"{out}: a folder that is not a demo's and not empty; choose another (nothing of it is "
-                            "touched)", setting="out")
+    claim_folder(out, "a demo's", leftovers=_OURS)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
     data = out / "data"

@@ -43,7 +43,7 @@ def read_bounded(path: str | Path, cap: int, what: str) -> bytes:
     import stat
     import zlib
 
-    from extlearn.errors import ExtlearnError
+    from extlearn.common.errors import ExtlearnError
 
     path = Path(path)
     try:
@@ -80,7 +80,7 @@ def read_json(path: str | Path, what: str = "a JSON file", cap: int = MAX_JSON_B
     is not UTF-8 or nests too deep, or one that holds no object, is a one-line error."""
     import json
 
-    from extlearn.errors import ExtlearnError
+    from extlearn.common.errors import ExtlearnError
 
     path = Path(path)
     data = read_bounded(path, cap, what)
@@ -105,7 +105,7 @@ def exclusive(path: str | Path, what: str):
     never leaves a folder locked."""
     import fcntl
 
-    from extlearn.errors import ExtlearnError
+    from extlearn.common.errors import ExtlearnError
 
     path = Path(path)
     new_dirs = []  # the folders this call creates, deepest last
@@ -141,7 +141,7 @@ def exclusive(path: str | Path, what: str):
 def damaged(path, error: BaseException, remedy: str):
     """The one-line error for a file we wrote atomically that no longer reads (so damaged from
     outside): what failed, and what to do."""
-    from extlearn.errors import ExtlearnError, first_line
+    from extlearn.common.errors import ExtlearnError, first_line
 
     why = type(error).__name__ + (f": {first_line(error, 120)}" if str(error).strip() else "")
     return ExtlearnError(f"{path}: damaged checkpoint ({why}); {remedy}")
@@ -157,7 +157,7 @@ def check_record(record: dict, path, **kinds: str) -> dict:
     one-line error naming the file and the key, not a KeyError later."""
     import math
 
-    from extlearn.errors import ExtlearnError
+    from extlearn.common.errors import ExtlearnError
 
     for key, kind in kinds.items():
         if key not in record:
@@ -172,12 +172,25 @@ def check_record(record: dict, path, **kinds: str) -> dict:
     return record
 
 
+def claim_folder(out: Path, what: str, ours=lambda folder: False, leftovers: tuple[str, ...] = (".lock",),
+                 after: str = "choose another (nothing of it is touched)") -> None:
+    """Refuse to write into a folder that is neither empty nor ``what``'s own: ``ours(out)``
+    says whether it holds a ``what`` already, and names in ``leftovers`` (a lock, an earlier
+    attempt's error file, the parts a killed run writes first) do not count as content. The one
+    ownership check of every command that writes a folder."""
+    from extlearn.common.errors import ExtlearnError
+
+    out = Path(out)
+    if out.is_dir() and not ours(out) and any(p.name not in leftovers for p in out.iterdir()):
+        raise ExtlearnError(f"{out}: a folder that is not {what} and not empty; {after}", setting="out")
+
+
 def check_output(path: str | Path, flag: str, folder: bool = False, inside: str | Path | None = None) -> Path:
     """An output path checked before any work is done, so that an hour's search or build is
     not lost on the final write: not a dangling link, not under a file, in a folder this
     process may write to, and (``inside``) not inside the input it is made from. ``folder``:
     the path is a folder to create or fill (an existing file there is refused)."""
-    from extlearn.errors import ExtlearnError
+    from extlearn.common.errors import ExtlearnError
 
     path = Path(path)
     if path.is_symlink() and not path.exists():
