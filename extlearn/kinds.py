@@ -2,13 +2,22 @@
 imports this without torch).
 
 A reward kind is one entry of ``KINDS``: what it needs (an alignment run of which model, an
-instruction) and how it is shown. Its potential is the class of the same name in
-``extlearn.shaping.potentials.POTENTIALS``. Adding a kind is one line here and one class there.
+instruction), which run settings it reads, and how it is shown. Its potential is the class of
+the same name in ``extlearn.shaping.potentials.POTENTIALS``. Adding a kind is one line here and
+one class there: run identities and the settings a grid hands its runs come from ``reads``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+# The run settings (extlearn.rl.args.TrainArgs fields) that only some kinds read. A kind's
+# `reads` names those it reads; a run's identity leaves the others out (so a run of a kind is
+# the same run whatever they are set to), and a grid hands its runs only the ones they read.
+SHAPING_SETTINGS = ("lam", "form", "phi_floor", "full_window", "lam_fade", "shaping", "milestone_threshold",
+                    "milestone_hold")
+LANGUAGE_SETTINGS = ("instruction", "text")
+KIND_SETTINGS = ("align_model", *LANGUAGE_SETTINGS, *SHAPING_SETTINGS, "phi_smooth")
 
 
 @dataclass(frozen=True)
@@ -16,18 +25,33 @@ class RewardKind:
     name: str
     label: str  # in tables and legends
     color: str  # matplotlib colour in the plots
-    shapes: bool = True  # adds a shaping term at all (lambda, form, floor matter)
+    reads: tuple[str, ...] = SHAPING_SETTINGS  # of KIND_SETTINGS
     model: str | None = None  # the alignment model (extlearn.models.MODELS) whose run it reads
-    language: bool = False  # reads an instruction
     oracle: bool = False  # reads the game's RAM truth: a control that bounds what a reward model could buy
+
+    def __post_init__(self):
+        unknown = set(self.reads) - set(KIND_SETTINGS)
+        assert not unknown, f"reward kind {self.name}: reads unknown settings {sorted(unknown)}"
+        assert (self.model is not None) == ("align_model" in self.reads), f"reward kind {self.name}: model and reads"
+
+    @property
+    def shapes(self) -> bool:  # adds a shaping term at all
+        return "lam" in self.reads
+
+    @property
+    def language(self) -> bool:  # reads an instruction
+        return "instruction" in self.reads
 
 
 KINDS = {k.name: k for k in (
-    RewardKind("none", "ExtOnly (no language)", "tab:gray", shapes=False),
+    RewardKind("none", "ExtOnly (no language)", "tab:gray", reads=()),
     # Control: a potential of the same range that knows nothing (i.i.d. uniform each step).
     RewardKind("random", "random phi (control)", "tab:olive"),
-    RewardKind("learn", "Ext+Lang (LEARN)", "tab:blue", model="learn", language=True),
-    RewardKind("ext-learn", "Ext-LEARN", "tab:red", model="ext-learn", language=True),
+    RewardKind("learn", "Ext+Lang (LEARN)", "tab:blue", model="learn",
+               reads=("align_model", *LANGUAGE_SETTINGS, *SHAPING_SETTINGS)),
+    # phi_smooth: the mean of its last windows' P(match), read by its sliding window alone
+    RewardKind("ext-learn", "Ext-LEARN", "tab:red", model="ext-learn",
+               reads=("align_model", *LANGUAGE_SETTINGS, *SHAPING_SETTINGS, "phi_smooth")),
     # Controls, never product rewards: phi from RAM, the player's progress along the task's
     # stored solution (extlearn/game/solutions/), continuous or cut into milestones.
     RewardKind("oracle-progress", "oracle progress (RAM)", "tab:green", oracle=True),

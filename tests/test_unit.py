@@ -232,3 +232,23 @@ def test_a_model_kind_computes_only_the_play_inputs_it_reads():
 
         assert kind.default_loss in kind.losses and set(kind.losses) <= set(LOSSES)
         assert "text" in kind.features and set(kind.features) <= {"text", "image"}
+
+
+def test_every_committed_run_keeps_its_id():
+    """A run's id is its identity's hash: every run packed under results/ must get the same
+    identity and id from its stored arguments under today's code (old ids never move)."""
+    from pathlib import Path
+
+    from extlearn.rl.args import legacy_settings
+
+    root = Path(__file__).resolve().parents[1] / "results"
+    folders = sorted(p.parent for p in root.glob("*/runs/*/config.json")) + sorted(
+        p.parent for p in root.glob("*/*/runs/*/config.json"))
+    assert len(folders) > 100
+    for folder in folders:
+        stored = json.loads((folder / "config.json").read_text())
+        args = legacy_settings(dict(stored["args"]), str(folder))
+        args["align_model"] = stored["identity"].get("align_model")  # the model by content, as the id holds it
+        run = TrainArgs(**args)
+        assert run.identity() == stored["identity"], folder
+        assert run_id(run) == folder.name, folder

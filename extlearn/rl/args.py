@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, fields
 
 from extlearn.common.config import Range, option
-from extlearn.kinds import DEFAULT_FORM, DEFAULT_SHAPING, FORMS, KINDS, MAX_SMOOTH, REWARD_KINDS, SHAPINGS
+from extlearn.kinds import DEFAULT_FORM, DEFAULT_SHAPING, FORMS, KIND_SETTINGS, KINDS, MAX_SMOOTH, REWARD_KINDS, SHAPINGS
 from extlearn.rl.presets import PPO_PRESETS
 
 MAX_STEPS = 10**9  # agent steps of one run (the paper's runs are 5 * 10**5)
@@ -83,30 +83,28 @@ class TrainArgs:
         kind = KINDS.get(self.reward)
         if kind is None:
             return d
-        if not kind.model:
-            d["align_model"] = None
-        elif self.align_model:
+        for name in KIND_SETTINGS:  # a setting the kind does not read: the same run whatever it is
+            if name not in kind.reads:
+                if name in _NONE_WHEN_UNREAD:
+                    d[name] = None
+                else:
+                    d.pop(name, None)
+        if "lam" not in kind.reads:
+            d.pop("zero_at_termination", None)  # the kept form's old name (above)
+        if "align_model" in kind.reads and self.align_model:
             from extlearn.align.checkpoint import model_digest
 
             # the model's content, so a model rebuilt at the same path is another run and the
             # same model elsewhere the same run; a folder without a model stays a path (refused
             # before training starts)
             d["align_model"] = model_digest(self.align_model) or self.align_model
-        if not kind.language:
-            d["instruction"] = None
-            d.pop("text", None)
-        elif self.text is not None:
+        if "text" in kind.reads and self.text is not None:
             d["instruction"] = None  # the words are the instruction
-        if not kind.shapes:
-            d.update(lam=None, form=None)
-            for name in ("phi_floor", "full_window", "zero_at_termination", "lam_fade", "shaping",
-                         "milestone_threshold", "milestone_hold"):
-                d.pop(name, None)
-        if self.reward != "ext-learn":  # read by Ext-LEARN's windows alone: elsewhere the same run
-            d.pop("phi_smooth", None)
         return d
 
 
+# Unread settings written as null rather than left out: ids from before `reads` keep their hash.
+_NONE_WHEN_UNREAD = ("align_model", "instruction", "lam", "form")
 _OMITTED_AT_DEFAULT = ("text", "phi_floor", "full_window", "phi_smooth", "normalize_advantage", "lam_fade", "shaping",
                        "milestone_threshold", "milestone_hold")
 _DEFAULTS = {f.name: f.default for f in fields(TrainArgs)}
