@@ -39,7 +39,7 @@ def main() -> None:
     base_runs = load_runs(a.base)[1] if a.base else [r for _, rs in loaded.values() for r in rs]
     # ExtOnly partners with the default PPO settings of the shaped runs (same preset, same advantage normalisation)
     rows = []
-    for g, (spec, runs) in loaded.items():
+    for g, (_spec, runs) in loaded.items():
         for kind in sorted({r["reward"] for r in runs}):
             mine = [r for r in runs if r["reward"] == kind]
             key = (mine[0]["preset"], mine[0].get("normalize_advantage", True))

@@ -14,10 +14,10 @@ from extlearn.align.evaluate import evaluate
 from extlearn.align.features import Inputs, batch_inputs
 from extlearn.align.train import TrainConfig, train
 from extlearn.cli import main
+from extlearn.common.errors import ExtlearnError
 from extlearn.data.build import BuildConfig, build
 from extlearn.data.pairs import PairSampler
 from extlearn.data.store import load_dataset
-from extlearn.common.errors import ExtlearnError
 from extlearn.models.ext_learn import ExtLearn, ExtLearnConfig
 
 DEMO = SHARED / "atari-demo" / "MontezumaRevenge.demo"

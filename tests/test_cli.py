@@ -7,9 +7,8 @@ import sys
 from pathlib import Path
 
 import pytest
-from PIL import Image
-
 from conftest import SHARED
+from PIL import Image
 
 from extlearn.cli import main
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from conftest import SHARED
 
+from extlearn.common.errors import ExtlearnError
 from extlearn.data import narrator
 from extlearn.data.build import BuildConfig, build
 from extlearn.data.clip import FRAME_INDICES, ClipPlayer
@@ -17,7 +18,6 @@ from extlearn.data.learn_format import action_frequencies, load_annotations, rea
 from extlearn.data.pairs import PairSampler
 from extlearn.data.splits import SELECT_ROOMS, SPLITS, TEST_ROOMS, TRAIN_ROOMS, split_of
 from extlearn.data.store import load_dataset
-from extlearn.common.errors import ExtlearnError
 from extlearn.game import ram as R
 from extlearn.game.emulator import make_ale, write_ram
 from extlearn.game.solutions import load_solution

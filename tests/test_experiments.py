@@ -210,9 +210,8 @@ def test_spec_settings_reach_every_run_and_old_grids_keep_their_hash(tmp_path, t
     import hashlib
     from dataclasses import asdict
 
-    from extlearn.experiments.spec import run_id
-
     from extlearn.align.checkpoint import model_digest
+    from extlearn.experiments.spec import run_id
 
     plain = load_spec(_spec(tmp_path, tiny_runs, learn_dir))
     # The hash as grids were hashed before settings became TrainArgs fields (their folders stay

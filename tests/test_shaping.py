@@ -6,8 +6,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from extlearn.data.clip import ClipPlayer
 from extlearn.common.errors import ExtlearnError
+from extlearn.data.clip import ClipPlayer
 from extlearn.game.env import get_preset, make_env
 from extlearn.game.tasks import get_task, start_ram
 from extlearn.shaping import (
@@ -242,7 +242,7 @@ def test_lam_fades_with_successes_and_is_constant_within_an_episode():
     began = [0, 0]
     rng = np.random.default_rng(0)
     count = 0
-    for t in range(400):
+    for _ in range(400):
         end = rng.random(2) < 0.1
         infos = [{"success": bool(e and rng.random() < 0.5)} for e in end]
         lang = shaper.step(np.zeros(2), end, np.zeros(2, bool), [0, 0], infos)  # env reward 0: all language

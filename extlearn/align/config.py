@@ -39,7 +39,7 @@ class TrainConfig:
     image_encoder: str = option(DEFAULT_IMAGE_FEATURES, "frame features: one encoder or several joined by commas")
     text_encoder: str = option("minilm", "text encoder: minilm or a Hugging Face BERT-family model")
 
-    def check(self) -> "TrainConfig":
+    def check(self) -> TrainConfig:
         """Every field's type and range; a one-line error naming the first that is wrong."""
         from dataclasses import fields
 
@@ -49,7 +49,7 @@ class TrainConfig:
             check_value(TrainConfig, f.name, getattr(self, f.name), "alignment settings")
         return self
 
-    def resolved(self) -> "TrainConfig":
+    def resolved(self) -> TrainConfig:
         """With the model's own defaults filled in (what a run records)."""
         from dataclasses import replace
 

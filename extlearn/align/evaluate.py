@@ -28,14 +28,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from extlearn.align.run import AlignmentRun
 from extlearn.align.features import Inputs
 from extlearn.align.metrics import judge, judged_draws, rise, text_prior
-from extlearn.data.clip import ClipPlayer, MODEL_FRAMES, SAMPLE_EVERY
+from extlearn.align.run import AlignmentRun
+from extlearn.common.errors import ExtlearnError
+from extlearn.data.clip import MODEL_FRAMES, SAMPLE_EVERY, ClipPlayer
 from extlearn.data.learn_format import action_frequencies
 from extlearn.data.splits import SELECT_ROOMS, TEST_ROOMS, TRAIN_ROOMS
 from extlearn.data.store import load_dataset
-from extlearn.common.errors import ExtlearnError
 from extlearn.game.solutions import load_solution
 from extlearn.game.tasks import TASKS, learn_files, load_instructions, start_ram
 

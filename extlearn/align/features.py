@@ -25,7 +25,7 @@ class Inputs:
     text_encoder: str
 
     @classmethod
-    def load(cls, ds: Dataset, image_encoder: str, text_encoder: str, need_frames: bool = True, build: bool = True) -> "Inputs":
+    def load(cls, ds: Dataset, image_encoder: str, text_encoder: str, need_frames: bool = True, build: bool = True) -> Inputs:
         (tok, mask, pooled), text_name = text_features(ds, text_encoder, build=build)
         if need_frames:  # one encoder, or several separated by commas (their features side by side)
             parts = [frame_features(ds, name.strip(), build=build) for name in image_encoder.split(",")]

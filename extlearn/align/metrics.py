@@ -21,7 +21,7 @@ import torch
 
 from extlearn.align.features import Inputs, batch_inputs
 from extlearn.data import narrator
-from extlearn.data.pairs import PairSampler, Pairs
+from extlearn.data.pairs import Pairs, PairSampler
 from extlearn.data.store import Dataset
 
 JUDGED = {"same-room": "_same_room", "trajectory": ""}  # scheme -> metric suffix

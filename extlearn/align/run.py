@@ -21,7 +21,7 @@ class AlignmentRun:
     _encoders: dict = field(default_factory=dict, repr=False)
 
     @classmethod
-    def load(cls, run_dir: str | Path, which: str = "best") -> "AlignmentRun":
+    def load(cls, run_dir: str | Path, which: str = "best") -> AlignmentRun:
         model, cfg = load_model(run_dir, which)
         return cls(Path(run_dir), cfg, model)
 

@@ -9,11 +9,11 @@ import numpy as np
 import torch
 
 from extlearn.align.run import AlignmentRun
+from extlearn.common.config import check_words
+from extlearn.common.errors import ExtlearnError
 from extlearn.data.clip import CLIP_FRAMES, FRAME_INDICES, ClipPlayer
 from extlearn.data.demo import load_demo, replay_demo
 from extlearn.data.learn_format import action_frequencies
-from extlearn.common.config import check_words
-from extlearn.common.errors import ExtlearnError
 
 
 def read_pairs(path: str | Path, frames: int) -> list[tuple[int, str]]:

@@ -17,11 +17,19 @@ from extlearn.align.checkpoint import build_model, read_config, run_config, save
 from extlearn.align.config import LOSSES, SCHEMES, TrainConfig
 from extlearn.align.features import Inputs, batch_inputs
 from extlearn.align.metrics import judge, judged_draws
+from extlearn.common.errors import ExtlearnError
+from extlearn.common.fileio import (
+    atomic_path,
+    atomic_write_text,
+    check_output,
+    claim_folder,
+    damaged,
+    exclusive,
+    read_json,
+)
 from extlearn.data.pairs import SCHEMES as PAIR_SCHEMES
 from extlearn.data.pairs import PairSampler
 from extlearn.data.store import load_dataset
-from extlearn.common.errors import ExtlearnError
-from extlearn.common.fileio import atomic_path, atomic_write_text, check_output, claim_folder, damaged, exclusive, read_json
 from extlearn.models import MODELS, FramesAndTokens
 
 assert set(SCHEMES) == set(PAIR_SCHEMES) and {loss for k in MODELS.values() for loss in k.losses} == set(LOSSES)

@@ -8,8 +8,8 @@ import sys
 
 from extlearn.cli.common import LEARN_DIR_ENV, one_thread
 from extlearn.common.config import add_arguments
-from extlearn.encoders import DEFAULT_IMAGE_FEATURES
 from extlearn.common.errors import ExtlearnError
+from extlearn.encoders import DEFAULT_IMAGE_FEATURES
 
 
 def cmd_align_features(args) -> int:

@@ -33,9 +33,9 @@ def cmd_rl_train(args) -> int:
 
 
 def cmd_shaping_trace(args) -> int:
+    from extlearn.align.metrics import rise
     from extlearn.game.tasks import get_task, learn_files, task_instruction
     from extlearn.shaping import load_potential
-    from extlearn.align.metrics import rise
     from extlearn.shaping.trace import play, plot, solution_trace
 
     task = get_task(args.task)

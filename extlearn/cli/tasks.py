@@ -6,8 +6,14 @@ import json
 import os
 from pathlib import Path
 
-from extlearn.cli.common import (LEARN_DIR_ENV, add_learn_args, args_ckpt_dir, args_instructions, args_solutions_dir,
-                                 args_task_ids)
+from extlearn.cli.common import (
+    LEARN_DIR_ENV,
+    add_learn_args,
+    args_ckpt_dir,
+    args_instructions,
+    args_solutions_dir,
+    args_task_ids,
+)
 from extlearn.common.errors import ExtlearnError
 
 
@@ -39,11 +45,10 @@ def cmd_tasks_list(args) -> int:
 
 
 def cmd_tasks_show(args) -> int:
+    from extlearn.common.fileio import check_output
     from extlearn.game.render import save_png, task_picture
     from extlearn.game.solutions import load_solution, replay_solution, solution_path
     from extlearn.game.tasks import get_task
-
-    from extlearn.common.fileio import check_output
 
     task = get_task(args.task)
     ckpt = args_ckpt_dir(args)
@@ -94,14 +99,14 @@ def cmd_tasks_verify(args) -> int:
 
 
 def cmd_tasks_solve(args) -> int:
+    import math
+
+    from tqdm import tqdm
+
     from extlearn.game.env import replay_preset
     from extlearn.game.solutions import replay_solution, save_solution, solution_path
     from extlearn.game.solver import SolverConfig, solve
     from extlearn.game.tasks import MAX_EPISODE_STEPS, get_task, start_ram
-
-    from tqdm import tqdm
-
-    import math
 
     if not (math.isfinite(args.seconds) and 0 < args.seconds <= 10**6):
         raise ExtlearnError(f"--seconds {args.seconds}: expected a search time in seconds, above 0")

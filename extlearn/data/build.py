@@ -5,24 +5,24 @@ from __future__ import annotations
 import re
 import time
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import ale_py
 import numpy as np
 from tqdm import tqdm
 
+from extlearn.common.errors import ExtlearnError
 from extlearn.data import narrator
 from extlearn.data.clip import CLIP_FRAMES, FRAME_INDICES
 from extlearn.data.demo import DEMO_SOURCE, load_demo, replay_demo
 from extlearn.data.sources import STRIDE, ClipBatch, exploration_clips, human_clips
-from extlearn.common.errors import ExtlearnError
 from extlearn.data.splits import SELECT_ROOMS, SPLITS, TEST_ROOMS, TRAIN_ROOMS, VAL_ROOMS, clip_split
 from extlearn.data.store import FORMAT, VERSION, write_dataset
 from extlearn.game import ram as R
 
 
-@dataclass
+@dataclass(frozen=True)
 class BuildConfig:
     explore: int = 3000  # exploration clips, spread over every room the demo visits
     # More exploration clips started in the training rooms only (the held-out clips stay
@@ -89,8 +89,8 @@ def training_room_exploration(demo_rams: np.ndarray, n: int, seed: int) -> ClipB
 
 def build(demo_path: str | Path, out: str | Path, cfg: BuildConfig = BuildConfig(), force: bool = False, log=print) -> dict:
     """Build a data set into ``out``; one build per folder at a time (a lock file beside it)."""
-    from extlearn.data.store import check_out
     from extlearn.common.fileio import exclusive
+    from extlearn.data.store import check_out
 
     out = Path(out)
     check_config(cfg)
@@ -151,7 +151,7 @@ def _build(demo_path: str | Path, out: Path, cfg: BuildConfig, force: bool, log)
     card = {
         "format": FORMAT,
         "version": VERSION,
-        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
         "sources": [{"name": Path(demo_path).name, "sha256": demo.sha256, "public": DEMO_SOURCE, "frames": demo.frames}],
         "emulator": f"ale-py {ale_py.__version__}",
         "clip": {"frames": CLIP_FRAMES, "stride": cfg.stride, "frame_indices": list(FRAME_INDICES)},

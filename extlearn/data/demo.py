@@ -16,10 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from extlearn.common.errors import ExtlearnError
+from extlearn.common.safe_pickle import load_pickle
 from extlearn.game import ram as R
 from extlearn.game.emulator import make_ale, write_ram
 from extlearn.game.state import ram_from_serialized
-from extlearn.common.safe_pickle import load_pickle
 
 DEMO_SOURCE = "https://github.com/openai/atari-reset/blob/master/demos/MontezumaRevenge.demo"
 SEGMENT = 100  # frames between the demo's checkpoints
@@ -37,7 +37,7 @@ class Demo:
     def frames(self) -> int:
         return len(self.actions)
 
-    def head(self, frames: int) -> "Demo":
+    def head(self, frames: int) -> Demo:
         """Only the first ``frames`` frames (and the checkpoints inside them)."""
         keep = self.checkpoint_frames < min(frames, self.frames)
         return Demo(self.path, self.sha256, self.actions[:frames], self.checkpoint_frames[keep], self.checkpoint_rams[keep])

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from extlearn.common.errors import ExtlearnError
-from extlearn.game.emulator import N_ACTIONS
 from extlearn.common.safe_pickle import load_pickle
+from extlearn.game.emulator import N_ACTIONS
 
 ACTION_LABELS_SOURCE = "https://github.com/prasoongoyal/rl-learn/blob/master/data/action_labels.txt"
 _NAME = re.compile(r"^(?P<traj>[^/\s]+)/clip_(?P<n>\d+)\.mp4$")

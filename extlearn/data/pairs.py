@@ -28,10 +28,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import sparse
 
+from extlearn.common.errors import ExtlearnError
 from extlearn.data.clip import CLIP_FRAMES
 from extlearn.data.splits import SPLITS
 from extlearn.data.store import Dataset
-from extlearn.common.errors import ExtlearnError
 
 SCHEMES = ("same-room", "trajectory", "learn")
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 from PIL import Image, ImageDraw
 
+from extlearn.common.errors import ExtlearnError
 from extlearn.data.clip import FRAME_INDICES, ClipPlayer
 from extlearn.data.store import Dataset
-from extlearn.common.errors import ExtlearnError
 from extlearn.game.render import font as _font
 
 

@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from extlearn.data.clip import CLIP_FRAMES
 from extlearn.common.errors import ExtlearnError
+from extlearn.data.clip import CLIP_FRAMES
 from extlearn.game import ram as R
 from extlearn.game.emulator import N_ACTIONS, make_ale, write_ram
 

@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from extlearn.common.errors import ExtlearnError
 from extlearn.data.clip import FRAME_INDICES
 from extlearn.data.store import Dataset
-from extlearn.common.errors import ExtlearnError
 
 CHUNK = 16  # clips per work item
 

@@ -11,9 +11,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from extlearn.encoders.base import TextEncoder
-
 from extlearn.common.errors import ExtlearnError, first_line
+from extlearn.encoders.base import TextEncoder
 
 DEFAULT_TEXT = "minilm"
 DOWNLOAD_ENV = "EXTLEARN_ALLOW_DOWNLOAD"  # "1": a text encoder named by the hub may be downloaded

@@ -17,12 +17,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from extlearn.common.config import option
-from extlearn.data.sources import STRIDE
 from extlearn.common.errors import ExtlearnError
+from extlearn.data.sources import STRIDE
 from extlearn.rl.presets import PPO_PRESETS
 
 
-@dataclass
+@dataclass(frozen=True)
 class DemoConfig:
     """The demo's sizes (``extlearn demo`` has one option per field)."""
 

@@ -34,7 +34,6 @@ from extlearn.common.errors import ExtlearnError
 from extlearn.kinds import KINDS, REWARD_KINDS
 from extlearn.rl.args import GRID_SETTINGS, TrainArgs, legacy_settings
 
-
 # The spec's own keys: its axes, where its inputs are, and its name. Every other key is a
 # setting of all its runs: a field of TrainArgs (GRID_SETTINGS), default and check from there.
 _AXES = ("tasks", "rewards", "seeds", "instructions")
@@ -57,7 +56,7 @@ class GridSpec:
     def setting(self, name: str):
         return self.settings.get(name, _RUN_DEFAULTS[name])
 
-    def validate(self, where: str = "spec") -> "GridSpec":
+    def validate(self, where: str = "spec") -> GridSpec:
         from extlearn.game.tasks import TASKS
 
         def fail(msg):
@@ -109,7 +108,7 @@ class GridSpec:
                 fail(str(e))
         return self
 
-    def check_inputs(self, where: str = "spec") -> "GridSpec":
+    def check_inputs(self, where: str = "spec") -> GridSpec:
         """What every run reads, once, before a grid folder is written: LEARN's start states
         and each reward model (a run that could only fail is refused here, not 80 times)."""
         from extlearn.align.checkpoint import load_model

@@ -29,7 +29,7 @@ class Preset:
     noops: int = 9  # set-up NOOP steps after a task's start state ...
     random_noops: int = 29  # ... plus a uniform 0..random_noops more
 
-    def deterministic(self) -> "Preset":
+    def deterministic(self) -> Preset:
         """Same observations, no randomness: sticky 0, the largest frame skip, fixed NOOPs.
 
         Used by tests and by the task solver, whose action sequences replay exactly here.

@@ -56,7 +56,7 @@ class RamState:
     pose: int
 
     @classmethod
-    def from_ram(cls, ram: np.ndarray) -> "RamState":
+    def from_ram(cls, ram: np.ndarray) -> RamState:
         r = [int(v) for v in ram]
         return cls(
             room=r[ROOM],

@@ -23,7 +23,7 @@ from extlearn.game.env import Preset
 from extlearn.game.tasks import Task
 
 
-@dataclass
+@dataclass(frozen=True)
 class SolverConfig:
     max_seconds: float = 300.0
     explore_steps: int = 40  # agent steps per exploration from a chosen cell

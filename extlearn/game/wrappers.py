@@ -6,7 +6,8 @@ later layers (language shaping) can see every emulator frame inside the skip loo
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import gymnasium as gym
 import numpy as np

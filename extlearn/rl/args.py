@@ -5,7 +5,16 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, fields
 
 from extlearn.common.config import Range, option
-from extlearn.kinds import DEFAULT_FORM, DEFAULT_SHAPING, FORMS, KIND_SETTINGS, KINDS, MAX_SMOOTH, REWARD_KINDS, SHAPINGS
+from extlearn.kinds import (
+    DEFAULT_FORM,
+    DEFAULT_SHAPING,
+    FORMS,
+    KIND_SETTINGS,
+    KINDS,
+    MAX_SMOOTH,
+    REWARD_KINDS,
+    SHAPINGS,
+)
 from extlearn.rl.presets import PPO_PRESETS
 
 MAX_STEPS = 10**9  # agent steps of one run (the paper's runs are 5 * 10**5)
@@ -51,7 +60,7 @@ class TrainArgs:
     eval_steps: int = option(10_000, "final-policy evaluation length (0: none)", range=Range(0, MAX_STEPS))
     checkpoint_every: int = option(25_000, "steps between checkpoints", range=Range(1, MAX_STEPS))
 
-    def check(self) -> "TrainArgs":
+    def check(self) -> TrainArgs:
         """Every field's type and range, one line naming the field on the first that is wrong."""
         from extlearn.common.config import check_value
         from extlearn.common.errors import ExtlearnError
@@ -134,9 +143,8 @@ def legacy_settings(d: dict, where: str) -> dict:
 
 def check_text(text: str | None, reward: str, where: str = "text") -> str | None:
     """An own instruction: words, for a reward kind that reads them."""
-    from extlearn.common.errors import ExtlearnError
-
     from extlearn.common.config import check_words
+    from extlearn.common.errors import ExtlearnError
 
     if text is None:
         return None

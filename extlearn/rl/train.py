@@ -28,7 +28,16 @@ from pathlib import Path
 import torch
 
 from extlearn.common.errors import ExtlearnError
-from extlearn.common.fileio import atomic_path, atomic_write_text, check_output, check_record, claim_folder, damaged, exclusive, read_json
+from extlearn.common.fileio import (
+    atomic_path,
+    atomic_write_text,
+    check_output,
+    check_record,
+    claim_folder,
+    damaged,
+    exclusive,
+    read_json,
+)
 from extlearn.rl.args import TrainArgs
 
 RESULT_VERSION = 1
@@ -103,8 +112,8 @@ class Prepared:
 
     def __init__(self, args: TrainArgs):
         from extlearn.game.tasks import get_task, task_instruction
-        from extlearn.rl.presets import get_ppo_preset
         from extlearn.kinds import reward_kind
+        from extlearn.rl.presets import get_ppo_preset
         from extlearn.shaping import ShapingConfig, load_potential
 
         kind = reward_kind(args.reward)

@@ -2,8 +2,14 @@
 them into r' = r_env + lambda * (gamma * phi_t - phi_{t-1}) for Gymnasium and SB3 agents."""
 
 from extlearn.shaping.capture import CaptureClipScreens
-from extlearn.shaping.potentials import (REWARD_KINDS, ExtLearnPotential, LearnPotential, RandomPotential, ZeroPotential,
-                                        load_potential)
+from extlearn.shaping.potentials import (
+                                        REWARD_KINDS,
+                                        ExtLearnPotential,
+                                        LearnPotential,
+                                        RandomPotential,
+                                        ZeroPotential,
+                                        load_potential,
+)
 from extlearn.shaping.shaping import LanguageShaping, LanguageShapingVector, ShapingConfig, VecLanguageShaping
 
 __all__ = [

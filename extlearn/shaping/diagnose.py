@@ -41,7 +41,7 @@ class Settings:
                             range=Range(1, 1000, "a number of agent steps"))
     seed: int = option(0, "seed of the random actions", range=Range(0, 2**32 - 1))
 
-    def check(self) -> "Settings":
+    def check(self) -> Settings:
         from dataclasses import fields
 
         from extlearn.common.config import check_value

@@ -73,7 +73,7 @@ class PotentialConfig:
     task: int | None = None
     ckpt_dir: str | Path | None = None
 
-    def check(self) -> "PotentialConfig":
+    def check(self) -> PotentialConfig:
         _check_floor(self.floor, _check_form(self.form))
         _check_smooth(self.smooth)
         return self

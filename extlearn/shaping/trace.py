@@ -27,7 +27,7 @@ class TraceArgs:
     random_steps: int = option(200, "agent steps of the random episode",
                                range=Range(1, 100_000, "a number of agent steps"))
 
-    def check(self) -> "TraceArgs":
+    def check(self) -> TraceArgs:
         from dataclasses import fields
 
         from extlearn.common.config import check_value
