@@ -76,3 +76,19 @@ def tiny_runs(tmp_path_factory):
         save_weights(MODELS[kind].model(cfg).eval(), folder / "best.safetensors")
         out[kind] = folder
     return out
+
+
+def phi_along(pot, ckpt_dir, actions, preset, task: int = 4) -> list:
+    """phi after each action of one shaped env of ``task`` under ``preset``, until its episode ends."""
+    from extlearn.game.env import make_env
+    from extlearn.shaping import LanguageShaping
+
+    env = LanguageShaping(make_env(task, ckpt_dir, preset), pot)
+    env.reset(seed=0)
+    out = []
+    for a in actions:
+        *_, term, trunc, info = env.step(int(a))
+        out.append(info["phi"])
+        if term or trunc:
+            break
+    return out

@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import phi_along
 
 from extlearn.common.errors import ExtlearnError
 from extlearn.game.env import make_env, replay_preset
@@ -232,19 +233,8 @@ def test_the_oracle_through_the_gymnasium_vector_wrapper_matches_one_env(ckpt_di
     rng = np.random.default_rng(5)
     acts = rng.integers(0, 18, size=(2, 120))  # long enough that an episode ends and the env resets
 
-    def single(a):
-        env = LanguageShaping(make_env(4, ckpt_dir, det), load_potential("oracle-progress", None, "", task=4,
-                                                                         ckpt_dir=ckpt_dir))
-        env.reset(seed=0)
-        out = []
-        for x in a:
-            *_, term, trunc, info = env.step(int(x))
-            out.append(info["phi"])
-            if term or trunc:
-                break
-        return out
-
-    want = [single(a) for a in acts]
+    want = [phi_along(load_potential("oracle-progress", None, "", task=4, ckpt_dir=ckpt_dir), ckpt_dir, a, det)
+            for a in acts]
     pot = load_potential("oracle-progress", None, "", n_envs=2, task=4, ckpt_dir=ckpt_dir)
     genv = LanguageShapingVector(gym.vector.SyncVectorEnv([lambda: make_env(4, ckpt_dir, det)] * 2), pot)
     genv.reset(seed=0)

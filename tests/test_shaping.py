@@ -5,6 +5,7 @@ import json
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import phi_along
 
 from extlearn.common.errors import ExtlearnError
 from extlearn.data.clip import ClipPlayer
@@ -91,15 +92,7 @@ def test_shaping_telescopes(tiny_runs, ckpt_dir, kind, shaping):
 
 
 def _play_single(pot, ckpt_dir, actions):
-    env = LanguageShaping(make_env(4, ckpt_dir, DET), pot)
-    env.reset(seed=0)
-    out = []
-    for a in actions:
-        *_, term, trunc, info = env.step(a)
-        out.append(info["phi"])
-        if term or trunc:
-            break
-    return out
+    return phi_along(pot, ckpt_dir, actions, DET)
 
 
 def test_vector_wrappers_batch_to_the_single_env_values(tiny_runs, ckpt_dir):

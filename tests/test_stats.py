@@ -131,3 +131,17 @@ def test_robust_comparison_against_hand_values():
     lo, hi = r["iqm_normalized"]["ci"]
     assert lo <= r["iqm_normalized"]["value"] <= hi and r["iqm_normalized_base"]["value"] == pytest.approx(1.0, abs=0.2)
     assert robust_comparison([[3, 5, 9, 4]], [[2, 2, 3, 1]]) == r  # fixed seed: the same report every time
+
+
+def test_a_committed_pack_summarizes_to_its_summary_json():
+    """The figures a results README quotes are recomputed from the packed records: summarize
+    on a committed pack gives its summary.json exactly."""
+    import json
+    from pathlib import Path
+
+    from extlearn.experiments.report import finite
+    from extlearn.experiments.stats import summarize
+
+    pack = Path(__file__).resolve().parents[1] / "results" / "tune-forms" / "ratchet"
+    stored = json.loads((pack / "summary.json").read_text())
+    assert json.loads(json.dumps(finite(summarize(pack)), allow_nan=False)) == stored
