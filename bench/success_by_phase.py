@@ -49,22 +49,10 @@ def main() -> None:
     edges = [steps * k // a.bins for k in range(a.bins + 1)]
 
     def per_bin(run) -> list[int]:
-        counts = [0] * a.bins
-        for e in read_episodes(run["folder"] / "episodes.jsonl"):
-            if e["success"] and e["step"] <= steps:
-                counts[min(a.bins - 1, (e["step"] - 1) * a.bins // steps)] += 1
-        return counts
+        return successes_per_bin(run, steps, a.bins)
 
     def projected_auc(run) -> float:
-        """AUC over [0, project]: the measured successes, then a constant rate from the last step."""
-        budget, eps = a.project, read_episodes(run["folder"] / "episodes.jsonl")
-        area = sum(budget - e["step"] for e in eps if e["success"] and e["step"] <= budget)
-        ev = read_result(run["folder"] / "result.json").get("eval") or {}
-        rate = (ev.get("successes") or 0) / ev["steps"] if ev.get("steps") else 0.0
-        start = run["steps_done"]
-        if budget > start:
-            area += rate * (budget - start) ** 2 / 2  # successes at `rate` per step from `start` on
-        return area / budget
+        return projected_run_auc(run, a.project)
 
     by_key = {(r["reward"], r["task"], r["seed"]): r for r in runs}
     rows = []
@@ -87,17 +75,41 @@ def main() -> None:
                                                / max(1e-12, sum(projected_auc(by_key[("none", *k)]) for k in keys)))
     if a.json:
         print(json.dumps(rows))
-        return
-    for row in rows:
-        def ratio(x, y):
-            return f"{x / y:.2f}" if y else "-"
+    else:
+        print_rows(rows, a.project)
 
+
+def successes_per_bin(run, steps: int, bins: int) -> list[int]:
+    counts = [0] * bins
+    for e in read_episodes(run["folder"] / "episodes.jsonl"):
+        if e["success"] and e["step"] <= steps:
+            counts[min(bins - 1, (e["step"] - 1) * bins // steps)] += 1
+    return counts
+
+
+def projected_run_auc(run, budget: int) -> float:
+    """AUC over [0, budget]: the measured successes, then a constant rate from the last step."""
+    eps = read_episodes(run["folder"] / "episodes.jsonl")
+    area = sum(budget - e["step"] for e in eps if e["success"] and e["step"] <= budget)
+    ev = read_result(run["folder"] / "result.json").get("eval") or {}
+    rate = (ev.get("successes") or 0) / ev["steps"] if ev.get("steps") else 0.0
+    start = run["steps_done"]
+    if budget > start:
+        area += rate * (budget - start) ** 2 / 2  # successes at `rate` per step from `start` on
+    return area / budget
+
+
+def print_rows(rows: list[dict], project: int | None) -> None:
+    def ratio(x, y):
+        return f"{x / y:.2f}" if y else "-"
+
+    for row in rows:
         cells = [f"{m}/{b} ({ratio(m, b)})" for m, b in zip(row["successes"], row["none_successes"])]
         print(f"{row['reward']:>9} vs ExtOnly, {row['pairs']} pairs: training successes per bin (shaped/ExtOnly, ratio)")
         print("    " + "  ".join(f"{b}: {c}" for b, c in zip(row["bins"], cells))
               + f"  final policy: {row['final']}/{row['none_final']} ({ratio(row['final'], row['none_final'])})")
         if "projected_auc_ratio" in row:
-            print(f"    AUC ratio extrapolated to {a.project:,} steps at the final policies' rates: "
+            print(f"    AUC ratio extrapolated to {project:,} steps at the final policies' rates: "
                   f"{row['projected_auc_ratio']:.2f}")
 
 

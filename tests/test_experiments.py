@@ -198,7 +198,7 @@ def test_spec_values_are_checked_against_the_run_fields(tmp_path, tiny_runs, lea
         (dict(lam="nan"), "lam must be a finite number"),
         (dict(preset='"quick"'), "preset 'quick': expected one of learn, default, fast"),
         (dict(full_window="1"), "full_window must be a boolean, not 1"),
-        (dict(seeds="[-1]"), "seeds must be non-negative integers"),
+        (dict(seeds="[-1]"), r"\.toml: seed -1: expected an integer in 0..4,294,967,295"),
         (dict(out='"elsewhere"'), "unknown key"),
     ]
     for change, message in cases:

@@ -118,11 +118,10 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: 
         return _train(ds, inp, out, cfg, config, log)
 
 
-def _train(ds, inp: Inputs, out: Path, cfg: TrainConfig, config: dict, log) -> dict:
-    out.mkdir(parents=True, exist_ok=True)
+def _resume(out: Path, model, opt, config: dict, log) -> dict:
+    """The run's state: read back with its weights and optimiser (a run of the same settings
+    and data only), or a fresh one with the config written."""
     state_path = out / "state.json"
-    model = build_model(config)
-    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     state = {"epoch": 0, "best_select_accuracy": -1.0, "best_epoch": 0, "history": [], "done": False}
     if state_path.is_file():
         old = read_config(out)
@@ -147,6 +146,36 @@ def _train(ds, inp: Inputs, out: Path, cfg: TrainConfig, config: dict, log) -> d
             if old["train_config"] != config["train_config"] or old["model_config"] != config["model_config"]:
                 raise ExtlearnError(f"{out}: holds a different run (other settings or data); choose another folder")
         atomic_write_text(out / "config.json", json.dumps(config, indent=2) + "\n")
+    return state
+
+
+def _epoch(model, opt, inp: Inputs, ds, pairs, cfg: TrainConfig, rng: np.random.Generator, epoch: int) -> tuple[float, int]:
+    """One pass over ``pairs`` in a random order: the summed loss and the pairs seen."""
+    model.train()
+    order = rng.permutation(len(pairs))
+    total, n = 0.0, 0
+    with tqdm(range(0, len(order), cfg.batch), desc=f"epoch {epoch}", unit="batch", leave=False, disable=None) as bar:
+        for s in bar:
+            idx = order[s : s + cfg.batch]
+            logits = model(*batch_inputs(cfg.model, inp, pairs, idx, rng, cfg.shuffle_frames))
+            loss = F.binary_cross_entropy_with_logits(logits, torch.from_numpy(pairs.label[idx]).float())
+            if cfg.loss == "bce+nce":
+                loss = loss + contrastive_loss(model, inp, pairs, idx[: cfg.nce_pairs], ds.desc_clip, rng, cfg.shuffle_frames)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+            opt.step()
+            total += float(loss.detach()) * len(idx)
+            n += len(idx)
+    return total, n
+
+
+def _train(ds, inp: Inputs, out: Path, cfg: TrainConfig, config: dict, log) -> dict:
+    out.mkdir(parents=True, exist_ok=True)
+    state_path = out / "state.json"
+    model = build_model(config)
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    state = _resume(out, model, opt, config, log)
     if state["done"]:
         log(f"{out}: already finished (best select accuracy {state['best_select_accuracy']:.4f} at epoch {state['best_epoch']})")
         return state
@@ -163,22 +192,7 @@ def _train(ds, inp: Inputs, out: Path, cfg: TrainConfig, config: dict, log) -> d
         t0 = time.monotonic()
         rng = np.random.default_rng(cfg.seed * 1000 + epoch)
         pairs = train_sampler.sample(cfg.pairs_per_epoch, seed=cfg.seed * 1000 + epoch)
-        model.train()
-        order = rng.permutation(len(pairs))
-        total, n = 0.0, 0
-        with tqdm(range(0, len(order), cfg.batch), desc=f"epoch {epoch}", unit="batch", leave=False, disable=None) as bar:
-            for s in bar:
-                idx = order[s : s + cfg.batch]
-                logits = model(*batch_inputs(cfg.model, inp, pairs, idx, rng, cfg.shuffle_frames))
-                loss = F.binary_cross_entropy_with_logits(logits, torch.from_numpy(pairs.label[idx]).float())
-                if cfg.loss == "bce+nce":
-                    loss = loss + contrastive_loss(model, inp, pairs, idx[: cfg.nce_pairs], ds.desc_clip, rng, cfg.shuffle_frames)
-                opt.zero_grad(set_to_none=True)
-                loss.backward()
-                torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-                opt.step()
-                total += float(loss.detach()) * len(idx)
-                n += len(idx)
+        total, n = _epoch(model, opt, inp, ds, pairs, cfg, rng, epoch)
         train_seconds = time.monotonic() - t0
         sel = judge(model, cfg.model, inp, select_draws, shuffle_frames=cfg.shuffle_frames)
         if not np.isfinite(total):

@@ -97,11 +97,13 @@ def from_namespace(cls, ns: argparse.Namespace, **extra):
     return cls(**values)
 
 
-def check_value(cls, name: str, value, where: str):
-    """``value`` as field ``name`` of ``cls`` accepts it, else a one-line error naming ``where``."""
+def check_value(cls, name: str, value, where: str = ""):
+    """``value`` as field ``name`` of ``cls`` accepts it, else a one-line error naming ``where``
+    (a file, or what the settings are; "" where the caller names it)."""
+    at = f"{where}: " if where else ""
     f = next((f for f in fields(cls) if f.name == name), None)
     if f is None:
-        raise ExtlearnError(f"{where}: unknown setting {name!r}")
+        raise ExtlearnError(f"{at}unknown setting {name!r}")
     kind = _base(f)
     optional = "None" in str(f.type)
     if value is None and optional:
@@ -109,12 +111,12 @@ def check_value(cls, name: str, value, where: str):
     if kind is float and isinstance(value, int) and not isinstance(value, bool):
         value = float(value)
     if isinstance(value, bool) != (kind is bool) or not isinstance(value, kind):
-        raise ExtlearnError(f"{where}: {name} must be {_WHAT[kind]}, not {value!r}")
+        raise ExtlearnError(f"{at}{name} must be {_WHAT[kind]}, not {value!r}")
     if kind is float and not math.isfinite(value):
-        raise ExtlearnError(f"{where}: {name} must be a finite number, not {value!r}")
+        raise ExtlearnError(f"{at}{name} must be a finite number, not {value!r}")
     choices = f.metadata.get("choices")
     if choices and value not in choices:
-        raise ExtlearnError(f"{where}: {name} {value!r}: expected one of {', '.join(map(str, choices))}")
+        raise ExtlearnError(f"{at}{name} {value!r}: expected one of {', '.join(map(str, choices))}")
     bounds = f.metadata.get("range")
     if bounds is not None and value not in bounds:  # named as the setting alone: the same line from every source
         raise ExtlearnError(f"{value!r}: expected {bounds.describe(kind)}", setting=name)

@@ -74,34 +74,51 @@ def _enemy_near(ram: np.ndarray) -> str | None:
     return None
 
 
-def events(rams: np.ndarray, actions: np.ndarray) -> list[Event]:
-    """Events of a clip, in order. ``rams[t]`` is the RAM before action ``t``; len(actions)+1 rows."""
-    rams = np.asarray(rams)
-    T = len(actions)
-    room, x, y = rams[:, R.ROOM].astype(int), rams[:, R.PLAYER_X].astype(int), rams[:, R.PLAYER_Y].astype(int)
-    pose, lives = rams[:, R.POSE].astype(int), rams[:, R.LIVES].astype(int)
-    inv, item, objects = rams[:, R.INVENTORY].astype(int), rams[:, R.ROOM_ITEM].astype(int), rams[:, R.OBJECTS].astype(int)
-    climbing = np.isin(pose, list(CLIMB_POSES))
-    out: list[Event] = []
+@dataclass(frozen=True)
+class _Track:
+    """A clip's RAM read once: per frame (len(actions) + 1 rows) the player's room, place, pose,
+    lives, inventory, room item and objects."""
 
-    # Jumps: FIRE on the ground followed by a rise.
-    airborne = np.zeros(T + 1, dtype=bool)
+    rams: np.ndarray
+    actions: np.ndarray
+
+    def __post_init__(self):
+        r = self.rams
+        cols = {"room": R.ROOM, "x": R.PLAYER_X, "y": R.PLAYER_Y, "pose": R.POSE, "lives": R.LIVES,
+                "inv": R.INVENTORY, "item": R.ROOM_ITEM, "objects": R.OBJECTS}
+        for name, col in cols.items():
+            object.__setattr__(self, name, r[:, col].astype(int))
+        object.__setattr__(self, "climbing", np.isin(self.pose, list(CLIMB_POSES)))
+
+    @property
+    def T(self) -> int:
+        return len(self.actions)
+
+
+def _jumps(k: _Track) -> tuple[list[Event], np.ndarray]:
+    """FIRE on the ground followed by a rise; and the frames spent in the air."""
+    T, y, x, room, climbing = k.T, k.y, k.x, k.room, k.climbing
+    out, airborne = [], np.zeros(T + 1, dtype=bool)
     t = 0
     while t < T:
-        if int(actions[t]) in FIRE_ACTIONS and not climbing[t] and y[min(t + 8, T)] - y[t] >= 3 and room[min(t + 8, T)] == room[t]:
+        if int(k.actions[t]) in FIRE_ACTIONS and not climbing[t] and y[min(t + 8, T)] - y[t] >= 3 and room[min(t + 8, T)] == room[t]:
             base, end = y[t], t + 1
             while end < T and end - t < 40 and not (y[end] <= base and end - t > 6) and room[end] == room[t] and not climbing[end]:
                 end += 1
             airborne[t : end + 1] = True
-            enemy = _enemy_near(rams[t]) or _enemy_near(rams[min((t + end) // 2, T)])
+            enemy = _enemy_near(k.rams[t]) or _enemy_near(k.rams[min((t + end) // 2, T)])
             dx = x[end] - x[t]
             out.append(Event("jump", t, end, ("right" if dx > 0 else "left") if abs(dx) >= MIN_WALK else None, enemy))
             t = end
         else:
             t += 1
+    return out, airborne
 
-    # Climbs: runs of climbing poses with enough vertical movement.
-    t = 0
+
+def _climbs(k: _Track) -> list[Event]:
+    """Runs of climbing poses with enough vertical movement."""
+    T, y, x, room, climbing = k.T, k.y, k.x, k.room, k.climbing
+    out, t = [], 0
     while t <= T:
         if climbing[t]:
             s = t
@@ -111,9 +128,13 @@ def events(rams: np.ndarray, actions: np.ndarray) -> list[Event]:
             if abs(dy) >= MIN_CLIMB:
                 out.append(Event("climb", s, t, "up" if dy > 0 else "down", _rope_or_ladder(room[s], x[s])))
         t += 1
+    return out
 
-    # Falls: descending off the ground (not climbing, not in a jump).
-    t = 1
+
+def _falls(k: _Track, airborne: np.ndarray) -> list[Event]:
+    """Descending off the ground (not climbing, not in a jump)."""
+    T, y, room, climbing = k.T, k.y, k.room, k.climbing
+    out, t = [], 1
     while t <= T:
         if not climbing[t] and not airborne[t] and 0 < y[t - 1] - y[t] < 20 and room[t] == room[t - 1] and room[t - 1] == room[max(t - 2, 0)]:
             s = t - 1
@@ -122,9 +143,13 @@ def events(rams: np.ndarray, actions: np.ndarray) -> list[Event]:
             if y[s] - y[t] >= MIN_FALL:
                 out.append(Event("fall", s, t, "down"))
         t += 1
+    return out
 
-    # Walks: horizontal movement on the ground or in the air, split where the direction flips.
-    t = 0
+
+def _walks(k: _Track) -> list[Event]:
+    """Horizontal movement on the ground or in the air, split where the direction flips."""
+    T, x, room, climbing = k.T, k.x, k.room, k.climbing
+    out, t = [], 0
     while t < T:
         dx = x[t + 1] - x[t]
         if dx != 0 and abs(dx) < 20 and not climbing[t + 1] and room[t + 1] == room[t]:
@@ -136,9 +161,14 @@ def events(rams: np.ndarray, actions: np.ndarray) -> list[Event]:
                 out.append(Event("walk", s, t, "right" if sign > 0 else "left"))
         else:
             t += 1
+    return out
 
-    # Laser gates passed: the centre goes from one side of a gate to the other on its floor,
-    # in the same room, without a room change between.
+
+def _lasers(k: _Track) -> list[Event]:
+    """Laser gates passed: the centre goes from one side of a gate to the other on its floor,
+    in the same room, without a room change between."""
+    T, x, y, room, lives = k.T, k.x, k.y, k.room, k.lives
+    out = []
     for lo, hi in LASER_GATES.get(int(room[0]), ()):
         side, since = 0, 0
         for t in range(T + 1):
@@ -154,21 +184,31 @@ def events(rams: np.ndarray, actions: np.ndarray) -> list[Event]:
             if now != side:
                 since = t
             side = now
+    return out
 
-    # Instant events.
+
+def _room_change(k: _Track, t: int) -> Event | None:
+    """Leaving the room between frames t and t + 1 (the position is updated a frame after the
+    room number); None for a flicker at the edge and the way back from one."""
+    T, x, y, room = k.T, k.x, k.y, k.room
+    u = min(t + 2, T)
+    if room[u] != room[t + 1]:
+        return None  # left and came straight back: a flicker at the edge, nothing to say
+    if room[max(t - 3, 0)] == room[u] and t >= 3:
+        return None  # the way back from such a flicker
+    if abs(x[u] - x[t]) > 100:
+        return Event("room", t, t + 1, "right" if x[u] < x[t] else "left")
+    return Event("room", t, t + 1, "down" if y[u] > y[t] else "up")
+
+
+def _instants(k: _Track) -> list[Event]:
+    """Room changes, pickups, doors opened, deaths: between two frames."""
+    T, inv, item, objects, lives, rams = k.T, k.inv, k.item, k.objects, k.lives, k.rams
+    out = []
     for t in range(T):
-        if room[t + 1] != room[t]:
-            # The position is updated a frame after the room number.
-            u = min(t + 2, T)
-            if room[u] != room[t + 1]:
-                continue  # left and came straight back: a flicker at the edge, nothing to say
-            if room[max(t - 3, 0)] == room[u] and t >= 3:
-                continue  # the way back from such a flicker
-            if abs(x[u] - x[t]) > 100:
-                d = "right" if x[u] < x[t] else "left"
-            else:
-                d = "down" if y[u] > y[t] else "up"
-            out.append(Event("room", t, t + 1, d))
+        if k.room[t + 1] != k.room[t]:
+            if (e := _room_change(k, t)) is not None:
+                out.append(e)
             continue
         gained = inv[t + 1] & ~inv[t]
         lost = inv[t] & ~inv[t + 1]
@@ -182,14 +222,22 @@ def events(rams: np.ndarray, actions: np.ndarray) -> list[Event]:
             out.append(Event("door", t, t + 1))
         if lives[t + 1] < lives[t]:
             out.append(Event("die", t, t + 1))
+    return out
 
+
+def events(rams: np.ndarray, actions: np.ndarray) -> list[Event]:
+    """Events of a clip, in order. ``rams[t]`` is the RAM before action ``t``; len(actions)+1 rows.
+    One detector per kind of event; ties in time keep the detectors' order."""
+    k = _Track(np.asarray(rams), actions)
+    jumps, airborne = _jumps(k)
+    out = jumps + _climbs(k) + _falls(k, airborne) + _walks(k) + _lasers(k) + _instants(k)
     out.sort(key=lambda e: (e.start, e.end))
     deaths = [e for e in out if e.kind == "die"]
     if deaths:  # after a death the player reappears elsewhere: nothing later is the player's doing
         out = [e for e in out if e.start < deaths[0].start] + [deaths[0]]
     out = _merge(out)
     if not out:  # nothing moved enough to mention
-        out = [Event("idle", 0, T)]
+        out = [Event("idle", 0, k.T)]
     return out
 
 

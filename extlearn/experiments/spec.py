@@ -57,56 +57,52 @@ class GridSpec:
         return self.settings.get(name, _RUN_DEFAULTS[name])
 
     def validate(self, where: str = "spec") -> GridSpec:
-        from extlearn.game.tasks import TASKS
+        """Its axes, settings and every run's ranges, before anything is written; one line
+        naming ``where`` (the spec's file) and the first key that is wrong."""
+        try:
+            self._check_axes()
+            self._check_settings()
+            for run in self.runs():  # every run's ranges
+                run.check()
+        except ExtlearnError as e:
+            raise ExtlearnError(f"{where}: {e}") from None
+        return self
 
-        def fail(msg):
-            raise ExtlearnError(f"{where}: {msg}")
+    def _check_axes(self) -> None:
+        from extlearn.game.tasks import TASKS
 
         for name in _AXES:
             values = getattr(self, name)
             if not isinstance(values, list) or not values:
-                fail(f"{name} must be a non-empty list")
+                raise ExtlearnError(f"{name} must be a non-empty list")
             want = str if name == "rewards" else int
             if any(isinstance(v, bool) or not isinstance(v, want) for v in values):
-                fail(f"{name} must hold {'strings' if want is str else 'integers'} only ({values!r})")
+                raise ExtlearnError(f"{name} must hold {'strings' if want is str else 'integers'} only ({values!r})")
             if len(set(map(repr, values))) != len(values):
-                fail(f"{name} holds a value twice ({values!r}): the same run would be trained twice")
-        for t in self.tasks:
-            if t not in TASKS:
-                fail(f"unknown task {t!r} (expected 1..{len(TASKS)})")
+                raise ExtlearnError(f"{name} holds a value twice ({values!r}): the same run would be trained twice")
+        if unknown := [t for t in self.tasks if t not in TASKS]:
+            raise ExtlearnError(f"unknown task {unknown[0]!r} (expected 1..{len(TASKS)})")
         for r in self.rewards:
             if r not in REWARD_KINDS:
-                fail(f"unknown reward kind {r!r} (expected {', '.join(REWARD_KINDS)})")
+                raise ExtlearnError(f"unknown reward kind {r!r} (expected {', '.join(REWARD_KINDS)})")
             if KINDS[r].model and r not in self.align_models:
-                fail(f"reward {r!r} needs align_models.{r} (an alignment run folder)")
-        for k in self.instructions:
-            if k not in (1, 2, 3):
-                fail(f"instruction {k!r} out of range (1..3)")
-        for s in self.seeds:
-            if not isinstance(s, int) or s < 0:
-                fail(f"seeds must be non-negative integers, not {s!r}")
-        check_value(TrainArgs, "steps", self.steps, where)
-        if self.steps < 1:
-            fail(f"steps must be a positive integer, not {self.steps!r}")
-        for name, value in self.settings.items():
-            if name not in GRID_SETTINGS or name == "steps":
-                fail(f"unknown key {name!r}")
-            check_value(TrainArgs, name, value, where)
-        if self.setting("eval_steps") < 0:
-            fail(f"eval_steps must be >= 0, not {self.setting('eval_steps')!r}")
+                raise ExtlearnError(f"reward {r!r} needs align_models.{r} (an alignment run folder)")
+        if wrong := [k for k in self.instructions if k not in (1, 2, 3)]:
+            raise ExtlearnError(f"instruction {wrong[0]!r} out of range (1..3)")
+
+    def _check_settings(self) -> None:
         from extlearn.rl.args import check_text
 
+        check_value(TrainArgs, "steps", self.steps)
+        for name, value in self.settings.items():
+            if name not in GRID_SETTINGS or name == "steps":
+                raise ExtlearnError(f"unknown key {name!r}")
+            check_value(TrainArgs, name, value)
         if self.setting("text") is not None and not any(KINDS[r].language for r in self.rewards):
-            fail(f"text: no reward kind of this grid reads an instruction ({', '.join(self.rewards)})")
+            raise ExtlearnError(f"text: no reward kind of this grid reads an instruction ({', '.join(self.rewards)})")
         for r in self.rewards:
             if KINDS[r].language:
-                check_text(self.setting("text"), r, f"{where}: text")
-        for run in self.runs():  # every run's ranges, before anything is written
-            try:
-                run.check()
-            except ExtlearnError as e:
-                fail(str(e))
-        return self
+                check_text(self.setting("text"), r, "text")
 
     def check_inputs(self, where: str = "spec") -> GridSpec:
         """What every run reads, once, before a grid folder is written: LEARN's start states
