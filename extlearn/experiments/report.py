@@ -83,9 +83,37 @@ def plot_per_task(grid_dir: Path, out: Path) -> Path:
 def _fmt(v: dict, digits: int) -> str:
     if v.get("mean") is None:
         return "-"
-    if v["ci"] is None:  # one run per task: no interval to speak of
-        return f"{v['mean']:.{digits}f} [no CI: 1 run per task]"
+    if v["ci"] is None:  # one run per task: no interval to speak of (said once, under the table)
+        return f"{v['mean']:.{digits}f} *"
     return f"{v['mean']:.{digits}f} [{v['ci'][0]:.{digits}f}, {v['ci'][1]:.{digits}f}]"
+
+
+def _robust(r: dict | None) -> str:
+    """rliable's two aggregates of a paired comparison, for the headline."""
+    def part(name: str, label: str) -> str | None:
+        v = (r or {}).get(name) or {}
+        if v.get("value") is None:
+            return None
+        ci = v.get("ci")
+        return f"{label} {v['value']:.2f}" + (f" [{ci[0]:.2f}, {ci[1]:.2f}]" if ci else "")
+
+    bits = [part("iqm_normalized", "IQM of ExtOnly-normalised AUC"), part("iqm_normalized_base", "ExtOnly's own"),
+            part("prob_improvement", "P(improvement over ExtOnly)")]
+    return "; ".join(b for b in bits if b)
+
+
+def _headline(s: dict) -> str:
+    """The paired ratios against ExtOnly, first: what the grid says."""
+    lines = []
+    for name, p in s["paired"].items():
+        kind, _, base = name.partition("_vs_")
+        if base != "none":
+            continue
+        extra = _robust(p.get("auc_robust"))
+        lines.append(f"<li><b>{html.escape(LABELS.get(kind, kind))}</b>: success AUC {html.escape(_ratio(p, 'auc'))} "
+                     f"ExtOnly's, final successes {html.escape(_ratio(p, 'final_successes'))} "
+                     f"({p['pairs']} task-and-seed pairs){'; ' + html.escape(extra) if extra else ''}</li>")
+    return f"<ul>{''.join(lines)}</ul>" if lines else "<p>No kind has ExtOnly partners in this grid.</p>"
 
 
 def _ratio(p: dict, metric: str) -> str:
@@ -132,7 +160,12 @@ def write_report(grid_dir: str | Path) -> Path:
         return f'<img src="data:image/png;base64,{base64.b64encode(p.read_bytes()).decode()}" alt="{p.name}">'
 
     missing = s["expected_runs"] - sum(s["runs"].values())
+    single = any(v["ci"] is None for k in kinds for v in (s["overall"][k]["auc"], s["overall"][k]["final_successes"])
+                 if v.get("mean") is not None) or any(
+        d[k]["auc"].get("mean") is not None and d[k]["auc"]["ci"] is None for d in s["per_task"].values() for k in d)
+    note = "<p>* no interval: one run per task.</p>" if single else ""
     body = f"""<h1>extlearn grid: {html.escape(str(spec.get('name')))}</h1>
+<h2>Against ExtOnly (paired: same task and seed)</h2>{_headline(s)}
 <p>{len(spec['tasks'])} tasks x {', '.join(spec['rewards'])} x instructions {spec['instructions']} x seeds {spec['seeds']};
 {spec['steps']:,} steps per run, PPO preset <code>{spec['preset']}</code>, final policy evaluated for {spec['eval_steps']:,} steps.
 {sum(s['runs'].values())} of {s['expected_runs']} runs finished{f' (<b>{missing} missing</b>)' if missing else ''}.</p>
@@ -141,10 +174,10 @@ Final successes: successful episodes of the final policy in the evaluation steps
 Means over tasks of per-task means; [95% t interval, Welch-Satterthwaite]. Paired: the kind's mean over
 ExtOnly's on the same tasks and seeds, [95% interval].</p>
 <h2>Over all tasks</h2>{_table(overall, ['reward', 'runs', 'AUC', 'final successes', 'pairs with ExtOnly',
-                                         'AUC / ExtOnly', 'final successes / ExtOnly'])}
+                                         'AUC / ExtOnly', 'final successes / ExtOnly'])}{note}
 {img(fig3)}
 {_table(pairs, ['reward', 'against', 'pairs', 'AUC ratio', 'final successes ratio']) if pairs else ''}
-<h2>Per task (AUC; final successes)</h2>{_table(per_task, ['task'] + [LABELS.get(k, k) for k in kinds])}
+<h2>Per task (AUC; final successes)</h2>{_table(per_task, ['task'] + [LABELS.get(k, k) for k in kinds])}{note}
 {img(fig4)}
 <h2>Runs</h2>{_table(per_run, ['task', 'reward', 'instruction', 'seed', 'steps', 'AUC', 'final successes'])}"""
     page = f"""<!doctype html><html><head><meta charset="utf-8"><title>extlearn report</title><style>
