@@ -153,6 +153,9 @@ def test_learn_baseline_trains(tiny, tmp_path):
     assert state["epoch"] == 2 and 0 <= state["best_select_accuracy"] <= 1
 
 
+# slow: task retrieval and phi rise over 45 instructions and 15 tasks, twice, then phi on play: 542 s of a
+# 73-min suite; the default run evaluates pairs in test_eval_finds_the_data_from_any_directory
+@pytest.mark.slow
 def test_eval_and_score_commands(tiny, learn_dir, tmp_path, capsys):
     _, ds, _ = tiny
     train(ds.path, tmp_path / "run", quick_cfg(epochs=1), TINY, log=lambda m: None)

@@ -170,6 +170,8 @@ def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny
         run_grid(spec, grid, backend="slurm", progress=False)
 
 
+# slow: a local Ray cluster on 2 cores took 976 s of a 73-min suite (measured beside a grid, 2026-12-16)
+@pytest.mark.slow
 def test_ray_backend_gives_the_local_results(tmp_path, tiny_runs, learn_dir):
     """The same grid on a local Ray instance: same runs, same step counts, same format."""
     pytest.importorskip("ray", reason="Ray is in the test extra: pip install -e '.[test]'")

@@ -345,7 +345,7 @@ def _corpus(w) -> list[tuple[list[str], str]]:
         (["shaping", "trace", "--align-model", str(f / "nowhere"), "--task", "4", "--out", str(out / "t.png"),
           "--learn-dir", L], "not a run folder"),
         (trace + ["--out", str(out / "t.png"), "--random-steps", "-1"], "--random-steps -1"),
-        (trace + ["--out", str(out / "t.png"), "--form", "odd"], "potential form 'odd'"),
+        (trace + ["--out", str(out / "t.png"), "--form", "odd"], "argument --form: invalid choice: 'odd'"),
         (trace + ["--out", str(out / "t.png"), "--text", " "], "expected words"),
         (["experiments", "run", str(f / "empty.toml"), "--out", str(out / "g1")], "missing key"),
         (["experiments", "run", str(f / "broken.toml"), "--out", str(out / "g2")], "not valid TOML"),
@@ -394,6 +394,9 @@ def _snapshot(root: Path) -> dict:  # lock files hold the pid of their last hold
             and p.name != ".lock"}
 
 
+# slow: about 60 command-line processes, 905 s of a 73-min suite (measured beside a grid, 2026-12-16);
+# test_hostile.py checks the same promises in-process in the default run
+@pytest.mark.slow
 def test_bad_input_corpus_gets_one_line_each_and_changes_nothing(bad_input_world, tiny_runs):
     """Each bad input of every command: exit 2, one line `error: …` naming what is wrong, no
     traceback, within seconds (before any long work), and the inputs byte-for-byte unchanged."""
