@@ -5,6 +5,7 @@ Pure logic (no emulator, no encoders): seconds."""
 import numpy as np
 import pytest
 
+from extlearn.common.errors import ExtlearnError
 from extlearn.experiments.stats import mean_interval, paired, ratio_interval
 
 pytestmark = pytest.mark.unit
@@ -145,3 +146,28 @@ def test_a_committed_pack_summarizes_to_its_summary_json():
     pack = Path(__file__).resolve().parents[1] / "results" / "tune-forms" / "ratchet"
     stored = json.loads((pack / "summary.json").read_text())
     assert json.loads(json.dumps(finite(summarize(pack)), allow_nan=False)) == stored
+
+
+def test_a_pack_shares_runs_with_another_pack_and_reads_them_back(tmp_path):
+    """`pack --share`: runs another committed pack holds byte for byte are listed in shared.json,
+    not stored twice, and every reader (summaries, --reuse, rerun) finds them there."""
+    import json
+    from pathlib import Path
+
+    from extlearn.experiments.pack import pack_grid
+    from extlearn.experiments.stats import run_folders, summarize
+
+    results = Path(__file__).resolve().parents[1] / "results"
+    pack = results / "tune-forms" / "ratchet"  # its ExtOnly runs are tune-50k/base's
+    whole = pack_grid(pack, tmp_path / "whole")  # no sharing: every run copied, the shared ones too
+    assert whole["packed"] == 12 and not (tmp_path / "whole" / "shared.json").exists()
+    assert len(list((tmp_path / "whole" / "runs").glob("*/result.json"))) == 12
+    lean = pack_grid(tmp_path / "whole", tmp_path / "lean", share=(results / "tune-50k" / "base",))
+    shared = json.loads((tmp_path / "lean" / "shared.json").read_text())["runs"]
+    assert lean["packed"] == 12 and len(shared) == 6 and all("-none-" in r for r in shared)
+    assert len(list((tmp_path / "lean" / "runs").glob("*/result.json"))) == 6
+    assert summarize(tmp_path / "lean") == summarize(tmp_path / "whole") == summarize(pack)
+    assert set(run_folders(tmp_path / "lean")) == set(run_folders(pack)) and len(run_folders(pack)) == 12
+    (tmp_path / "lean" / "shared.json").write_text(json.dumps({"runs": {next(iter(shared)): "../nowhere"}}))
+    with pytest.raises(ExtlearnError, match="shared.json: run .*: no finished run at"):
+        run_folders(tmp_path / "lean")

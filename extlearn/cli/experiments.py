@@ -43,7 +43,7 @@ def cmd_experiments_report(args) -> int:
 def cmd_experiments_pack(args) -> int:
     from extlearn.experiments.pack import pack_grid
 
-    r = pack_grid(args.grid, args.out)
+    r = pack_grid(args.grid, args.out, tuple(args.share or ()))
     print(f"{args.out}: {r['packed']} finished runs packed ({r['unfinished']} unfinished left out), "
           f"{r['bytes'] / 1e6:.2f} MB with the report")
     return 0
@@ -84,6 +84,8 @@ def add_commands(sub) -> None:
     q = esub.add_parser("pack", help="a grid's results to commit: configs, results, gzipped episodes, the report")
     q.add_argument("grid", help="grid folder")
     q.add_argument("--out", required=True, help="folder to write (e.g. results/NAME)")
+    q.add_argument("--share", action="append", metavar="PACK",
+                   help="a committed pack whose identical runs are listed in shared.json, not stored twice (repeatable)")
     q.set_defaults(func=cmd_experiments_pack)
     q = esub.add_parser("rerun", help="train one finished run again from its record and compare the results")
     q.add_argument("grid", help="grid folder or pack (e.g. results/verify-100k)")

@@ -20,7 +20,9 @@ from extlearn.common.errors import ExtlearnError
 from extlearn.rl.train import finished_episodes
 
 
-def pack_grid(grid_dir: str | Path, out: str | Path) -> dict:
+def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
+    """``share``: committed packs whose runs this grid copied (``--reuse``); a run found there with
+    the same result and records is listed in ``OUT/shared.json`` instead of stored twice."""
     grid_dir, out = Path(grid_dir), Path(out)
     if not (grid_dir / "grid.json").is_file():
         raise ExtlearnError(f"{grid_dir}: not a grid folder (no grid.json)")
@@ -30,18 +32,25 @@ def pack_grid(grid_dir: str | Path, out: str | Path) -> dict:
         raise ExtlearnError(f"{out}: a folder that is not a packed grid; choose another")
     if (out / "grid.json").is_file() and (out / "grid.json").read_bytes() != (grid_dir / "grid.json").read_bytes():
         raise ExtlearnError(f"{out}: holds another grid's pack; choose another folder")
-    from extlearn.experiments.stats import load_runs
+    import json
+    import os
 
+    from extlearn.experiments.stats import SHARED, load_runs, run_folders
+
+    theirs = [run_folders(p) for p in share]
     for run in load_runs(grid_dir)[1]:  # every record checked before anything is written
         finished_episodes(run["folder"], run)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     shutil.copyfile(grid_dir / "grid.json", out / "grid.json")
-    packed = skipped = 0
-    for run in sorted((grid_dir / "runs").glob("*")):
-        if not (run / "result.json").is_file():
-            skipped += 1
+    skipped = sum(1 for run in (grid_dir / "runs").glob("*") if not (run / "result.json").is_file())
+    packed, shared = 0, {}
+    for name, run in run_folders(grid_dir).items():  # a pack's own shared runs included
+        twin = next((f[name] for f in theirs if name in f and _same_run(run, f[name])), None)
+        if twin is not None:  # the pack's folder, relative to this pack's
+            shared[name] = os.path.relpath(twin.parent.parent.resolve(), out.resolve())
+            packed += 1
             continue
-        dest = out / "runs" / run.name
+        dest = out / "runs" / name
         dest.mkdir(exist_ok=True)
         for name in ("config.json", "result.json"):
             shutil.copyfile(run / name, dest / name)
@@ -53,8 +62,19 @@ def pack_grid(grid_dir: str | Path, out: str | Path) -> dict:
         else:
             raise ExtlearnError(f"{run}: a finished run without its episode records (episodes.jsonl)")
         packed += 1
+    if shared:
+        (out / SHARED).write_text(json.dumps({"runs": shared}, indent=1, sort_keys=True) + "\n")
     from extlearn.experiments.report import write_report
 
     write_report(out)
     size = sum(p.stat().st_size for p in out.rglob("*") if p.is_file())
     return {"packed": packed, "unfinished": skipped, "bytes": size}
+
+
+def _same_run(run: Path, twin: Path) -> bool:
+    """The same result and episode records (``run`` as a grid holds it, ``twin`` as a pack does)."""
+    if (run / "result.json").read_bytes() != (twin / "result.json").read_bytes():
+        return False
+    mine = (run / "episodes.jsonl").read_bytes() if (run / "episodes.jsonl").is_file() else \
+        gzip.decompress((run / "episodes.jsonl.gz").read_bytes())
+    return mine == gzip.decompress((twin / "episodes.jsonl.gz").read_bytes())

@@ -44,7 +44,9 @@ def rerun(grid_dir: str | Path, run: str, out: str | Path, learn_dir: str | None
 
     if not run or run in (".", "..") or "/" in run or "\\" in run or "\0" in run:
         raise ExtlearnError(f"{run!r}: expected a run id (a folder name under {Path(grid_dir) / 'runs'})", setting="run")
-    folder = Path(grid_dir) / "runs" / run
+    from extlearn.experiments.stats import run_folders
+
+    folder = run_folders(grid_dir).get(run, Path(grid_dir) / "runs" / run)
     if not (folder / "result.json").is_file():
         raise ExtlearnError(f"{folder}: no finished run there (no result.json); the runs are in {Path(grid_dir) / 'runs'}",
                             setting="run")

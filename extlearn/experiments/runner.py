@@ -110,13 +110,14 @@ def _copy_finished(todo: list[dict], others: list[Path]) -> list[dict]:
     (configs, episode records, result last: a copy cut short is an unfinished run)."""
     import shutil
 
+    from extlearn.experiments.stats import run_folders
     from extlearn.rl.args import TrainArgs
     from extlearn.rl.train import read_result
 
     left = []
     for args in todo:
         out = Path(args["out"])
-        src = next((o / "runs" / out.name for o in others if (o / "runs" / out.name / "result.json").is_file()), None)
+        src = next((f for o in others if (f := run_folders(o).get(out.name)) is not None), None)
         if src is None:
             left.append(args)
             continue

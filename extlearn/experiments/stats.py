@@ -40,6 +40,29 @@ def read_grid_record(path: Path) -> dict:
     return record
 
 
+# A pack's runs that are another committed pack's (the same ids and bytes), kept there once:
+# {"runs": {"<run id>": "<that pack's folder, relative to this one>"}} (`experiments pack --share`).
+SHARED = "shared.json"
+
+
+def run_folders(grid_dir: str | Path) -> dict[str, Path]:
+    """Every finished run of a grid folder or pack by id: ``runs/<id>/``, and the runs it shares
+    with another pack (``shared.json``), each checked to be there."""
+    from extlearn.common.fileio import check_record, read_json
+
+    grid_dir = Path(grid_dir)
+    out = {p.parent.name: p.parent for p in (grid_dir / "runs").glob("*/result.json")}
+    shared = grid_dir / SHARED
+    if shared.is_file():
+        for rid, where in check_record(read_json(shared, "a pack's shared runs"), shared, runs="dict")["runs"].items():
+            folder = grid_dir / str(where) / "runs" / rid
+            if not isinstance(where, str) or Path(where).is_absolute() or not (folder / "result.json").is_file():
+                raise ExtlearnError(f"{shared}: run {rid}: no finished run at {folder} (expected a pack's path "
+                                    "relative to this one)")
+            out.setdefault(rid, folder)
+    return dict(sorted(out.items()))
+
+
 def load_runs(grid_dir: str | Path) -> tuple[dict, list[dict]]:
     """The grid's spec and its finished runs (identity, result, folder)."""
     grid_dir = Path(grid_dir)
@@ -48,10 +71,10 @@ def load_runs(grid_dir: str | Path) -> tuple[dict, list[dict]]:
         raise ExtlearnError(f"{grid_dir}: not a grid folder (no grid.json; run `extlearn experiments run` first)")
     spec = read_grid_record(meta)["spec"]
     runs = []
-    for res in sorted((grid_dir / "runs").glob("*/result.json")):
-        r = read_result(res)
+    for folder in run_folders(grid_dir).values():
+        r = read_result(folder / "result.json")
         runs.append({**r["identity"], "auc": r["auc"], "final_successes": r["final_successes"], "steps_done": r["steps"],
-                     "episodes": r["episodes"], "folder": res.parent})
+                     "episodes": r["episodes"], "folder": folder})
     return spec, runs
 
 
