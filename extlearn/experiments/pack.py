@@ -37,6 +37,9 @@ def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
 
     from extlearn.experiments.stats import SHARED, load_runs, run_folders
 
+    for p in share:
+        if not (Path(p) / "grid.json").is_file():
+            raise ExtlearnError(f"{p}: not a pack (no grid.json); --share takes a committed pack", setting="share")
     theirs = [run_folders(p) for p in share]
     for run in load_runs(grid_dir)[1]:  # every record checked before anything is written
         finished_episodes(run["folder"], run)
