@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from extlearn.common.errors import ExtlearnError
+
 # The run settings (extlearn.rl.args.TrainArgs fields) that only some kinds read. A kind's
 # `reads` names those it reads; a run's identity leaves the others out (so a run of a kind is
 # the same run whatever they are set to), and a grid hands its runs only the ones they read.
@@ -61,8 +63,6 @@ REWARD_KINDS = tuple(KINDS)
 
 
 def reward_kind(name: str) -> RewardKind:
-    from extlearn.common.errors import ExtlearnError
-
     try:
         return KINDS[name]
     except (KeyError, TypeError):

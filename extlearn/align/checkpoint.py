@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 from dataclasses import asdict, fields
 from pathlib import Path
 
@@ -9,6 +11,7 @@ import torch
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
+from extlearn.align.config import TrainConfig
 from extlearn.common.errors import ExtlearnError, first_line
 from extlearn.common.fileio import atomic_path, check_record, read_json
 from extlearn.models import MODELS
@@ -44,7 +47,6 @@ def read_config(run_dir: str | Path) -> dict:
         raise ExtlearnError(f"{path}: unknown model {cfg.get('model')!r} (expected one of {', '.join(MODELS)})")
     check_record(cfg, path, model_config="dict", train_config="dict", encoders="dict", data="dict")
     check_record(cfg["encoders"], f"{path}: encoders", image="str", text="str")
-    from extlearn.align.config import TrainConfig
 
     try:
         TrainConfig(**cfg["train_config"]).check()
@@ -59,9 +61,6 @@ def model_digest(run_dir: str | Path, which: str = "best") -> str | None:
     """What a trained model is, not where it lies: a hash of its architecture, its encoders and
     its weights' bytes (``sha256:`` + 16 hex digits). A rebuilt model with other weights gets
     another digest, the same model copied elsewhere the same one. None where no model is."""
-    import hashlib
-    import json
-
     run_dir = Path(run_dir)
     weights = run_dir / f"{which}.safetensors"
     if not (run_dir / "config.json").is_file() or not weights.is_file():

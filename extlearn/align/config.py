@@ -3,9 +3,9 @@ generated from these fields, defaults stated here only)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 
-from extlearn.common.config import Range, option
+from extlearn.common.config import Range, check_value, option
 from extlearn.encoders import DEFAULT_IMAGE_FEATURES
 from extlearn.models import MODELS
 
@@ -41,16 +41,10 @@ class TrainConfig:
 
     def check(self) -> TrainConfig:
         """Every field's type and range; a one-line error naming the first that is wrong."""
-        from dataclasses import fields
-
-        from extlearn.common.config import check_value
-
         for f in fields(self):
             check_value(TrainConfig, f.name, getattr(self, f.name), "alignment settings")
         return self
 
     def resolved(self) -> TrainConfig:
         """With the model's own defaults filled in (what a run records)."""
-        from dataclasses import replace
-
         return replace(self, loss=self.loss or MODELS[self.model].default_loss)

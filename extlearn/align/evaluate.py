@@ -36,6 +36,7 @@ from extlearn.data.clip import MODEL_FRAMES, SAMPLE_EVERY, ClipPlayer
 from extlearn.data.learn_format import action_frequencies
 from extlearn.data.splits import SELECT_ROOMS, TEST_ROOMS, TRAIN_ROOMS
 from extlearn.data.store import load_dataset
+from extlearn.game.env import make_env, replay_preset
 from extlearn.game.solutions import load_solution
 from extlearn.game.tasks import TASKS, learn_files, load_instructions, start_ram
 
@@ -55,8 +56,6 @@ def solution_actions(task_id: int) -> tuple[np.ndarray, int]:
 def random_actions(task_id: int, ckpt_dir: str | Path, seed: int, max_steps: int) -> np.ndarray:
     """A uniformly random episode of the task in the deterministic preset, up to ``max_steps``
     agent steps, as one action per emulator frame (set-up NOOPs included)."""
-    from extlearn.game.env import make_env, replay_preset
-
     preset = replay_preset()
     env = make_env(task_id, ckpt_dir, preset)
     env.reset(seed=seed)

@@ -12,6 +12,7 @@ from extlearn.data.learn_format import action_frequencies
 from extlearn.data.pairs import Pairs
 from extlearn.data.store import Dataset
 from extlearn.encoders.cache import frame_features, text_features
+from extlearn.models import MODELS
 
 
 @dataclass
@@ -40,6 +41,4 @@ class Inputs:
 
 def batch_inputs(model_name: str, inp: Inputs, pairs: Pairs, idx: np.ndarray, rng: np.random.Generator, shuffle_frames: bool = False):
     """Arguments of ``model(*args)`` for rows ``idx`` of ``pairs`` (the model kind builds them)."""
-    from extlearn.models import MODELS
-
     return MODELS[model_name].batch(inp, pairs.clip[idx], pairs.desc[idx], pairs.random_actions[idx], rng, shuffle_frames)

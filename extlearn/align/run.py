@@ -9,7 +9,9 @@ from pathlib import Path
 import torch
 
 from extlearn.align.checkpoint import load_model
+from extlearn.align.config import TrainConfig
 from extlearn.common.errors import ExtlearnError
+from extlearn.encoders.image import ImageFeatures
 from extlearn.models import MODELS, ModelKind
 
 
@@ -31,8 +33,6 @@ class AlignmentRun:
 
     @property
     def train_config(self):
-        from extlearn.align.config import TrainConfig
-
         return TrainConfig(**self.cfg["train_config"])
 
     def _check(self, what: str, installed: str) -> None:
@@ -61,8 +61,6 @@ class AlignmentRun:
         if "image" not in self.kind.features:
             raise ExtlearnError(f"{self.path}: a {self.kind.name} run reads no frames")
         if "image" not in self._encoders:
-            from extlearn.encoders.image import ImageFeatures
-
             image = ImageFeatures(self.cfg["train_config"]["image_encoder"], threads)
             self._check("image", image.name)
             self._encoders["image"] = image

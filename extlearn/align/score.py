@@ -11,6 +11,7 @@ import torch
 from extlearn.align.run import AlignmentRun
 from extlearn.common.config import check_words
 from extlearn.common.errors import ExtlearnError
+from extlearn.common.fileio import MAX_JSON_BYTES, read_bounded
 from extlearn.data.clip import CLIP_FRAMES, FRAME_INDICES, ClipPlayer
 from extlearn.data.demo import load_demo, replay_demo
 from extlearn.data.learn_format import action_frequencies
@@ -21,7 +22,6 @@ def read_pairs(path: str | Path, frames: int) -> list[tuple[int, str]]:
     if not path.is_file():
         raise ExtlearnError(f"{path}: no such file", setting="pairs")
     out = []
-    from extlearn.common.fileio import MAX_JSON_BYTES, read_bounded
 
     try:
         text = read_bounded(path, MAX_JSON_BYTES, "a pairs file").decode("utf-8")

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import time
+from dataclasses import fields as dc_fields
 from pathlib import Path
 
 import numpy as np
@@ -100,7 +101,6 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: 
         model_cfg = kind.config(**(model_overrides or {}))
     except TypeError as e:
         raise ExtlearnError(f"model setting: not a field of the {cfg.model} model config ({e})") from None
-    from dataclasses import fields as dc_fields
 
     for f in dc_fields(model_cfg):  # a value of the field's own type (an integer may stand for a float)
         default, value = f.default, getattr(model_cfg, f.name)

@@ -4,8 +4,11 @@ an ``add_commands(sub)`` that declares their options."""
 from __future__ import annotations
 
 import argparse
+import importlib
+import os
 import sys
 
+from extlearn import __version__
 from extlearn.common.errors import ExtlearnError, first_line
 
 GROUPS = ("tasks", "data", "align", "rl", "experiments", "demo")  # extlearn/cli/<group>.py
@@ -19,10 +22,6 @@ class Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    import importlib
-
-    from extlearn import __version__
-
     p = Parser(prog="extlearn", description="Language-shaped rewards for RL on Montezuma's Revenge.")
     p.add_argument("--version", action="version", version=f"extlearn {__version__}")
     sub = p.add_subparsers(dest="group", required=True)
@@ -44,7 +43,6 @@ def main(argv: list[str] | None = None) -> int:
         print("interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # `extlearn … --json | head`: the reader has what it wanted
-        import os
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
@@ -53,7 +51,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {where}: {e.strerror or e}", file=sys.stderr)
         return 2
     except Exception as e:  # the last net: an input no check above knew, still one line and exit 2
-        import os
 
         if os.environ.get("EXTLEARN_TRACEBACK"):
             raise

@@ -6,19 +6,23 @@ import json
 import os
 import sys
 
+from extlearn.align.config import TrainConfig
+from extlearn.align.config import TrainConfig as AlignTrainConfig
 from extlearn.cli.common import LEARN_DIR_ENV, one_thread
-from extlearn.common.config import add_arguments
+from extlearn.cli.rl import add_diagnose_options, diagnose_settings
+from extlearn.common.config import add_arguments, from_namespace
 from extlearn.common.errors import ExtlearnError
+from extlearn.data.store import load_dataset
 from extlearn.encoders import DEFAULT_IMAGE_FEATURES
+from extlearn.encoders.cache import frame_features, text_features
+from extlearn.encoders.image import IMAGE_ENCODERS
+from extlearn.game.tasks import REPORT_TASKS, TASKS, TUNING_TASKS
+from extlearn.shaping.diagnose import on_play, summarize
 
 
 def cmd_align_features(args) -> int:
-    from extlearn.data.store import load_dataset
-    from extlearn.encoders.cache import frame_features, text_features
-
     if args.workers is not None and args.workers < 1:
         raise ExtlearnError(f"--workers {args.workers}: expected at least 1")
-    from extlearn.encoders.image import IMAGE_ENCODERS
 
     unknown = [n.strip() for n in args.image_encoder.split(",") if n.strip() not in IMAGE_ENCODERS]
     if unknown:  # a typo fails here, not after the text features
@@ -35,9 +39,7 @@ def cmd_align_features(args) -> int:
 
 
 def cmd_align_train(args) -> int:
-    from extlearn.align.config import TrainConfig
     from extlearn.align.train import train
-    from extlearn.common.config import from_namespace
 
     one_thread()
     cfg = from_namespace(TrainConfig, args)
@@ -78,9 +80,6 @@ def phi_on_play(args, learn_dir) -> dict:
     """`shaping diagnose` of the run over every task, by the RL task split: the tuning tasks
     are for choices, the report tasks are read once."""
     from extlearn.align.checkpoint import read_config
-    from extlearn.cli.rl import diagnose_settings
-    from extlearn.game.tasks import REPORT_TASKS, TASKS, TUNING_TASKS
-    from extlearn.shaping.diagnose import on_play, summarize
 
     if learn_dir is None:
         raise ExtlearnError(f"--phi-on-play needs --learn-dir (or {LEARN_DIR_ENV}): it plays LEARN's tasks")
@@ -107,8 +106,6 @@ def cmd_align_score(args) -> int:
 
 
 def add_commands(sub) -> None:
-    from extlearn.align.config import TrainConfig as AlignTrainConfig
-
     align = sub.add_parser("align", help="alignment models: features, train, eval, score")
     asub = align.add_subparsers(dest="command", required=True)
     q = asub.add_parser("features", help="encode a data set's frames and descriptions once (cached beside it)")
@@ -129,7 +126,6 @@ def add_commands(sub) -> None:
     q.add_argument("--learn-dir", help=f"LEARN's files, for task retrieval (env {LEARN_DIR_ENV})")
     q.add_argument("--phi-on-play", action="store_true",
                    help="also `shaping diagnose` over all 15 tasks (instruction 1), by tuning / report task")
-    from extlearn.cli.rl import add_diagnose_options
 
     add_diagnose_options(q)  # with --seed: of the phi-on-play rollouts
     q.add_argument("--json", action="store_true")

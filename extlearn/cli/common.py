@@ -6,6 +6,8 @@ import os
 from pathlib import Path
 
 from extlearn.common.errors import ExtlearnError
+from extlearn.game.solutions import SOLUTIONS_DIR
+from extlearn.game.tasks import TASKS, get_task, learn_files, load_instructions
 
 LEARN_DIR_ENV = "EXTLEARN_LEARN_DIR"
 
@@ -25,14 +27,10 @@ def args_learn_dir(args) -> Path:
 
 
 def args_ckpt_dir(args) -> Path:
-    from extlearn.game.tasks import learn_files
-
     return Path(args.ckpt_dir) if args.ckpt_dir else learn_files(args_learn_dir(args))[0]
 
 
 def args_instructions(args) -> dict[int, list[str]]:
-    from extlearn.game.tasks import learn_files, load_instructions
-
     path = Path(args.instructions) if args.instructions else learn_files(args_learn_dir(args))[1]
     if not path.is_file():
         raise ExtlearnError(f"{path}: no such instruction file (LEARN's test_lang_data.pkl)")
@@ -40,14 +38,10 @@ def args_instructions(args) -> dict[int, list[str]]:
 
 
 def args_solutions_dir(args) -> Path:
-    from extlearn.game.solutions import SOLUTIONS_DIR
-
     return Path(args.solutions) if args.solutions else SOLUTIONS_DIR
 
 
 def args_task_ids(values: list[str] | None) -> list[int]:
-    from extlearn.game.tasks import TASKS, get_task
-
     ids = [get_task(v).id for v in values] if values else list(TASKS)
     twice = sorted({t for t in ids if ids.count(t) > 1})
     if twice:

@@ -6,11 +6,13 @@ import json
 import sys
 
 from extlearn.common.errors import ExtlearnError
+from extlearn.data.build import BuildConfig, build, clip_splits
+from extlearn.data.sheet import contact_sheet, pick_clips
+from extlearn.data.store import load_dataset
+from extlearn.game.render import save_png
 
 
 def cmd_data_build(args) -> int:
-    from extlearn.data.build import BuildConfig, build
-
     given = {"human_descriptions": args.human_descriptions, "explore_descriptions": args.explore_descriptions}
     cfg = BuildConfig(explore=args.explore, explore_train=args.explore_train, seed=args.seed, demo_frames=args.demo_frames,
                       **{k: v for k, v in given.items() if v is not None})
@@ -22,9 +24,6 @@ def cmd_data_build(args) -> int:
 
 
 def cmd_data_stats(args) -> int:
-    from extlearn.data.build import clip_splits
-    from extlearn.data.store import load_dataset
-
     ds = load_dataset(args.dir)
     c = ds.card["counts"]
     split = ds.card["split"]
@@ -58,10 +57,6 @@ def cmd_data_stats(args) -> int:
 
 
 def cmd_data_sheet(args) -> int:
-    from extlearn.data.sheet import contact_sheet, pick_clips
-    from extlearn.data.store import load_dataset
-    from extlearn.game.render import save_png
-
     ds = load_dataset(args.dir)
     if args.clip:
         bad = [c for c in args.clip if not 0 <= c < len(ds)]
@@ -80,8 +75,6 @@ def cmd_data_sheet(args) -> int:
 
 
 def add_commands(sub) -> None:
-    from extlearn.data.build import BuildConfig
-
     data = sub.add_parser("data", help="the clip/instruction data set: build, stats, sheet")
     dsub = data.add_subparsers(dest="command", required=True)
     q = dsub.add_parser("build", help="regenerate the human demo, explore, narrate, write a data-set folder")

@@ -7,14 +7,12 @@ import sys
 from pathlib import Path
 
 from extlearn.cli.common import LEARN_DIR_ENV, args_learn_dir, one_thread
-from extlearn.common.config import add_arguments
+from extlearn.common.config import add_arguments, from_namespace
+from extlearn.experiments.demo import DemoConfig, run_demo
 
 
 def cmd_demo(args) -> int:
-    from extlearn.experiments.demo import DemoConfig, run_demo
-
     one_thread()
-    from extlearn.common.config import from_namespace
 
     cfg = from_namespace(DemoConfig, args)
     run_demo(args.demo, args_learn_dir(args), args.out, cfg, log=lambda m: print(m, file=sys.stderr, flush=True))
@@ -29,7 +27,6 @@ def add_commands(sub) -> None:
     q.add_argument("--demo", required=True, help="the atari-demo MontezumaRevenge.demo file")
     q.add_argument("--learn-dir", help=f"LEARN's data folder (env {LEARN_DIR_ENV})")
     q.add_argument("--out", required=True, help="output folder (resumed if interrupted)")
-    from extlearn.experiments.demo import DemoConfig
 
     add_arguments(q, DemoConfig)
     q.set_defaults(func=cmd_demo)

@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import json
 
+from extlearn.common.errors import ExtlearnError
+from extlearn.experiments.rerun import rerun
+from extlearn.experiments.spec import load_spec
+
 
 def cmd_experiments_run(args) -> int:
     from extlearn.experiments.runner import run_grid
-    from extlearn.experiments.spec import load_spec
 
     if args.workers is not None and args.workers < 1:
-        from extlearn.common.errors import ExtlearnError
-
         raise ExtlearnError(f"--workers {args.workers}: expected at least 1")
     spec = load_spec(args.spec)
     counts = run_grid(spec, args.out, backend=args.backend, workers=args.workers, address=args.address,
@@ -50,8 +51,6 @@ def cmd_experiments_pack(args) -> int:
 
 
 def cmd_experiments_rerun(args) -> int:
-    from extlearn.experiments.rerun import rerun
-
     r = rerun(args.grid, args.run, args.out, learn_dir=args.learn_dir, align_model=args.align_model)
     if r["differences"]:
         print(f"{args.run}: NOT reproduced ({len(r['differences'])} difference(s)):")

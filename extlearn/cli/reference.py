@@ -10,6 +10,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from extlearn.cli import build_parser
+
 MARKER = "<!-- generated from the parsers by `python -m extlearn.cli.reference docs/cli.md`: edit above this line -->"
 WIDTH = 100  # fixed, so the text does not depend on the terminal
 
@@ -24,8 +26,6 @@ def _leaves(parser: argparse.ArgumentParser, path: tuple[str, ...] = ()):
 
 
 def reference() -> str:
-    from extlearn.cli import build_parser
-
     out = ["## Every command's options", ""]
     for path, parser in _leaves(build_parser()):
         parser.formatter_class = lambda prog: argparse.HelpFormatter(prog, width=WIDTH)

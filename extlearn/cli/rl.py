@@ -7,14 +7,18 @@ import json
 import os
 import sys
 
-from extlearn.cli.common import LEARN_DIR_ENV, args_learn_dir
+from extlearn.cli.common import LEARN_DIR_ENV, args_learn_dir, args_task_ids, one_thread
 from extlearn.common.config import add_arguments, from_namespace
 from extlearn.common.errors import ExtlearnError
+from extlearn.common.fileio import check_output
+from extlearn.game.tasks import get_task, learn_files, task_instruction
+from extlearn.kinds import REWARD_KINDS, reward_kind
+from extlearn.rl.args import TrainArgs, check_text
+from extlearn.shaping.diagnose import EPSILONS, Settings, on_play, summarize
+from extlearn.shaping.trace import TraceArgs, play, plot, solution_trace
 
 
 def train_args(args):
-    from extlearn.rl.args import TrainArgs
-
     return from_namespace(TrainArgs, args, learn_dir=args.learn_dir or os.environ.get(LEARN_DIR_ENV) or "")
 
 
@@ -33,24 +37,18 @@ def cmd_rl_train(args) -> int:
 
 
 def cmd_shaping_trace(args) -> int:
+    from extlearn.align.checkpoint import read_config
     from extlearn.align.metrics import rise
-    from extlearn.game.tasks import get_task, learn_files, task_instruction
-    from extlearn.shaping import load_potential
-    from extlearn.shaping.trace import play, plot, solution_trace
+    from extlearn.shaping.potentials import load_potential
 
     task = get_task(args.task)
     if not str(args.out).lower().endswith(".png"):
         raise ExtlearnError(f"--out {args.out}: expected a .png file name")
-    from extlearn.common.fileio import check_output
 
     check_output(args.out, "out")  # before the trace is computed
-    from extlearn.shaping.trace import TraceArgs
 
     from_namespace(TraceArgs, args).check()
     learn_dir = args_learn_dir(args)
-    from extlearn.align.checkpoint import read_config
-    from extlearn.rl.args import check_text
-
     kind = read_config(args.align_model)["model"]
     ckpt, instructions = learn_files(learn_dir)
     text = check_text(args.text, kind, "--text") or task_instruction(instructions, task, args.instruction)
@@ -65,8 +63,6 @@ def cmd_shaping_trace(args) -> int:
 
 def diagnose_kind(args) -> str:
     """The reward kind a diagnosis reads: the alignment run's model, or --reward (a control)."""
-    from extlearn.kinds import reward_kind
-
     if args.align_model:
         from extlearn.align.checkpoint import read_config
 
@@ -82,16 +78,10 @@ def diagnose_kind(args) -> str:
 
 
 def diagnose_settings(args):
-    from extlearn.shaping.diagnose import Settings
-
     return from_namespace(Settings, args, epsilons=tuple(float(e) for e in args.epsilon)).check()
 
 
 def cmd_shaping_diagnose(args) -> int:
-    from extlearn.cli.common import args_task_ids, one_thread
-    from extlearn.rl.args import check_text
-    from extlearn.shaping.diagnose import on_play, summarize
-
     tasks = args_task_ids(args.task)
     kind = diagnose_kind(args)
     settings = diagnose_settings(args)
@@ -117,11 +107,8 @@ def cmd_shaping_diagnose(args) -> int:
 
 
 def add_diagnose_options(q) -> None:
-    from extlearn.shaping.diagnose import EPSILONS
-
     q.add_argument("--epsilon", type=float, nargs="+", default=list(EPSILONS),
                    help="probabilities of replacing a solution action by a random one (default: 0 0.3 1)")
-    from extlearn.shaping.diagnose import Settings
 
     add_arguments(q, Settings)  # rollouts, max steps, seed: default, range and help from there
 
@@ -130,7 +117,6 @@ def add_commands(sub) -> None:
     rl = sub.add_parser("rl", help="PPO on a task with language shaping")
     rsub = rl.add_subparsers(dest="command", required=True)
     q = rsub.add_parser("train", help="train (or resume) one PPO run; writes episodes.jsonl, tb/, checkpoint/, result.json")
-    from extlearn.rl.args import TrainArgs
 
     add_arguments(q, TrainArgs)  # every field of TrainArgs, its default and help from there
     q.add_argument("--learn-dir", help=f"LEARN's data folder (env {LEARN_DIR_ENV})")
@@ -140,7 +126,6 @@ def add_commands(sub) -> None:
     shaping = sub.add_parser("shaping", help="look at a language reward")
     ssub = shaping.add_subparsers(dest="command", required=True)
     q = ssub.add_parser("trace", help="plot phi and the language reward along a task's solution and a random episode")
-    from extlearn.shaping.trace import TraceArgs
 
     add_arguments(q, TraceArgs)  # every field of TraceArgs, its default, range and help from there
     q.add_argument("--learn-dir", help=f"LEARN's data folder (env {LEARN_DIR_ENV})")
@@ -149,7 +134,6 @@ def add_commands(sub) -> None:
                                          "mixed in, against progress read from RAM")
     q.add_argument("--task", nargs="+", required=True, help="task id(s) 1..15")
     q.add_argument("--align-model", help="an alignment run (its model is the reward kind)")
-    from extlearn.kinds import REWARD_KINDS
 
     q.add_argument("--reward", choices=REWARD_KINDS, help="a reward kind without a model (random, oracle-progress, ...)")
     q.add_argument("--instruction", type=int, default=1, choices=(1, 2, 3), help="which human instruction (1..3)")

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 from pathlib import Path
+
+from tqdm import tqdm
 
 from extlearn.cli.common import (
     LEARN_DIR_ENV,
@@ -15,11 +18,15 @@ from extlearn.cli.common import (
     args_task_ids,
 )
 from extlearn.common.errors import ExtlearnError
+from extlearn.common.fileio import check_output
+from extlearn.game.env import replay_preset
+from extlearn.game.render import gallery, save_png, task_picture
+from extlearn.game.solutions import load_solution, replay_solution, save_solution, solution_path
+from extlearn.game.solver import SolverConfig, solve
+from extlearn.game.tasks import MAX_EPISODE_STEPS, TASKS, get_task, start_ram
 
 
 def cmd_tasks_list(args) -> int:
-    from extlearn.game.tasks import TASKS
-
     instr = args_instructions(args) if (args.instructions or args.learn_dir or os.environ.get(LEARN_DIR_ENV)) else {}
     rows = []
     for t in TASKS.values():
@@ -45,11 +52,6 @@ def cmd_tasks_list(args) -> int:
 
 
 def cmd_tasks_show(args) -> int:
-    from extlearn.common.fileio import check_output
-    from extlearn.game.render import save_png, task_picture
-    from extlearn.game.solutions import load_solution, replay_solution, solution_path
-    from extlearn.game.tasks import get_task
-
     task = get_task(args.task)
     ckpt = args_ckpt_dir(args)
     check_output(args.out, "out")
@@ -65,17 +67,12 @@ def cmd_tasks_show(args) -> int:
 
 
 def cmd_tasks_gallery(args) -> int:
-    from extlearn.game.render import gallery, save_png
-
     out = save_png(gallery(args_ckpt_dir(args)), args.out)
     print(f"wrote {out}")
     return 0
 
 
 def cmd_tasks_verify(args) -> int:
-    from extlearn.game.solutions import load_solution, replay_solution
-    from extlearn.game.tasks import get_task
-
     ckpt, sol_dir = args_ckpt_dir(args), args_solutions_dir(args)
     if not sol_dir.is_dir():  # else every task reads "NOT solved", as if the solutions had failed
         raise ExtlearnError(f"{sol_dir}: not a folder of solutions", setting="solutions")
@@ -99,21 +96,11 @@ def cmd_tasks_verify(args) -> int:
 
 
 def cmd_tasks_solve(args) -> int:
-    import math
-
-    from tqdm import tqdm
-
-    from extlearn.game.env import replay_preset
-    from extlearn.game.solutions import replay_solution, save_solution, solution_path
-    from extlearn.game.solver import SolverConfig, solve
-    from extlearn.game.tasks import MAX_EPISODE_STEPS, get_task, start_ram
-
     if not (math.isfinite(args.seconds) and 0 < args.seconds <= 10**6):
         raise ExtlearnError(f"--seconds {args.seconds}: expected a search time in seconds, above 0")
     if not 0 <= args.seed <= 2**31 - 1:  # ALE's random_seed is a C int: outside it, a traceback from setInt
         raise ExtlearnError(f"{args.seed}: expected an integer in 0..{2**31 - 1}", setting="seed")
     ckpt, out_dir = args_ckpt_dir(args), args_solutions_dir(args)
-    from extlearn.common.fileio import check_output
 
     if out_dir.exists() and not out_dir.is_dir():
         raise ExtlearnError(f"{out_dir}: a file, not a folder of solutions", setting="solutions")

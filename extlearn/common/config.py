@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import argparse
 import math
-from dataclasses import MISSING, Field, dataclass, fields
+import unicodedata
+from dataclasses import MISSING, Field, dataclass, field, fields
 
 from extlearn.common.errors import ExtlearnError
 
@@ -50,8 +51,6 @@ class Range:
 
 def option(default=MISSING, help: str = "", choices=None, flag: bool = True, range: Range | None = None, **kw) -> Field:
     """A dataclass field with its documentation (and its range, checked by check_value)."""
-    from dataclasses import field
-
     meta = {"help": help, "choices": tuple(choices) if choices else None, "flag": flag, "range": range}
     return field(default=default, metadata=meta, **kw) if default is not MISSING else field(metadata=meta, **kw)
 
@@ -131,8 +130,6 @@ def check_words(text, where: str) -> str:
     of Unicode text: no lone surrogates, and no control or line-separator characters (NUL,
     tabs, newlines, ANSI escapes, BEL ...) except the plain space. The one check of every
     instruction: ``--text``, pairs files, grid specs and LEARN's instruction file."""
-    import unicodedata
-
     if not isinstance(text, str) or not text.strip():
         raise ExtlearnError(f"{where}: expected words, not {text!r:.80}")
     if len(text) > MAX_WORDS:

@@ -4,9 +4,16 @@ half-written one. One helper for every site that writes a file others rely on.""
 from __future__ import annotations
 
 import contextlib
+import fcntl
+import json
+import math
 import os
+import stat
 import tempfile
+import zlib
 from pathlib import Path
+
+from extlearn.common.errors import ExtlearnError, first_line
 
 
 @contextlib.contextmanager
@@ -40,11 +47,6 @@ def read_bounded(path: str | Path, cap: int, what: str) -> bytes:
     """The bytes of ``path``, a regular file of at most ``cap`` bytes (a link to /dev/zero, a
     FIFO or a huge file is one line, not a read until the kernel stops it); a ``.gz`` file is
     decompressed, and its decompressed size capped too."""
-    import stat
-    import zlib
-
-    from extlearn.common.errors import ExtlearnError
-
     path = Path(path)
     try:
         st = path.stat()
@@ -78,10 +80,6 @@ def read_bounded(path: str | Path, cap: int, what: str) -> bytes:
 def read_json(path: str | Path, what: str = "a JSON file", cap: int = MAX_JSON_BYTES):
     """The JSON object in ``path``; a missing, unreadable, oversized or damaged file, one that
     is not UTF-8 or nests too deep, or one that holds no object, is a one-line error."""
-    import json
-
-    from extlearn.common.errors import ExtlearnError
-
     path = Path(path)
     data = read_bounded(path, cap, what)
     try:
@@ -103,10 +101,6 @@ def exclusive(path: str | Path, what: str):
     writer per run, data set or grid folder. A second one gets a one-line error naming the
     holder's pid, at once (no waiting). The lock dies with its process, so a killed writer
     never leaves a folder locked."""
-    import fcntl
-
-    from extlearn.common.errors import ExtlearnError
-
     path = Path(path)
     new_dirs = []  # the folders this call creates, deepest last
     for p in [path.parent, *path.parent.parents]:
@@ -141,8 +135,6 @@ def exclusive(path: str | Path, what: str):
 def damaged(path, error: BaseException, remedy: str):
     """The one-line error for a file we wrote atomically that no longer reads (so damaged from
     outside): what failed, and what to do."""
-    from extlearn.common.errors import ExtlearnError, first_line
-
     why = type(error).__name__ + (f": {first_line(error, 120)}" if str(error).strip() else "")
     return ExtlearnError(f"{path}: damaged checkpoint ({why}); {remedy}")
 
@@ -155,10 +147,6 @@ def check_record(record: dict, path, **kinds: str) -> dict:
     """Each named key of a record we wrote is there with a value of its kind (``int``, ``number``
     — finite, ``str``, ``dict``, ``list``, ``bool``); a file changed by hand or cut short is a
     one-line error naming the file and the key, not a KeyError later."""
-    import math
-
-    from extlearn.common.errors import ExtlearnError
-
     for key, kind in kinds.items():
         if key not in record:
             raise ExtlearnError(f"{path}: no {key!r} (a damaged or foreign file)")
@@ -178,8 +166,6 @@ def claim_folder(out: Path, what: str, ours=lambda folder: False, leftovers: tup
     says whether it holds a ``what`` already, and names in ``leftovers`` (a lock, an earlier
     attempt's error file, the parts a killed run writes first) do not count as content. The one
     ownership check of every command that writes a folder."""
-    from extlearn.common.errors import ExtlearnError
-
     out = Path(out)
     if out.is_dir() and not ours(out) and any(p.name not in leftovers for p in out.iterdir()):
         raise ExtlearnError(f"{out}: a folder that is not {what} and not empty; {after}", setting="out")
@@ -190,8 +176,6 @@ def check_output(path: str | Path, flag: str, folder: bool = False, inside: str 
     not lost on the final write: not a dangling link, not under a file, in a folder this
     process may write to, and (``inside``) not inside the input it is made from. ``folder``:
     the path is a folder to create or fill (an existing file there is refused)."""
-    from extlearn.common.errors import ExtlearnError
-
     path = Path(path)
     if path.is_symlink() and not path.exists():
         raise ExtlearnError(f"{path}: a link that leads nowhere (dangling, or a loop); give a real path", setting=flag)

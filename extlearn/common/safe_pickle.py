@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from extlearn.common.errors import ExtlearnError
+from extlearn.common.fileio import read_bounded
 
 # (module, name) pairs a numpy array or scalar pickle refers to, across numpy 1.x and 2.x.
 _ALLOWED = {
@@ -48,8 +49,6 @@ def load_pickle(path: str | Path, encoding: str = "latin1") -> Any:
     ``encoding="latin1"`` reads Python 2 pickles of numpy arrays correctly. Any other type,
     or a damaged file, raises :class:`ExtlearnError` naming the file.
     """
-    from extlearn.common.fileio import read_bounded
-
     path = Path(path)
     data = read_bounded(path, MAX_PICKLE_BYTES, "a pickle")  # a regular file: /dev/zero is refused, not read
     try:

@@ -13,12 +13,13 @@ import numpy as np
 from tqdm import tqdm
 
 from extlearn.common.errors import ExtlearnError
+from extlearn.common.fileio import exclusive
 from extlearn.data import narrator
 from extlearn.data.clip import CLIP_FRAMES, FRAME_INDICES
 from extlearn.data.demo import DEMO_SOURCE, load_demo, replay_demo
 from extlearn.data.sources import STRIDE, ClipBatch, exploration_clips, human_clips
 from extlearn.data.splits import SELECT_ROOMS, SPLITS, TEST_ROOMS, TRAIN_ROOMS, VAL_ROOMS, clip_split
-from extlearn.data.store import FORMAT, VERSION, write_dataset
+from extlearn.data.store import FORMAT, VERSION, check_out, write_dataset
 from extlearn.game import ram as R
 
 
@@ -89,9 +90,6 @@ def training_room_exploration(demo_rams: np.ndarray, n: int, seed: int) -> ClipB
 
 def build(demo_path: str | Path, out: str | Path, cfg: BuildConfig = BuildConfig(), force: bool = False, log=print) -> dict:
     """Build a data set into ``out``; one build per folder at a time (a lock file beside it)."""
-    from extlearn.common.fileio import exclusive
-    from extlearn.data.store import check_out
-
     out = Path(out)
     check_config(cfg)
     check_out(out, force)  # before minutes of work

@@ -22,9 +22,12 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from extlearn.common.errors import ExtlearnError
+from extlearn.common.fileio import check_output, claim_folder, read_json
+from extlearn.data.splits import SPLITS
 
 FORMAT = "extlearn-dataset"
 VERSION = 2  # 2: three-way split by the room of every frame, crossing clips dropped
@@ -79,7 +82,6 @@ def check_out(out: str | Path, force: bool) -> None:
     out = Path(out)
     if out.is_symlink():  # force never follows a link to replace what it points at
         raise ExtlearnError(f"{out}: a symbolic link; give the folder's own path", setting="out")
-    from extlearn.common.fileio import check_output, claim_folder
 
     check_output(out, "out", folder=True)  # writable, not under a file: before minutes of work
     inside = next((p for p in out.resolve().parents if (p / CARD).is_file()), None)
@@ -174,17 +176,12 @@ def _first(mask: np.ndarray) -> int:
 def load_dataset(path: str | Path) -> Dataset:
     """Open a data-set folder; arrays are memory-mapped. Problems are one-line errors, found
     here (cheap, vectorised checks) rather than deep inside a command that already wrote."""
-    import pyarrow.compute as pc
-
-    from extlearn.data.splits import SPLITS
-
     path = Path(path)
     if not path.is_dir():
         raise ExtlearnError(f"{path}: not a data-set folder (build one with `extlearn data build`)")
     card_path = path / CARD
     if not card_path.is_file():
         raise ExtlearnError(f"{card_path}: missing card (an unfinished or foreign folder)")
-    from extlearn.common.fileio import read_json
 
     card = read_json(card_path, "a data-set card")
     if card.get("format") != FORMAT:

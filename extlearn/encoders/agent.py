@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from extlearn.encoders.image import MotionLite0, OnnxLite0
 from extlearn.encoders.locator import SCREEN_H, SCREEN_W, locate
 
 CROP = 64
@@ -49,8 +50,6 @@ class AgentCrop:
     pairs = True  # the locator's fallback reads the later screen
 
     def __init__(self, threads: int = 1):
-        from extlearn.encoders.image import OnnxLite0
-
         self.net = OnnxLite0(threads, size=(CROP, CROP), memo=CROP_MEMO)
         self.name = self.net.name.replace("image-efficientnet-lite0", "image-agent-crop-lite0")
         self.dim = self.net.dim
@@ -66,8 +65,6 @@ class AgentCropMotion(AgentCrop):
         self.name = self.name.replace("image-agent-crop-lite0", "image-agent-crop-motion-lite0")
 
     def encode(self, frames: np.ndarray) -> np.ndarray:
-        from extlearn.encoders.image import MotionLite0
-
         where = locate(frames[:, 0], frames[:, 1])
         return self.net.encode(MotionLite0.difference(crops(frames[:, 0], where), crops(frames[:, 1], where)))
 
@@ -101,8 +98,6 @@ class Agent(AgentCrop):
         self.dim = 2 * self.net.dim + AgentTrack.dim
 
     def encode(self, frames: np.ndarray) -> np.ndarray:
-        from extlearn.encoders.image import MotionLite0
-
         a, b = locate(frames[:, 0], frames[:, 1]), locate(frames[:, 1], frames[:, 0])
         now = crops(frames[:, 0], a)
         f = self.net.encode(np.concatenate([now, MotionLite0.difference(now, crops(frames[:, 1], a))]))

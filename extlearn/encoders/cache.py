@@ -23,8 +23,9 @@ import numpy as np
 from tqdm import tqdm
 
 from extlearn.common.errors import ExtlearnError
-from extlearn.data.clip import FRAME_INDICES
+from extlearn.data.clip import FRAME_INDICES, MOTION_GAP, ClipPlayer
 from extlearn.data.store import Dataset
+from extlearn.encoders.image import make_image_encoder
 
 CHUNK = 16  # clips per work item
 
@@ -64,8 +65,6 @@ _worker_state: dict = {}
 
 def _init_worker(image_name: str, start_ram, actions):
     os.environ["OMP_NUM_THREADS"] = "1"
-    from extlearn.data.clip import ClipPlayer
-    from extlearn.encoders.image import make_image_encoder
 
     _worker_state.update(encoder=make_image_encoder(image_name), player=ClipPlayer(), start_ram=start_ram, actions=actions)
 
@@ -74,8 +73,6 @@ def clip_frames(player, encoder, start_ram, actions) -> np.ndarray:
     """The screens an encoder reads for one clip: (15, ...) frames, or (15, 2, ...) pairs
     (frame t and frame t + MOTION_GAP) for a motion encoder."""
     if getattr(encoder, "pairs", False):
-        from extlearn.data.clip import MOTION_GAP
-
         idx = tuple(sorted(set(FRAME_INDICES) | {i + MOTION_GAP for i in FRAME_INDICES}))
         frames = player.play(start_ram, actions, idx)
         pos = {f: k for k, f in enumerate(idx)}
@@ -93,8 +90,6 @@ def _encode_chunk(rows: list[int]):
 def frame_features(ds: Dataset, image_name: str = "efficientnet-lite0", workers: int | None = None, build: bool = True):
     """(clips, 15, dim) float16, memory-mapped, and the encoder's full name; computed and
     cached on first use."""
-    from extlearn.encoders.image import make_image_encoder
-
     encoder = make_image_encoder(image_name)
     folder = _folder(ds, encoder.name)
     if not _complete(folder, ds, {"frames.npy": len(ds)}):
@@ -111,7 +106,6 @@ def _build_frames(ds, image_name, encoder, folder: Path, workers):
     folder.mkdir(parents=True, exist_ok=True)
     n, T = len(ds), len(FRAME_INDICES)
     if getattr(encoder, "reads_ram", False):  # the RAM oracle: straight from the trace, no emulator
-        from extlearn.data.clip import MOTION_GAP
 
         # Screen i is the one after action i: the RAM row after it is i + 1.
         rams = np.asarray(ds.ram_trace)

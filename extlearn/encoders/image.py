@@ -5,12 +5,18 @@ onnxruntime, about 5x faster on this CPU than PyTorch eager."""
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import importlib
+import io
 import os
+import warnings
+from collections import OrderedDict
 from pathlib import Path
 
 import numpy as np
 
+from extlearn.common.errors import ExtlearnError
 from extlearn.data.clip import MOTION_GAP
 from extlearn.encoders.base import ImageEncoder
 from extlearn.game.emulator import FRAME_SHAPE
@@ -34,10 +40,6 @@ GRID_GROUPS = 8  # its channels averaged in 8 fixed groups of 14: 8 x 13 x 10 = 
 
 
 def _export_lite0(weights: Path, out: Path, grid: bool, shape: tuple[int, int, int] = FRAME_SHAPE) -> None:
-    import contextlib
-    import io
-    import warnings
-
     import torch
     from efficientnet_lite_pytorch import EfficientNet
 
@@ -130,8 +132,6 @@ class FeatureMemo:
     """The features of the last ``size`` distinct images seen (least recently used out)."""
 
     def __init__(self, size: int):
-        from collections import OrderedDict
-
         if isinstance(size, bool) or not isinstance(size, int) or size < 1:
             raise ValueError(f"memo size must be a whole number >= 1, not {size!r}")
         self.size, self.rows = size, OrderedDict()
@@ -187,8 +187,6 @@ def _in(module: str, cls: str):
     """A class of another encoder module, imported when first made (its weights load then)."""
 
     def make(threads: int):
-        import importlib
-
         return getattr(importlib.import_module(module), cls)(threads)
 
     return make
@@ -210,8 +208,6 @@ IMAGE_ENCODERS = {
 
 def make_image_encoder(name: str = DEFAULT_IMAGE, threads: int = 1) -> ImageEncoder:
     if name not in IMAGE_ENCODERS:
-        from extlearn.common.errors import ExtlearnError
-
         raise ExtlearnError(f"image encoder {name!r}: unknown (available: {', '.join(IMAGE_ENCODERS)})")
     return IMAGE_ENCODERS[name](threads)
 

@@ -11,7 +11,10 @@ reported not visible.
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
+
+from extlearn.game import ram as R
 
 HEAD = (228, 111, 111)
 PLAY_TOP = 47  # rows above hold the score, lives and inventory
@@ -48,8 +51,6 @@ def locate(screens: np.ndarray, later: np.ndarray | None = None) -> np.ndarray:
 
 def _moving_blob(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Centroid of the largest connected region that changed between two screens (play area)."""
-    import cv2
-
     diff = np.any(a[PLAY_TOP:] != b[PLAY_TOP:], axis=2).astype(np.uint8)
     if diff.sum() < 4:
         return np.zeros(3, dtype=np.float32)
@@ -65,6 +66,4 @@ def _moving_blob(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def ram_position(ram: np.ndarray) -> tuple[float, float]:
     """Where the colour rule should find the player, from RAM (for checks only)."""
-    from extlearn.game import ram as R
-
     return float(ram[R.PLAYER_X]) + 2.7, 315.0 - float(ram[R.PLAYER_Y])

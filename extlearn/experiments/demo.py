@@ -18,7 +18,11 @@ from pathlib import Path
 
 from extlearn.common.config import option
 from extlearn.common.errors import ExtlearnError
+from extlearn.common.fileio import check_output, claim_folder
+from extlearn.data.build import BuildConfig, build
 from extlearn.data.sources import STRIDE
+from extlearn.experiments.spec import load_spec
+from extlearn.game.tasks import TASKS, get_task, learn_files, load_instructions, start_ram
 from extlearn.rl.presets import PPO_PRESETS
 
 
@@ -41,8 +45,6 @@ class DemoConfig:
 
 def check_demo_config(cfg: DemoConfig) -> DemoConfig:
     """Every size in range, before the first stage (not 15 minutes in)."""
-    from extlearn.game.tasks import TASKS
-
     for name, low in (("explore", 0), ("stride", 1), ("epochs", 1), ("pairs_per_epoch", 1), ("steps", 1),
                       ("eval_steps", 0)):
         value = getattr(cfg, name)
@@ -70,23 +72,18 @@ def run_demo(demo_path: str | Path, learn_dir: str | Path, out: str | Path, cfg:
              log=print) -> Path:
     from extlearn.align.train import TrainConfig
     from extlearn.align.train import train as train_alignment
-    from extlearn.data.build import BuildConfig, build
     from extlearn.experiments.report import write_report
     from extlearn.experiments.runner import run_grid
-    from extlearn.experiments.spec import load_spec
 
     check_demo_config(cfg)
-    from extlearn.common.fileio import check_output, claim_folder
 
     demo_path, learn_dir, out = Path(demo_path), Path(learn_dir), check_output(out, "out", folder=True)
     if not demo_path.is_file():
         raise ExtlearnError(f"{demo_path}: no such file (the atari-demo MontezumaRevenge.demo)", setting="demo")
-    from extlearn.game.tasks import learn_files
 
     ckpt_dir, instructions = learn_files(learn_dir)
     if not ckpt_dir.is_dir() or not instructions.is_file():
         raise ExtlearnError(f"{learn_dir}: expected LEARN's game_state_ckpts/ and test_lang_data.pkl", setting="learn_dir")
-    from extlearn.game.tasks import get_task, load_instructions, start_ram
 
     for task in cfg.tasks:  # what stage 3 reads, checked in the first second
         start_ram(get_task(task), ckpt_dir)

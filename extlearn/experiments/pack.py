@@ -13,6 +13,8 @@ on another machine.
 from __future__ import annotations
 
 import gzip
+import json
+import os
 import shutil
 from pathlib import Path
 
@@ -32,8 +34,6 @@ def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
         raise ExtlearnError(f"{out}: a folder that is not a packed grid; choose another")
     if (out / "grid.json").is_file() and (out / "grid.json").read_bytes() != (grid_dir / "grid.json").read_bytes():
         raise ExtlearnError(f"{out}: holds another grid's pack; choose another folder")
-    import json
-    import os
 
     from extlearn.experiments.stats import SHARED, load_runs, run_folders
 

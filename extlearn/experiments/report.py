@@ -6,8 +6,10 @@ from __future__ import annotations
 import base64
 import html
 import json
+import math
 from pathlib import Path
 
+from extlearn.common.fileio import atomic_write_text
 from extlearn.experiments.stats import band, curves, load_runs, summarize
 from extlearn.kinds import KINDS
 
@@ -17,8 +19,6 @@ COLORS = {name: k.color for name, k in KINDS.items()}
 
 def finite(obj):
     """The summary with every NaN or infinity as null: valid JSON for any reader."""
-    import math
-
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, dict):
@@ -184,8 +184,6 @@ ExtOnly's on the same tasks and seeds, [95% interval].</p>
 body{{font-family:sans-serif;max-width:1000px;margin:2em auto}} table{{border-collapse:collapse;margin:1em 0}}
 td,th{{border:1px solid #ccc;padding:3px 8px;font-size:13px}} img{{max-width:100%}}</style></head>
 <body>{body}</body></html>"""
-    from extlearn.common.fileio import atomic_write_text
-
     out = grid_dir / "report.html"
     atomic_write_text(out, page)
     return out

@@ -13,9 +13,11 @@ thread, so any other difference means the code (or a library) changed since the 
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 from extlearn.common.errors import ExtlearnError
+from extlearn.common.fileio import check_record, read_json
 
 MACHINE_FIELDS = ("train_wall_s", "sps")  # how fast, not what happened
 
@@ -37,9 +39,6 @@ def rerun(grid_dir: str | Path, run: str, out: str | Path, learn_dir: str | None
           align_model: str | None = None, progress: bool = True) -> dict:
     """Train ``run`` of ``grid_dir`` again into ``out``; returns ``{"differences": [...],
     "episodes": n}`` (an empty list: the same run, figure for figure and episode for episode)."""
-    from dataclasses import replace
-
-    from extlearn.common.fileio import check_record, read_json
     from extlearn.rl.train import args_from_dict, read_episodes, read_result, train
 
     if not run or run in (".", "..") or "/" in run or "\\" in run or "\0" in run:

@@ -12,14 +12,24 @@ their own checkpoints. A failing run is recorded and does not stop the others.
 
 from __future__ import annotations
 
+import ctypes
 import json
+import multiprocessing as mp
 import os
+import shutil
+import signal
+import socket
+import threading
 import traceback
 from dataclasses import asdict, replace
 from pathlib import Path
 
+from tqdm import tqdm
+
 from extlearn.common.errors import ExtlearnError, first_line
+from extlearn.common.fileio import atomic_write_text, check_output, claim_folder, exclusive
 from extlearn.experiments.spec import GridSpec, run_id
+from extlearn.rl.args import TrainArgs
 from extlearn.rl.train import args_from_dict
 
 BACKENDS = ("local", "ray")
@@ -58,8 +68,6 @@ def prepare_grid(spec: GridSpec, grid_dir: str | Path) -> list[dict]:
             raise ExtlearnError(f"{grid_dir}: results of another grid ({old['spec']['name']!r}, hash "
                                 f"{old['digest']}); this spec's hash is {digest}: use another folder")
     else:
-        from extlearn.common.fileio import atomic_write_text, claim_folder
-
         claim_folder(grid_dir, "a grid")
         grid_dir.mkdir(parents=True, exist_ok=True)
         atomic_write_text(meta, json.dumps({"digest": digest, "spec": spec.as_dict()}, indent=2))
@@ -72,8 +80,6 @@ def prepare_grid(spec: GridSpec, grid_dir: str | Path) -> list[dict]:
 
 
 def _progress(total: int, already: int):
-    from tqdm import tqdm
-
     return tqdm(total=total, initial=already, unit="run", desc="grid", dynamic_ncols=True, disable=None)  # None: a terminal only
 
 
@@ -89,7 +95,6 @@ def run_grid(spec: GridSpec, grid_dir: str | Path, backend: str = "local", worke
         raise ExtlearnError("is for the ray backend", setting="address")
     if backend == "ray" and address and address != "auto":
         _check_reachable(address)  # before anything is written or started
-    from extlearn.common.fileio import check_output, exclusive
 
     spec.check_inputs()  # before anything is written
     grid_dir = check_output(grid_dir, "out", folder=True)
@@ -108,10 +113,7 @@ def run_grid(spec: GridSpec, grid_dir: str | Path, backend: str = "local", worke
 def _copy_finished(todo: list[dict], others: list[Path]) -> list[dict]:
     """The runs of ``todo`` that no grid in ``others`` has finished; those it has are copied in
     (configs, episode records, result last: a copy cut short is an unfinished run)."""
-    import shutil
-
     from extlearn.experiments.stats import run_folders
-    from extlearn.rl.args import TrainArgs
     from extlearn.rl.train import read_result
 
     left = []
@@ -167,12 +169,8 @@ def _run_grid(spec, grid_dir, backend, workers, address, progress, reuse=()) -> 
 def _worker_setup() -> None:
     """A pool worker: dies with its parent (a killed grid leaves no run training on), and
     leaves Ctrl-C to the parent, which stops every worker at once."""
-    import signal
-
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        import ctypes
-
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG (Linux)
     except (OSError, AttributeError):
         pass
@@ -183,10 +181,6 @@ def _interrupt(signum, frame):
 
 
 def _run_local(todo, workers, address, finished, state):
-    import multiprocessing as mp
-    import signal
-    import threading
-
     if address:
         raise ExtlearnError("is for the ray backend", setting="address")
     n = min(workers, len(todo))
@@ -218,8 +212,6 @@ def _run_local(todo, workers, address, finished, state):
 
 def _check_reachable(address: str, timeout: float = 5.0) -> None:
     """Fail in seconds, not after Ray's minutes of retries, when nothing listens there."""
-    import socket
-
     hostport = address.removeprefix("ray://")
     host, _, port = hostport.rpartition(":")
     if not host or not port.isdigit():

@@ -31,8 +31,10 @@ from pathlib import Path
 
 from extlearn.common.config import check_value
 from extlearn.common.errors import ExtlearnError
+from extlearn.common.fileio import MAX_JSON_BYTES, read_bounded
+from extlearn.game.tasks import TASKS
 from extlearn.kinds import KINDS, REWARD_KINDS
-from extlearn.rl.args import GRID_SETTINGS, TrainArgs, legacy_settings
+from extlearn.rl.args import GRID_SETTINGS, TrainArgs, check_text, legacy_settings
 
 # The spec's own keys: its axes, where its inputs are, and its name. Every other key is a
 # setting of all its runs: a field of TrainArgs (GRID_SETTINGS), default and check from there.
@@ -69,8 +71,6 @@ class GridSpec:
         return self
 
     def _check_axes(self) -> None:
-        from extlearn.game.tasks import TASKS
-
         for name in _AXES:
             values = getattr(self, name)
             if not isinstance(values, list) or not values:
@@ -91,8 +91,6 @@ class GridSpec:
             raise ExtlearnError(f"instruction {wrong[0]!r} out of range (1..3)")
 
     def _check_settings(self) -> None:
-        from extlearn.rl.args import check_text
-
         check_value(TrainArgs, "steps", self.steps)
         for name, value in self.settings.items():
             if name not in GRID_SETTINGS or name == "steps":
@@ -176,7 +174,6 @@ def load_spec(path: str | Path) -> GridSpec:
     path = Path(path)
     if not path.is_file():
         raise ExtlearnError(f"{path}: no such grid spec (a TOML file; see extlearn/experiments/spec.py)")
-    from extlearn.common.fileio import MAX_JSON_BYTES, read_bounded
 
     try:
         raw = tomllib.loads(read_bounded(path, MAX_JSON_BYTES, "a grid spec").decode("utf-8"))

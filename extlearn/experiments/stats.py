@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from extlearn.common.errors import ExtlearnError
+from extlearn.common.fileio import check_record, read_json
 from extlearn.kinds import KINDS, REWARD_KINDS
 from extlearn.rl.metrics import cumulative_successes
 from extlearn.rl.train import finished_episodes, read_result
@@ -33,8 +34,6 @@ METRICS = ("auc", "final_successes")
 
 def read_grid_record(path: Path) -> dict:
     """grid.json: the spec and its hash, as the runner wrote them."""
-    from extlearn.common.fileio import check_record, read_json
-
     record = check_record(read_json(path, "a grid's record"), path, digest="str", spec="dict")
     check_record(record["spec"], f"{path}: spec", name="str", tasks="list", rewards="list", seeds="list", steps="int")
     return record
@@ -48,8 +47,6 @@ SHARED = "shared.json"
 def run_folders(grid_dir: str | Path) -> dict[str, Path]:
     """Every finished run of a grid folder or pack by id: ``runs/<id>/``, and the runs it shares
     with another pack (``shared.json``), each checked to be there."""
-    from extlearn.common.fileio import check_record, read_json
-
     grid_dir = Path(grid_dir)
     out = {p.parent.name: p.parent for p in (grid_dir / "runs").glob("*/result.json")}
     shared = grid_dir / SHARED

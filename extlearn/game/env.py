@@ -57,8 +57,6 @@ def replay_preset(frameskip: int | None = None, noops: int | None = None) -> Pre
     """The preset stored solutions, traces and evaluation episodes play under: LEARN's env made
     deterministic (no sticky actions, a fixed frame skip and set-up), with a record's own frame
     skip and set-up NOOPs where it has them."""
-    from dataclasses import replace
-
     preset = get_preset("learn", deterministic=True)
     return replace(preset, frameskip=preset.frameskip if frameskip is None else frameskip,
                    noops=preset.noops if noops is None else noops)

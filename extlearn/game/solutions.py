@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from extlearn.common.errors import ExtlearnError
-from extlearn.common.fileio import atomic_write_text
-from extlearn.game.env import make_env
+from extlearn.common.fileio import MAX_JSON_BYTES, atomic_write_text, read_bounded
+from extlearn.game.env import make_env, replay_preset
 from extlearn.game.tasks import MAX_EPISODE_STEPS, Task
 
 SOLUTIONS_DIR = Path(__file__).parent / "solutions"
@@ -41,7 +41,6 @@ def load_solution(task_id: int, directory: Path = SOLUTIONS_DIR) -> dict:
     path = solution_path(task_id, directory)
     if not path.is_file():
         raise ExtlearnError(f"{path}: no stored solution for task {task_id} (run `extlearn tasks solve --task {task_id}`)")
-    from extlearn.common.fileio import MAX_JSON_BYTES, read_bounded
 
     try:
         rec = json.loads(read_bounded(path, MAX_JSON_BYTES, "a solution").decode("utf-8"))
@@ -80,8 +79,6 @@ class Replay:
 
 def replay_solution(task: Task, record: dict, ckpt_dir: str | Path, keep_frames: bool = False) -> Replay:
     """Play a stored solution in a fresh deterministic environment; success as the env reports it."""
-    from extlearn.game.env import replay_preset
-
     preset = replay_preset(record["frameskip"], record["noops"])
     env = make_env(task.id, ckpt_dir, preset=preset, max_steps=MAX_EPISODE_STEPS)
     _, info = env.reset(seed=0)

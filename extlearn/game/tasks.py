@@ -18,7 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
+from extlearn.common.config import check_words
 from extlearn.common.errors import ExtlearnError
+from extlearn.common.safe_pickle import load_pickle
 from extlearn.game import ram as R
 from extlearn.game.state import load_state_file
 
@@ -134,9 +136,6 @@ def load_instructions(path: str | Path) -> dict[int, list[str]]:
 
     These 45 sentences are a test set: nothing in extlearn trains or selects models on them.
     """
-    from extlearn.common.config import check_words
-    from extlearn.common.safe_pickle import load_pickle
-
     data = load_pickle(path)
     n = 3 * len(TASKS)
     if not isinstance(data, list) or len(data) != n:

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
 
-from extlearn.common.config import Range, option
+from extlearn.common.config import Range, check_value, check_words, option
+from extlearn.common.errors import ExtlearnError
 from extlearn.kinds import (
     DEFAULT_FORM,
     DEFAULT_SHAPING,
@@ -62,9 +63,6 @@ class TrainArgs:
 
     def check(self) -> TrainArgs:
         """Every field's type and range, one line naming the field on the first that is wrong."""
-        from extlearn.common.config import check_value
-        from extlearn.common.errors import ExtlearnError
-
         for f in fields(self):
             if f.name not in ("out", "learn_dir"):
                 check_value(TrainArgs, f.name, getattr(self, f.name), "run settings")
@@ -128,7 +126,6 @@ def legacy_settings(d: dict, where: str) -> dict:
     ``zero_at_termination = false`` (true: the potential form)."""
     if "zero_at_termination" not in d:
         return d
-    from extlearn.common.errors import ExtlearnError
 
     d = dict(d)
     zero = d.pop("zero_at_termination")
@@ -143,9 +140,6 @@ def legacy_settings(d: dict, where: str) -> dict:
 
 def check_text(text: str | None, reward: str, where: str = "text") -> str | None:
     """An own instruction: words, for a reward kind that reads them."""
-    from extlearn.common.config import check_words
-    from extlearn.common.errors import ExtlearnError
-
     if text is None:
         return None
     text = check_words(text, where)

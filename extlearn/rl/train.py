@@ -29,6 +29,7 @@ import torch
 
 from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import (
+    MAX_RECORDS_BYTES,
     atomic_path,
     atomic_write_text,
     check_output,
@@ -36,9 +37,18 @@ from extlearn.common.fileio import (
     claim_folder,
     damaged,
     exclusive,
+    read_bounded,
     read_json,
 )
-from extlearn.rl.args import TrainArgs
+from extlearn.game.env import make_env
+from extlearn.game.tasks import get_task, learn_files, start_ram, task_instruction
+from extlearn.kinds import KINDS, reward_kind
+from extlearn.rl.args import TrainArgs, check_text, legacy_settings
+from extlearn.rl.metrics import auc
+from extlearn.rl.presets import get_ppo_preset
+from extlearn.shaping.capture import CaptureClipScreens
+from extlearn.shaping.potentials import load_potential
+from extlearn.shaping.shaping import ShapingConfig, VecLanguageShaping
 
 RESULT_VERSION = 1
 
@@ -50,9 +60,6 @@ def _atomic_json(path: Path, obj) -> None:
 def read_result(path: Path) -> dict:
     """A finished run's result.json, every figure a report reads checked (a file changed by hand
     is one line naming it, not a KeyError in a plot)."""
-    from extlearn.common.fileio import check_record
-    from extlearn.kinds import KINDS
-
     r = check_record(read_json(path, "a PPO run's result"), path, version="int", identity="dict", steps="int",
                      episodes="int", successes="int", auc="number")
     if r["version"] != RESULT_VERSION:
@@ -81,8 +88,6 @@ def finished_episodes(folder: Path, result: dict) -> list[dict]:
 
 def read_episodes(path: Path, limit: int | None = None) -> list[dict]:
     """A run's episode records; from ``episodes.jsonl.gz`` beside it in a packed grid."""
-    from extlearn.common.fileio import MAX_RECORDS_BYTES, read_bounded
-
     path = Path(path)
     packed = path.with_name(path.name + ".gz")
     if not path.exists() and not path.is_symlink():
@@ -111,11 +116,6 @@ class Prepared:
     """Everything checked and loaded before the first env step."""
 
     def __init__(self, args: TrainArgs):
-        from extlearn.game.tasks import get_task, task_instruction
-        from extlearn.kinds import reward_kind
-        from extlearn.rl.presets import get_ppo_preset
-        from extlearn.shaping import ShapingConfig, load_potential
-
         kind = reward_kind(args.reward)
         args.check()
         self.task = get_task(args.task)
@@ -129,12 +129,10 @@ class Prepared:
         if learn_dir is None or not learn_dir.is_dir():
             raise ExtlearnError(f"learn_dir {args.learn_dir or '(not given)'}: expected LEARN's data folder "
                                 "(game_state_ckpts/ and test_lang_data.pkl)")
-        from extlearn.game.tasks import learn_files, start_ram
 
         self.ckpt_dir, instructions = learn_files(learn_dir)
         start_ram(self.task, self.ckpt_dir)  # the start state exists and is the task's
         self.instruction = None
-        from extlearn.rl.args import check_text
 
         if check_text(args.text, args.reward) is not None:
             self.instruction = args.text.strip()
@@ -146,9 +144,6 @@ class Prepared:
 
     def make_venv(self, seed: int):
         from stable_baselines3.common.vec_env import DummyVecEnv
-
-        from extlearn.game.env import make_env
-        from extlearn.shaping import CaptureClipScreens, VecLanguageShaping
 
         def factory():
             env = make_env(self.task.id, self.ckpt_dir, self.ppo.env_preset)
@@ -244,8 +239,6 @@ def _load_checkpoint(folder: Path, model, max_steps: int) -> dict:
 
 def evaluate(model, prepared: Prepared, steps: int, seed: int) -> dict:
     """The policy, sampling its actions, for ``steps`` agent steps in the unshaped task."""
-    from extlearn.game.env import make_env
-
     env = make_env(prepared.task.id, prepared.ckpt_dir, prepared.ppo.env_preset)
     obs, _ = env.reset(seed=seed)
     episodes = successes = 0
@@ -279,8 +272,6 @@ def train(args: TrainArgs, progress: bool = True) -> dict:
 
 def _train(args: TrainArgs, prepared: Prepared, out: Path, identity: dict, progress: bool) -> dict:
     from stable_baselines3 import PPO
-
-    from extlearn.rl.metrics import auc
 
     torch.set_num_threads(1)
     out.mkdir(parents=True, exist_ok=True)
@@ -343,8 +334,6 @@ def _train(args: TrainArgs, prepared: Prepared, out: Path, identity: dict, progr
 
 
 def args_from_dict(d: dict) -> TrainArgs:
-    from extlearn.rl.args import legacy_settings
-
     d = legacy_settings(d, "run arguments")
     known = {f.name for f in fields(TrainArgs)}
     unknown = set(d) - known

@@ -1,19 +1,26 @@
 """Language reward shaping: potentials from a trained alignment run, and wrappers that turn
 them into r' = r_env + lambda * (gamma * phi_t - phi_{t-1}) for Gymnasium and SB3 agents."""
 
-from extlearn.shaping.capture import CaptureClipScreens
-from extlearn.shaping.potentials import (
-                                        REWARD_KINDS,
-                                        ExtLearnPotential,
-                                        LearnPotential,
-                                        RandomPotential,
-                                        ZeroPotential,
-                                        load_potential,
-)
-from extlearn.shaping.shaping import LanguageShaping, LanguageShapingVector, ShapingConfig, VecLanguageShaping
+import importlib
 
-__all__ = [
-    "CaptureClipScreens", "ExtLearnPotential", "LearnPotential", "RandomPotential", "ZeroPotential", "load_potential",
-    "REWARD_KINDS",
-    "LanguageShaping", "LanguageShapingVector", "VecLanguageShaping", "ShapingConfig",
-]  # fmt: skip
+# Where each public name lives. Loaded on first use (PEP 562), so that reading this package's
+# option dataclasses (the CLI's parsers) does not load torch and SB3.
+_HOME = {
+    "CaptureClipScreens": "capture",
+    "ExtLearnPotential": "potentials", "LearnPotential": "potentials", "RandomPotential": "potentials",
+    "ZeroPotential": "potentials", "load_potential": "potentials", "REWARD_KINDS": "potentials",
+    "LanguageShaping": "shaping", "LanguageShapingVector": "shaping", "VecLanguageShaping": "shaping",
+    "ShapingConfig": "shaping",
+}  # fmt: skip
+
+__all__ = list(_HOME)
+
+
+def __getattr__(name: str):
+    if name not in _HOME:
+        raise AttributeError(f"module 'extlearn.shaping' has no attribute {name!r}")
+    return getattr(importlib.import_module(f"extlearn.shaping.{_HOME[name]}"), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

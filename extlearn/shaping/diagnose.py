@@ -19,13 +19,16 @@ about 1.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
-from extlearn.align.metrics import auroc
-from extlearn.common.config import Range, option
-from extlearn.game.tasks import Task
+from extlearn.common.config import Range, check_value, option
+from extlearn.common.errors import ExtlearnError
+from extlearn.game.env import make_env, replay_preset
+from extlearn.game.solutions import load_solution
+from extlearn.game.tasks import Task, get_task, learn_files, task_instruction
+from extlearn.kinds import reward_kind
 
 EPSILONS = (0.0, 0.3, 1.0)
 NEAR, FAR = 0.7, 0.3  # progress of near-goal and far steps
@@ -42,11 +45,6 @@ class Settings:
     seed: int = option(0, "seed of the random actions", range=Range(0, 2**32 - 1))
 
     def check(self) -> Settings:
-        from dataclasses import fields
-
-        from extlearn.common.config import check_value
-        from extlearn.common.errors import ExtlearnError
-
         eps = self.epsilons
         if not all(isinstance(e, float) and 0.0 <= e <= 1.0 for e in eps) or len(set(eps)) != len(eps):  # NaN fails too
             raise ExtlearnError(f"{' '.join(map(str, eps))}: expected distinct probabilities in [0, 1]",
@@ -67,8 +65,6 @@ def progress(task: Task, room: int, x: int, y: int) -> float:
 
 def rollouts(task: Task, ckpt_dir, potential, settings: Settings = Settings()) -> dict[float, dict[str, np.ndarray]]:
     """{epsilon: {"phi": ..., "progress": ...}}, every step of every rollout."""
-    from extlearn.game.env import make_env, replay_preset
-    from extlearn.game.solutions import load_solution
     from extlearn.shaping.shaping import LanguageShaping, ShapingConfig
 
     rec = load_solution(task.id)
@@ -96,6 +92,8 @@ def rollouts(task: Task, ckpt_dir, potential, settings: Settings = Settings()) -
 
 def measures(phi: np.ndarray, prog: np.ndarray) -> dict:
     from scipy.stats import spearmanr
+
+    from extlearn.align.metrics import auroc  # loads torch
 
     near, far = prog >= NEAR, prog < FAR
     rho = None
@@ -133,8 +131,6 @@ def on_play(kind: str, run_dir, learn_dir, tasks, settings: Settings = Settings(
             text: str | None = None, progress=None) -> list[dict]:
     """:func:`diagnose` of reward kind ``kind`` on each task of ``tasks``, a language kind with
     the task's human instruction ``instruction`` (or ``text``), one potential per task."""
-    from extlearn.game.tasks import get_task, learn_files, task_instruction
-    from extlearn.kinds import reward_kind
     from extlearn.shaping.potentials import load_potential
 
     spec = reward_kind(kind)

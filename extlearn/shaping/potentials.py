@@ -29,6 +29,8 @@ import torch
 
 from extlearn.common.errors import ExtlearnError
 from extlearn.game import ram as R
+from extlearn.game.solutions import load_solution, replay_solution
+from extlearn.game.tasks import get_task
 from extlearn.kinds import DEFAULT_FORM, FORMS, MAX_SMOOTH, REWARD_KINDS, reward_kind
 
 
@@ -204,9 +206,6 @@ class OracleProgressPotential:
         return cls(cfg.task, cfg.ckpt_dir, n_envs, cfg.form, cfg.floor)
 
     def __init__(self, task: int, ckpt_dir: str | Path, n_envs: int = 1, form: str = DEFAULT_FORM, floor: float = 0.0):
-        from extlearn.game.solutions import load_solution, replay_solution
-        from extlearn.game.tasks import get_task
-
         self.task = get_task(task)
         self.n_envs, self.form, self.floor = n_envs, _check_form(form), _check_floor(floor, form)
         replay = replay_solution(self.task, load_solution(self.task.id), ckpt_dir)

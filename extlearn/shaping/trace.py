@@ -3,12 +3,14 @@ as a picture (curves over a strip of the frames they were computed on)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
-from extlearn.common.config import Range, option
+from extlearn.common.config import Range, check_value, option
+from extlearn.game.env import make_env, replay_preset
+from extlearn.game.solutions import load_solution
 from extlearn.kinds import DEFAULT_FORM, FORMS
 
 
@@ -28,10 +30,6 @@ class TraceArgs:
                                range=Range(1, 100_000, "a number of agent steps"))
 
     def check(self) -> TraceArgs:
-        from dataclasses import fields
-
-        from extlearn.common.config import check_value
-
         for f in fields(self):
             check_value(TraceArgs, f.name, getattr(self, f.name), "trace settings")
         return self
@@ -49,7 +47,6 @@ class Trace:
 def play(task_id: int, ckpt_dir, potential, actions=None, frameskip: int = 4, noops: int = 9, seed: int = 0,
          max_steps: int = 400, lam: float = 1.0, gamma: float = 0.99, title: str = "") -> Trace:
     """An episode under the deterministic preset: ``actions`` replayed, or uniform random ones."""
-    from extlearn.game.env import make_env, replay_preset
     from extlearn.shaping.shaping import LanguageShaping, ShapingConfig
 
     preset = replay_preset(frameskip, noops)
@@ -71,8 +68,6 @@ def play(task_id: int, ckpt_dir, potential, actions=None, frameskip: int = 4, no
 
 
 def solution_trace(task_id: int, ckpt_dir, potential, **kw) -> Trace:
-    from extlearn.game.solutions import load_solution
-
     rec = load_solution(task_id)
     return play(task_id, ckpt_dir, potential, rec["actions"], rec["frameskip"], rec["noops"],
                 title=f"task {task_id}: stored solution", **kw)
