@@ -25,7 +25,7 @@ from extlearn.data.clip import FRAME_INDICES, ClipPlayer  # noqa: E402
 from extlearn.data.pairs import PairSampler  # noqa: E402
 from extlearn.data.store import load_dataset  # noqa: E402
 from extlearn.encoders.cache import frame_features  # noqa: E402
-from extlearn.encoders.image import make_image_encoder  # noqa: E402
+from extlearn.encoders.registry import make_image_encoder  # noqa: E402
 from extlearn.models import MODELS  # noqa: E402
 
 

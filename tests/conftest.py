@@ -55,9 +55,8 @@ def tiny_runs(tmp_path_factory):
 
     from extlearn.align.checkpoint import run_config, save_weights
     from extlearn.align.train import TrainConfig
-    from extlearn.encoders import DEFAULT_IMAGE_FEATURES
     from extlearn.encoders.image import ImageFeatures
-    from extlearn.encoders.text import make_text_encoder
+    from extlearn.encoders.registry import DEFAULT_IMAGE_FEATURES, make_text_encoder
     from extlearn.models import MODELS
 
     torch.manual_seed(0)

@@ -77,7 +77,7 @@ def test_agent_encoders_see_the_player_move(ckpt_dir):
 def test_agent_features_regenerate_from_a_clip(ckpt_dir):
     """What the feature cache stores for a clip equals on-the-fly encoding of its screens."""
     from extlearn.encoders.cache import clip_frames
-    from extlearn.encoders.image import make_image_encoder
+    from extlearn.encoders.registry import make_image_encoder
 
     ram = start_ram(get_task(6), ckpt_dir)
     actions = np.full(150, 4, np.uint8)

@@ -10,7 +10,7 @@ from safetensors.torch import load_file, save_file
 
 from extlearn.align import metrics as metrics_mod
 from extlearn.align.checkpoint import load_model
-from extlearn.align.evaluate import evaluate
+from extlearn.align.evaluate import evaluate, plot_reliability
 from extlearn.align.features import Inputs, batch_inputs
 from extlearn.align.train import TrainConfig, train
 from extlearn.cli import main
@@ -196,9 +196,29 @@ def test_eval_finds_the_data_from_any_directory(tiny, tmp_path, monkeypatch):
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     monkeypatch.chdir(elsewhere)
-    assert evaluate(tmp_path / "run")["test"]["pairs"] == 256
+    result = evaluate(tmp_path / "run")
+    assert result["test"]["pairs"] == 256
+    for split in ("test", "select"):  # calibration: the bins hold every same-room pair and give its ECE
+        bins = result[split]["reliability_same_room"]
+        assert sum(b["pairs"] for b in bins) == 256 and all(b["lo"] <= b["mean_prob"] <= b["hi"] for b in bins)
+        ece = sum(b["pairs"] / 256 * abs(b["positive_rate"] - b["mean_prob"]) for b in bins)
+        assert result[split]["ece_same_room"] == pytest.approx(ece) and 0 <= ece <= 1
+    assert plot_reliability(result, tmp_path / "rel.png").stat().st_size > 5000
     state = train(root / "ds", tmp_path / "run", quick_cfg(epochs=1), TINY, log=lambda m: None)  # the same run
     assert state["done"] and state["epoch"] == 1
+
+
+def test_calibration_error_by_hand():
+    from extlearn.align.metrics import calibration
+
+    # bin [0, 0.1): mean P 0.05, half true -> 0.45 over half the pairs; bin [0.9, 1]: 0.95 vs all true
+    ece, bins = calibration(np.array([0.05, 0.05, 0.95, 1.0]), np.array([0, 1, 1, 1]))
+    assert ece == pytest.approx(0.5 * 0.45 + 0.5 * 0.025)
+    assert [(b["lo"], b["pairs"]) for b in bins] == [(0.0, 2), (0.9, 2)]
+    rng = np.random.default_rng(0)  # labels drawn at their own probability: calibrated, ECE near 0
+    p = rng.random(20_000)
+    assert calibration(p, rng.random(20_000) < p)[0] < 0.02
+    assert calibration(np.full(1000, 0.9), np.zeros(1000))[0] == pytest.approx(0.9)  # confident and wrong
 
 
 # ------------------------------------------------------------------ bad input
@@ -326,7 +346,8 @@ def test_a_diverging_model_is_a_failure_not_a_result(tiny, tmp_path):
 
 
 def test_a_misspelt_text_encoder_is_one_line_at_once():
-    from extlearn.encoders.text import DOWNLOAD_ENV, make_text_encoder
+    from extlearn.encoders.registry import make_text_encoder
+    from extlearn.encoders.text import DOWNLOAD_ENV
 
     with pytest.raises(ExtlearnError, match=f"cannot load it.*{DOWNLOAD_ENV}=1") as e:
         make_text_encoder("bert-bsae-uncased")

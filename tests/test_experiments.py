@@ -88,6 +88,8 @@ def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny
     assert {"auc_ratio", "ci", "ci_unbounded", "auc_diff", "final_successes_ratio", "final_successes_ci",
             "final_successes_ci_unbounded"} <= set(p)
     assert "AUC / ExtOnly" in page
+    assert "phi along task 4's stored solution" in page and 'alt="fig_phi_traces.png"' in page
+    assert "Not drawn" not in page
 
     from extlearn.experiments.pack import pack_grid
 
@@ -105,6 +107,17 @@ def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny
     with pytest.raises(ExtlearnError, match="not a packed grid"):
         pack_grid(grid, mine)
     assert [p.name for p in mine.iterdir()] == ["notes.txt"]
+    import shutil
+
+    moved = tmp_path / "moved"  # a copy whose reward model is not here any more
+    shutil.copytree(packed, moved)
+    for config in moved.glob("runs/t04-learn-*/config.json"):
+        stored = json.loads(config.read_text())
+        stored["args"]["align_model"] = str(tmp_path / "gone")
+        config.write_text(json.dumps(stored))
+    page = write_report(moved).read_text()
+    assert "Not drawn" in page and f"{tmp_path / 'gone'}: not a run folder" in page
+    assert 'alt="fig_phi_traces.png"' not in page
 
     other = load_spec(_spec(tmp_path, tiny_runs, learn_dir, seeds="[5]"))
     with pytest.raises(ExtlearnError, match="results of another grid"):

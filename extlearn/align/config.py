@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields, replace
 
 from extlearn.common.config import Range, check_value, option
-from extlearn.encoders import DEFAULT_IMAGE_FEATURES
+from extlearn.encoders.registry import DEFAULT_IMAGE_FEATURES
 from extlearn.models import MODELS
 
 SCHEMES = ("same-room", "trajectory", "learn")  # extlearn.data.pairs.SCHEMES

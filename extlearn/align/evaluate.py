@@ -159,10 +159,40 @@ def evaluate(run_dir: str | Path, learn_dir: str | Path | None = None, data: str
               "split": {"train_rooms": list(TRAIN_ROOMS), "select_rooms": list(SELECT_ROOMS), "test_rooms": list(TEST_ROOMS)}}
     for split in ("test", "select"):
         draws = judged_draws(ds, split, tc.eval_pairs)
-        m = judge(model, cfg["model"], inp, draws, shuffle_frames=tc.shuffle_frames)
+        m = judge(model, cfg["model"], inp, draws, shuffle_frames=tc.shuffle_frames, reliability=True)
         m["text_prior_accuracy"] = prior.accuracy(draws["trajectory"])
         m["text_prior_accuracy_same_room"] = prior.accuracy(draws["same-room"])
         result[split] = m
     if learn_dir is not None and "oracle-track" not in tc.image_encoder:  # the RAM oracle cannot read screens
         result.update(task_measures(run, learn_dir))
     return result
+
+
+def plot_reliability(result: dict, out: str | Path) -> Path:
+    """The reliability diagram of :func:`evaluate`'s same-room pairs, test and select rooms side by
+    side: the share of true pairs against mean P(match) per bin (the diagonal is calibrated), and
+    how many pairs each bin holds."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(9, 5.6), height_ratios=[3, 1], sharex=True)
+    for c, split in enumerate(("test", "select")):
+        bins, top, bottom = result[split]["reliability_same_room"], axes[0, c], axes[1, c]
+        top.plot([0, 1], [0, 1], color="gray", lw=0.8, ls="--", label="calibrated")
+        top.plot([b["mean_prob"] for b in bins], [b["positive_rate"] for b in bins], "o-", label="this run")
+        top.set_title(f"{split} rooms, same-room pairs (ECE {result[split]['ece_same_room']:.3f})", fontsize=10)
+        top.set_ylabel("share of true pairs")
+        top.set_ylim(0, 1)
+        top.legend(fontsize=8, loc="upper left")
+        bottom.bar([(b["lo"] + b["hi"]) / 2 for b in bins], [b["pairs"] for b in bins],
+                   width=[b["hi"] - b["lo"] for b in bins], color="tab:gray", edgecolor="white")
+        bottom.set_xlabel("P(match)")
+        bottom.set_ylabel("pairs")
+        bottom.set_xlim(0, 1)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=90, bbox_inches="tight")
+    plt.close(fig)
+    return out

@@ -7,6 +7,8 @@ Every model is judged on the same pairs: each split and negative scheme has one 
 - ``accuracy_same_room`` / ``auroc_same_room``: negatives from another section of the same
   trajectory in the same room (the primary measure: room look cannot answer it).
 - ``accuracy`` / ``auroc``: the paper's negatives, any other section of the same trajectory.
+- ``ece`` / ``ece_same_room``: expected calibration error of P(match) over 10 equal-width bins
+  (:func:`calibration`); 0 when, in every bin, the share of true pairs equals the mean P(match).
 - ``text_prior_accuracy``: a control that never sees a clip. It learns, from a draw of
   training pairs, the label rate of each description string and of each event signature
   (what the narrator read from the description's clip), and predicts a judged pair from the
@@ -53,10 +55,33 @@ def score_pairs(model, model_name: str, inp: Inputs, pairs: Pairs, batch: int = 
     return out
 
 
+CALIBRATION_BINS = 10
+
+
+def calibration(probs: np.ndarray, labels: np.ndarray, bins: int = CALIBRATION_BINS) -> tuple[float, list[dict]]:
+    """Expected calibration error over ``bins`` equal-width bins of P(match): the pair-weighted
+    mean of |positive rate - mean P(match)| per bin. And the bins a reliability diagram draws
+    (lo, hi, pairs, mean_prob, positive_rate; empty bins left out)."""
+    probs, labels = np.asarray(probs, dtype=np.float64), np.asarray(labels, dtype=np.float64)
+    edges = np.linspace(0.0, 1.0, bins + 1)
+    which = np.digitize(probs, edges[1:-1])  # 0 .. bins-1; P = 1 falls in the last bin
+    table, ece = [], 0.0
+    for b in range(bins):
+        inside = which == b
+        if not inside.any():
+            continue
+        mean_p, rate = float(probs[inside].mean()), float(labels[inside].mean())
+        ece += inside.sum() / len(probs) * abs(rate - mean_p)
+        table.append({"lo": float(edges[b]), "hi": float(edges[b + 1]), "pairs": int(inside.sum()),
+                      "mean_prob": mean_p, "positive_rate": rate})
+    return float(ece), table
+
+
 def pair_metrics(probs: np.ndarray, labels: np.ndarray) -> dict:
     eps = 1e-7
     loss = -np.mean(labels * np.log(probs + eps) + (1 - labels) * np.log(1 - probs + eps))
-    return {"accuracy": float(((probs > 0.5) == labels).mean()), "auroc": auroc(probs, labels), "loss": float(loss)}
+    return {"accuracy": float(((probs > 0.5) == labels).mean()), "auroc": auroc(probs, labels), "loss": float(loss),
+            "ece": calibration(probs, labels)[0]}
 
 
 def judged_draws(ds: Dataset, split: str, n: int) -> dict[str, Pairs]:
@@ -75,10 +100,12 @@ def false_positive_threshold(negatives: np.ndarray, fpr: float = MILESTONE_FPR) 
     return float(x[k - 1]) if 1 <= k <= len(x) else 1.0
 
 
-def judge(model, model_name: str, inp: Inputs, draws: dict[str, Pairs], shuffle_frames: bool = False) -> dict:
-    """{"accuracy", "auroc", "loss", "accuracy_same_room", "auroc_same_room", "loss_same_room", "pairs",
-    "milestone_threshold"}: the last is :func:`false_positive_threshold` of the same-room negatives
-    (on the select rooms, the milestone shaping form's threshold: ``--milestone-threshold``)."""
+def judge(model, model_name: str, inp: Inputs, draws: dict[str, Pairs], shuffle_frames: bool = False,
+          reliability: bool = False) -> dict:
+    """{"accuracy", "auroc", "loss", "ece", the same with "_same_room", "pairs", "milestone_threshold"}:
+    the last is :func:`false_positive_threshold` of the same-room negatives (on the select rooms,
+    the milestone shaping form's threshold: ``--milestone-threshold``). ``reliability``: also the
+    same-room pairs' calibration bins (:func:`calibration`) as "reliability_same_room"."""
     out = {}
     for scheme, pairs in draws.items():
         probs = score_pairs(model, model_name, inp, pairs, shuffle_frames=shuffle_frames)
@@ -87,6 +114,8 @@ def judge(model, model_name: str, inp: Inputs, draws: dict[str, Pairs], shuffle_
         if scheme == "same-room":
             out["milestone_threshold"] = false_positive_threshold(probs[pairs.label == 0])
             out["milestone_fpr"] = MILESTONE_FPR
+            if reliability:
+                out["reliability_same_room"] = calibration(probs, pairs.label)[1]
     out["pairs"] = len(next(iter(draws.values())))
     return out
 

@@ -12,6 +12,7 @@ from extlearn.align.checkpoint import load_model
 from extlearn.align.config import TrainConfig
 from extlearn.common.errors import ExtlearnError
 from extlearn.encoders.image import ImageFeatures
+from extlearn.encoders.registry import make_text_encoder
 from extlearn.models import MODELS, ModelKind
 
 
@@ -49,8 +50,6 @@ class AlignmentRun:
     def text_encoder(self):
         """The run's text encoder (cached), checked to be the one it was trained on."""
         if "text" not in self._encoders:
-            from extlearn.encoders.text import make_text_encoder
-
             text = make_text_encoder(self.cfg["train_config"]["text_encoder"], self.cfg["model_config"].get("max_tokens", 32))
             self._check("text", text.name)
             self._encoders["text"] = text

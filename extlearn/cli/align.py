@@ -12,10 +12,10 @@ from extlearn.cli.common import LEARN_DIR_ENV, one_thread
 from extlearn.cli.rl import add_diagnose_options, diagnose_settings
 from extlearn.common.config import add_arguments, from_namespace
 from extlearn.common.errors import ExtlearnError
+from extlearn.common.fileio import check_output
 from extlearn.data.store import load_dataset
-from extlearn.encoders import DEFAULT_IMAGE_FEATURES
 from extlearn.encoders.cache import frame_features, text_features
-from extlearn.encoders.image import IMAGE_ENCODERS
+from extlearn.encoders.registry import DEFAULT_IMAGE_FEATURES, IMAGE_ENCODERS
 from extlearn.game.tasks import REPORT_TASKS, TASKS, TUNING_TASKS
 from extlearn.shaping.diagnose import on_play, summarize
 
@@ -59,17 +59,25 @@ def cmd_align_train(args) -> int:
 
 
 def cmd_align_eval(args) -> int:
-    from extlearn.align.evaluate import evaluate
+    from extlearn.align.evaluate import evaluate, plot_reliability
 
     one_thread()
+    if args.reliability:
+        if not args.reliability.lower().endswith(".png"):
+            raise ExtlearnError(f"--reliability {args.reliability}: expected a .png file name")
+        check_output(args.reliability, "reliability")  # before the evaluation is computed
     learn_dir = args.learn_dir or os.environ.get(LEARN_DIR_ENV)
     result = evaluate(args.run, learn_dir, args.data)
+    if args.reliability:
+        plot_reliability(result, args.reliability)
     if args.phi_on_play:
         result["phi_on_play"] = phi_on_play(args, learn_dir)
     if args.json:
         print(json.dumps(result))
     else:
         for k, v in result.items():
+            if isinstance(v, dict):  # a split: its calibration bins are in --json and the --reliability figure
+                v = {name: x for name, x in v.items() if name != "reliability_same_room"}
             print(f"{k:>26}: {v}")
         if learn_dir is None:
             print(f"(pass --learn-dir or set {LEARN_DIR_ENV} for task retrieval on the 45 human instructions)")
@@ -126,6 +134,7 @@ def add_commands(sub) -> None:
     q.add_argument("--learn-dir", help=f"LEARN's files, for task retrieval (env {LEARN_DIR_ENV})")
     q.add_argument("--phi-on-play", action="store_true",
                    help="also `shaping diagnose` over all 15 tasks (instruction 1), by tuning / report task")
+    q.add_argument("--reliability", metavar="PNG", help="also draw the reliability diagram of the same-room pairs")
 
     add_diagnose_options(q)  # with --seed: of the phi-on-play rollouts
     q.add_argument("--json", action="store_true")

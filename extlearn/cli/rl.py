@@ -40,6 +40,7 @@ def cmd_shaping_trace(args) -> int:
     from extlearn.align.checkpoint import read_config
     from extlearn.align.metrics import rise
     from extlearn.shaping.potentials import load_potential
+    from extlearn.shaping.shaping import ShapingConfig
 
     task = get_task(args.task)
     if not str(args.out).lower().endswith(".png"):
@@ -53,8 +54,9 @@ def cmd_shaping_trace(args) -> int:
     ckpt, instructions = learn_files(learn_dir)
     text = check_text(args.text, kind, "--text") or task_instruction(instructions, task, args.instruction)
     pot = load_potential(kind, args.align_model, text, 1, args.form)
-    sol = solution_trace(task.id, ckpt, pot, lam=args.lam)
-    rnd = play(task.id, ckpt, pot, None, seed=args.seed, max_steps=args.random_steps, lam=args.lam,
+    shaping = ShapingConfig(lam=args.lam)
+    sol = solution_trace(task.id, ckpt, pot, shaping=shaping)
+    rnd = play(task.id, ckpt, pot, None, seed=args.seed, max_steps=args.random_steps, shaping=shaping,
                title=f"task {task.id}: random actions (seed {args.seed})")
     path = plot([sol, rnd], args.out, heading=f'{kind} potential ({args.form} form) for "{text}"')
     print(f"{path}: phi rise along the solution {rise(sol.phi):+.3f}, along the random episode {rise(rnd.phi):+.3f}")

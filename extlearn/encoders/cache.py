@@ -25,7 +25,7 @@ from tqdm import tqdm
 from extlearn.common.errors import ExtlearnError
 from extlearn.data.clip import FRAME_INDICES, MOTION_GAP, ClipPlayer
 from extlearn.data.store import Dataset
-from extlearn.encoders.image import make_image_encoder
+from extlearn.encoders.registry import make_image_encoder, make_text_encoder
 
 CHUNK = 16  # clips per work item
 
@@ -141,8 +141,6 @@ def _build_frames(ds, image_name, encoder, folder: Path, workers):
 def text_features(ds: Dataset, text_name: str = "minilm", max_tokens: int = 32, build: bool = True):
     """(tokens, mask, pooled) for every description, memory-mapped, and the encoder's full
     name; cached on first use."""
-    from extlearn.encoders.text import make_text_encoder
-
     encoder = make_text_encoder(text_name, max_tokens)
     folder = _folder(ds, encoder.name)
     rows = len(ds.desc_text)

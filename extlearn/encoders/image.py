@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-import importlib
 import io
 import os
 import warnings
@@ -16,12 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from extlearn.common.errors import ExtlearnError
 from extlearn.data.clip import MOTION_GAP
-from extlearn.encoders.base import ImageEncoder
+from extlearn.encoders.registry import make_image_encoder
 from extlearn.game.emulator import FRAME_SHAPE
-
-DEFAULT_IMAGE = "efficientnet-lite0"
 
 
 def cache_dir() -> Path:
@@ -181,35 +177,6 @@ class MotionLite0:
 
     def encode(self, frames: np.ndarray) -> np.ndarray:
         return self.base.encode(self.difference(frames[:, 0], frames[:, 1]))
-
-
-def _in(module: str, cls: str):
-    """A class of another encoder module, imported when first made (its weights load then)."""
-
-    def make(threads: int):
-        return getattr(importlib.import_module(module), cls)(threads)
-
-    return make
-
-
-# The image encoders by name: an encoder is a class (ImageEncoder in base.py) in a module of
-# this package, plus one line here.
-IMAGE_ENCODERS = {
-    DEFAULT_IMAGE: lambda threads: OnnxLite0(threads),
-    "efficientnet-lite0-grid": lambda threads: OnnxLite0(threads, grid=True),
-    "efficientnet-lite0-motion": lambda threads: MotionLite0(threads),
-    "agent": _in("extlearn.encoders.agent", "Agent"),
-    "agent-crop": _in("extlearn.encoders.agent", "AgentCrop"),
-    "agent-crop-motion": _in("extlearn.encoders.agent", "AgentCropMotion"),
-    "agent-track": _in("extlearn.encoders.agent", "AgentTrack"),
-    "oracle-track": _in("extlearn.encoders.oracle", "OracleTrack"),
-}
-
-
-def make_image_encoder(name: str = DEFAULT_IMAGE, threads: int = 1) -> ImageEncoder:
-    if name not in IMAGE_ENCODERS:
-        raise ExtlearnError(f"image encoder {name!r}: unknown (available: {', '.join(IMAGE_ENCODERS)})")
-    return IMAGE_ENCODERS[name](threads)
 
 
 class ImageFeatures:

@@ -12,9 +12,8 @@ import numpy as np
 import torch
 
 from extlearn.common.errors import ExtlearnError, first_line
-from extlearn.encoders.base import TextEncoder
+from extlearn.encoders.registry import DEFAULT_TEXT
 
-DEFAULT_TEXT = "minilm"
 DOWNLOAD_ENV = "EXTLEARN_ALLOW_DOWNLOAD"  # "1": a text encoder named by the hub may be downloaded
 
 
@@ -71,7 +70,3 @@ class HFTextEncoder:
             mean = (h * m[..., None]).sum(1) / m.sum(1, keepdim=True).clamp(min=1)
             pooled[s : s + len(h)] = torch.nn.functional.normalize(mean, dim=-1).numpy()
         return tokens, mask, pooled
-
-
-def make_text_encoder(name: str = DEFAULT_TEXT, max_tokens: int = 32) -> TextEncoder:
-    return HFTextEncoder(name, max_tokens)

@@ -9,9 +9,12 @@ import json
 import math
 from pathlib import Path
 
+from extlearn.common.errors import ExtlearnError, first_line
 from extlearn.common.fileio import atomic_write_text
 from extlearn.experiments.stats import band, curves, load_runs, summarize
 from extlearn.kinds import KINDS
+from extlearn.rl.train import Prepared, args_from_dict
+from extlearn.shaping.trace import plot, solution_trace
 
 LABELS = {name: k.label for name, k in KINDS.items()}
 COLORS = {name: k.color for name, k in KINDS.items()}
@@ -80,6 +83,35 @@ def plot_per_task(grid_dir: Path, out: Path) -> Path:
     return out
 
 
+def plot_phi_traces(spec: dict, runs: list[dict], out: Path) -> tuple[Path | None, list[str]]:
+    """phi and the language reward along the stored solution of the grid's first task: one panel
+    per shaped reward kind, built as that kind's first run there built it (its reward model,
+    instruction, form and lambda). A kind whose run cannot be rebuilt here (a reward model or
+    LEARN's data not at the stored path, or a model that is not the run's) is left out, with why."""
+    task = spec["tasks"][0]
+    traces, left_out = [], []
+    for kind in spec["rewards"]:
+        mine = sorted((r for r in runs if r["reward"] == kind and r["task"] == task),
+                      key=lambda r: (r.get("instruction") or 0, r["seed"]))
+        if not mine or not KINDS[kind].shapes:
+            continue
+        try:
+            stored = json.loads((mine[0]["folder"] / "config.json").read_text())
+            args = args_from_dict(stored["args"])
+            prepared = Prepared(args, n_envs=1)
+            if args.identity() != stored["identity"]:
+                raise ExtlearnError(f"{args.align_model}: not the reward model this run trained with")
+        except (ExtlearnError, OSError, KeyError, ValueError) as e:
+            left_out.append(f"{LABELS.get(kind, kind)}: {first_line(e)}")
+            continue
+        traces.append(solution_trace(task, prepared.ckpt_dir, prepared.potential, shaping=prepared.shaping,
+                                     title=f"{LABELS.get(kind, kind)} ({args.shaping}, lambda {args.lam:g})"))
+    if not traces:
+        out.unlink(missing_ok=True)  # a figure of an earlier report
+        return None, left_out
+    return plot(traces, out, strip=0), left_out
+
+
 def _fmt(v: dict, digits: int) -> str:
     if v.get("mean") is None:
         return "-"
@@ -133,12 +165,21 @@ def _table(rows: list[list[str]], head: list[str]) -> str:
     return f"<table><tr>{h}</tr>{b}</table>"
 
 
+def _phi_section(spec: dict, fig: Path | None, left_out: list[str], img) -> str:
+    if fig is None and not left_out:
+        return ""
+    why = "".join(f"<li>{html.escape(w)}</li>" for w in left_out)
+    return (f"<h2>phi along task {spec['tasks'][0]}'s stored solution</h2>"
+            + (img(fig) if fig else "") + (f"<p>Not drawn:</p><ul>{why}</ul>" if why else ""))
+
+
 def write_report(grid_dir: str | Path) -> Path:
     grid_dir = Path(grid_dir)
     spec, runs = load_runs(grid_dir)
     s = summarize(grid_dir)
     fig3 = plot_overall(grid_dir, grid_dir / "fig_overall.png")
     fig4 = plot_per_task(grid_dir, grid_dir / "fig_per_task.png")
+    fig_phi, phi_left_out = plot_phi_traces(spec, runs, grid_dir / "fig_phi_traces.png")
     (grid_dir / "summary.json").write_text(json.dumps(finite(s), indent=2, allow_nan=False))
     kinds = list(s["overall"])
     overall = [[LABELS.get(k, k), s["runs"][k], _fmt(s["overall"][k]["auc"], 2),
@@ -179,6 +220,7 @@ ExtOnly's on the same tasks and seeds, [95% interval].</p>
 {_table(pairs, ['reward', 'against', 'pairs', 'AUC ratio', 'final successes ratio']) if pairs else ''}
 <h2>Per task (AUC; final successes)</h2>{_table(per_task, ['task'] + [LABELS.get(k, k) for k in kinds])}{note}
 {img(fig4)}
+{_phi_section(spec, fig_phi, phi_left_out, img)}
 <h2>Runs</h2>{_table(per_run, ['task', 'reward', 'instruction', 'seed', 'steps', 'AUC', 'final successes'])}"""
     page = f"""<!doctype html><html><head><meta charset="utf-8"><title>extlearn report</title><style>
 body{{font-family:sans-serif;max-width:1000px;margin:2em auto}} table{{border-collapse:collapse;margin:1em 0}}

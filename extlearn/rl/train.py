@@ -113,9 +113,10 @@ def read_episodes(path: Path, limit: int | None = None) -> list[dict]:
 
 
 class Prepared:
-    """Everything checked and loaded before the first env step."""
+    """Everything checked and loaded before the first env step. The potential is batched over
+    ``n_envs`` environments (default: the PPO preset's)."""
 
-    def __init__(self, args: TrainArgs):
+    def __init__(self, args: TrainArgs, n_envs: int | None = None):
         kind = reward_kind(args.reward)
         args.check()
         self.task = get_task(args.task)
@@ -138,7 +139,8 @@ class Prepared:
             self.instruction = args.text.strip()
         elif kind.language:
             self.instruction = task_instruction(instructions, self.task, args.instruction)
-        self.potential = load_potential(args.reward, args.align_model, self.instruction or "", self.ppo.n_envs, args.form,
+        self.potential = load_potential(args.reward, args.align_model, self.instruction or "",
+                                        n_envs or self.ppo.n_envs, args.form,
                                         floor=args.phi_floor, full_window=args.full_window, seed=args.seed,
                                         smooth=args.phi_smooth, task=self.task.id, ckpt_dir=self.ckpt_dir)
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -12,6 +13,9 @@ from extlearn.common.config import Range, check_value, option
 from extlearn.game.env import make_env, replay_preset
 from extlearn.game.solutions import load_solution
 from extlearn.kinds import DEFAULT_FORM, FORMS
+
+if TYPE_CHECKING:
+    from extlearn.shaping.shaping import ShapingConfig
 
 
 @dataclass
@@ -45,12 +49,13 @@ class Trace:
 
 
 def play(task_id: int, ckpt_dir, potential, actions=None, frameskip: int = 4, noops: int = 9, seed: int = 0,
-         max_steps: int = 400, lam: float = 1.0, gamma: float = 0.99, title: str = "") -> Trace:
-    """An episode under the deterministic preset: ``actions`` replayed, or uniform random ones."""
+         max_steps: int = 400, shaping: ShapingConfig | None = None, title: str = "") -> Trace:
+    """An episode under the deterministic preset: ``actions`` replayed, or uniform random ones,
+    shaped as ``shaping`` says (default: the potential form, lambda = 1)."""
     from extlearn.shaping.shaping import LanguageShaping, ShapingConfig
 
     preset = replay_preset(frameskip, noops)
-    env = LanguageShaping(make_env(task_id, ckpt_dir, preset), potential, ShapingConfig(lam=lam, gamma=gamma))
+    env = LanguageShaping(make_env(task_id, ckpt_dir, preset), potential, shaping or ShapingConfig())
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     ale = env.unwrapped.ale
@@ -67,20 +72,22 @@ def play(task_id: int, ckpt_dir, potential, actions=None, frameskip: int = 4, no
     return Trace(title, np.array(phi), np.array(lang), frames, bool(info.get("success", False)))
 
 
-def solution_trace(task_id: int, ckpt_dir, potential, **kw) -> Trace:
+def solution_trace(task_id: int, ckpt_dir, potential, title: str | None = None, **kw) -> Trace:
     rec = load_solution(task_id)
     return play(task_id, ckpt_dir, potential, rec["actions"], rec["frameskip"], rec["noops"],
-                title=f"task {task_id}: stored solution", **kw)
+                title=title or f"task {task_id}: stored solution", **kw)
 
 
 def plot(traces: list[Trace], out: str | Path, heading: str = "", strip: int = 6) -> Path:
+    """One column per trace: phi and the language reward over agent steps, above a strip of
+    ``strip`` frames (none when 0)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig = plt.figure(figsize=(6.5 * len(traces), 6.2))
-    grid = fig.add_gridspec(2, len(traces), height_ratios=[2.2, 1])
+    fig = plt.figure(figsize=(6.5 * len(traces), 6.2 if strip else 3.6))
+    grid = fig.add_gridspec(2 if strip else 1, len(traces), height_ratios=[2.2, 1] if strip else [1])
     for c, t in enumerate(traces):
         ax = fig.add_subplot(grid[0, c])
         steps = np.arange(1, len(t.phi) + 1)
@@ -91,6 +98,8 @@ def plot(traces: list[Trace], out: str | Path, heading: str = "", strip: int = 6
         ax.set_xlabel("agent step")
         ax.set_xlim(0.5, len(t.phi) + 0.5)
         ax.legend(fontsize=8, loc="lower left")
+        if not strip:
+            continue
         sub = grid[1, c].subgridspec(1, strip, wspace=0.05)
         for j, k in enumerate(np.linspace(0, len(t.frames) - 1, strip).round().astype(int)):
             fa = fig.add_subplot(sub[0, j])
