@@ -104,9 +104,9 @@ def print_rows(rows: list[dict], project: int | None) -> None:
         return f"{x / y:.2f}" if y else "-"
 
     for row in rows:
-        cells = [f"{m}/{b} ({ratio(m, b)})" for m, b in zip(row["successes"], row["none_successes"])]
+        cells = [f"{m}/{b} ({ratio(m, b)})" for m, b in zip(row["successes"], row["none_successes"], strict=True)]
         print(f"{row['reward']:>9} vs ExtOnly, {row['pairs']} pairs: training successes per bin (shaped/ExtOnly, ratio)")
-        print("    " + "  ".join(f"{b}: {c}" for b, c in zip(row["bins"], cells))
+        print("    " + "  ".join(f"{b}: {c}" for b, c in zip(row["bins"], cells, strict=True))
               + f"  final policy: {row['final']}/{row['none_final']} ({ratio(row['final'], row['none_final'])})")
         if "projected_auc_ratio" in row:
             print(f"    AUC ratio extrapolated to {project:,} steps at the final policies' rates: "

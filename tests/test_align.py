@@ -280,7 +280,7 @@ def test_training_subset_keeps_rollouts_whole(tiny):
     sub = training_subset(ds, n, seed=0)
     assert set(human) <= set(sub) and len(sub) >= n and len(sub) < len(train_clips)
     kept = set(traj[np.setdiff1d(sub, human)])
-    assert all((t in kept) == (i in set(sub)) for i, t in zip(explore, traj[explore]))  # whole rollouts
+    assert all((t in kept) == (i in set(sub)) for i, t in zip(explore, traj[explore], strict=True))  # whole rollouts
     assert np.array_equal(sub, training_subset(ds, n, seed=0)) and not np.array_equal(sub, training_subset(ds, n, seed=1))
     assert len(training_subset(ds, 10**9)) == len(train_clips)
 

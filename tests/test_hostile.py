@@ -280,15 +280,13 @@ def test_dropout_is_named_as_a_probability(value):
 def test_a_failed_command_leaves_no_lock_or_folder_of_its_own(tmp_path):
     from extlearn.common.fileio import exclusive
 
-    with pytest.raises(RuntimeError):
-        with exclusive(tmp_path / "new" / "run" / ".lock", "run"):
-            raise RuntimeError("failed before its first write")
+    with pytest.raises(RuntimeError), exclusive(tmp_path / "new" / "run" / ".lock", "run"):
+        raise RuntimeError("failed before its first write")
     assert list(tmp_path.iterdir()) == []
     (tmp_path / "kept").mkdir()
-    with pytest.raises(RuntimeError):
-        with exclusive(tmp_path / "kept" / ".lock", "run"):
-            (tmp_path / "kept" / "work.txt").write_text("half done")
-            raise RuntimeError("failed after writing")
+    with pytest.raises(RuntimeError), exclusive(tmp_path / "kept" / ".lock", "run"):
+        (tmp_path / "kept" / "work.txt").write_text("half done")
+        raise RuntimeError("failed after writing")
     assert sorted(p.name for p in (tmp_path / "kept").iterdir()) == ["work.txt"]  # the work stays, the lock goes
 
 

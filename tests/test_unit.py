@@ -118,7 +118,7 @@ def test_random_potential_needs_no_model():
 
     pot = load_potential("random", None, "", n_envs=3, seed=0)
     x = np.array([pot.step([0] * 3, [{}] * 3) for _ in range(200)])
-    assert x.dtype == np.float32 and 0 <= x.min() and x.max() <= 1 and x.std() > 0.2
+    assert x.dtype == np.float32 and x.min() >= 0 and x.max() <= 1 and x.std() > 0.2
 
 
 def test_errors_name_settings_and_the_command_line_names_flags():

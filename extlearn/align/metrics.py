@@ -105,7 +105,7 @@ class TextPrior:
         self.ds, self.signatures = ds, signatures
         self.by_text: dict[str, list[int]] = {}
         self.by_sig: dict[tuple, list[int]] = {}
-        for d, y in zip(train_pairs.desc, train_pairs.label):
+        for d, y in zip(train_pairs.desc, train_pairs.label, strict=True):
             for table, key in ((self.by_text, ds.desc_text[d]), (self.by_sig, signatures[ds.desc_clip[d]])):
                 c = table.setdefault(key, [0, 0])
                 c[0] += int(y)

@@ -122,15 +122,15 @@ def _build_frames(ds, image_name, encoder, folder: Path, workers):
     chunks = [todo[i : i + CHUNK] for i in range(0, len(todo), CHUNK)]
     workers = workers or max(1, min(os.cpu_count() or 1, 8))
     ctx = mp.get_context("spawn")
-    with tqdm(total=n, initial=n - len(todo), desc=f"encode frames ({workers} proc)", unit="clip", disable=None) as bar:
-        with ctx.Pool(workers, _init_worker, (image_name, np.asarray(ds.start_ram), np.asarray(ds.actions))) as pool:
-            for k, (rows, f) in enumerate(pool.imap_unordered(_encode_chunk, chunks)):
-                feats[rows] = f
-                done[rows] = True
-                bar.update(len(rows))
-                if k % 20 == 0:
-                    feats.flush()
-                    np.save(done_path, done)
+    with (tqdm(total=n, initial=n - len(todo), desc=f"encode frames ({workers} proc)", unit="clip", disable=None) as bar,
+          ctx.Pool(workers, _init_worker, (image_name, np.asarray(ds.start_ram), np.asarray(ds.actions))) as pool):
+        for k, (rows, f) in enumerate(pool.imap_unordered(_encode_chunk, chunks)):
+            feats[rows] = f
+            done[rows] = True
+            bar.update(len(rows))
+            if k % 20 == 0:
+                feats.flush()
+                np.save(done_path, done)
     feats.flush()
     del feats
     np.save(done_path, done)

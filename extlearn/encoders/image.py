@@ -142,14 +142,14 @@ class FeatureMemo:
         keys = [hashlib.blake2b(im.tobytes(), digest_size=16).digest() for im in images]
         rows = [self.rows.get(k) for k in keys]
         unseen: dict[bytes, int] = {}  # each new image once, even when it repeats in the batch
-        for i, (k, r) in enumerate(zip(keys, rows)):
+        for i, (k, r) in enumerate(zip(keys, rows, strict=True)):
             if r is None:
                 unseen.setdefault(k, i)
-        new = dict(zip(unseen, run(images[list(unseen.values())]))) if unseen else {}
+        new = dict(zip(unseen, run(images[list(unseen.values())]), strict=True)) if unseen else {}
         self.misses += len(unseen)
         self.hits += len(images) - len(unseen)
-        rows = [new[k] if r is None else r for k, r in zip(keys, rows)]
-        for k, r in zip(keys, rows):
+        rows = [new[k] if r is None else r for k, r in zip(keys, rows, strict=True)]
+        for k, r in zip(keys, rows, strict=True):
             self.rows[k] = r
             self.rows.move_to_end(k)
         while len(self.rows) > self.size:

@@ -61,7 +61,7 @@ def plot_per_task(grid_dir: Path, out: Path) -> Path:
     cols = min(4, len(tasks))
     rows = (len(tasks) + cols - 1) // cols
     fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 2.8 * rows), squeeze=False)
-    for ax, t in zip(axes.flat, tasks):
+    for ax, t in zip(axes.flat, tasks, strict=False):
         for kind, per_task in data.items():
             if t in per_task:
                 mean, lo, hi = band({t: per_task[t]})

@@ -67,9 +67,9 @@ def rerun(grid_dir: str | Path, run: str, out: str | Path, learn_dir: str | None
     differences = _differences(stored, new)
     old_eps, new_eps = read_episodes(folder / "episodes.jsonl"), read_episodes(out / "episodes.jsonl")
     # a field records gained since (lethal_touches) is not a difference: what was stored is compared
-    new_eps = [{k: b[k] for k in a if k in b} if isinstance(a, dict) else b for a, b in zip(old_eps, new_eps)] + \
+    new_eps = [{k: b[k] for k in a if k in b} if isinstance(a, dict) else b for a, b in zip(old_eps, new_eps, strict=False)] + \
         new_eps[len(old_eps):]
-    first = next((i for i, (a, b) in enumerate(zip(old_eps, new_eps)) if a != b), None)
+    first = next((i for i, (a, b) in enumerate(zip(old_eps, new_eps, strict=False)) if a != b), None)
     if first is not None:
         differences.append(f"episode {first}: {old_eps[first]} stored, {new_eps[first]} now")
     elif len(old_eps) != len(new_eps):

@@ -12,6 +12,7 @@ their own checkpoints. A failing run is recorded and does not stop the others.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import json
 import multiprocessing as mp
@@ -170,10 +171,8 @@ def _worker_setup() -> None:
     """A pool worker: dies with its parent (a killed grid leaves no run training on), and
     leaves Ctrl-C to the parent, which stops every worker at once."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
+    with contextlib.suppress(OSError, AttributeError):
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG (Linux)
-    except (OSError, AttributeError):
-        pass
 
 
 def _interrupt(signum, frame):
@@ -198,10 +197,8 @@ def _run_local(todo, workers, address, finished, state):
         pool.join()
     except BaseException:  # Ctrl-C, SIGTERM: every worker now; each unfinished run resumes from its checkpoint
         for p in pool._pool:  # a paused worker (kill -STOP) would hold its SIGTERM, and terminate() would wait forever
-            try:
+            with contextlib.suppress(ProcessLookupError, TypeError):
                 os.kill(p.pid, signal.SIGCONT)
-            except (ProcessLookupError, TypeError):
-                pass
         pool.terminate()
         pool.join()
         raise

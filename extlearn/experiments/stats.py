@@ -132,7 +132,7 @@ def ratio_interval(a: list, b: list, level: float = 0.95) -> dict:
     r = float(num / den)
 
     def var_of_mean(R):  # Var(mean(a - R b)), a quadratic in R
-        spread = _spread([x - R * y for x, y in zip(a, b)])
+        spread = _spread([x - R * y for x, y in zip(a, b, strict=True)])
         return None if spread is None else spread[1:]
 
     at_r = var_of_mean(r)
@@ -168,7 +168,7 @@ def _prob_improvement(a: list[np.ndarray], b: list[np.ndarray]) -> np.ndarray:
     """P(a run of A beats a run of B on the same task), averaged over tasks; ties count half.
     Each array is (resamples, runs)."""
     per_task = [((x[:, :, None] > y[:, None, :]) + 0.5 * (x[:, :, None] == y[:, None, :])).mean((1, 2))
-                for x, y in zip(a, b)]
+                for x, y in zip(a, b, strict=True)]
     return np.mean(per_task, axis=0)
 
 
@@ -226,7 +226,7 @@ def paired(runs: list[dict], kind: str, base: str = "none") -> dict:
         ci_key = "ci" if m == "auc" else f"{m}_ci"
         out["auc_ratio" if m == "auc" else f"{m}_ratio"], out[ci_key] = ri["ratio"], ri["ci"]
         out[f"{ci_key}_unbounded"] = ri["unbounded"]
-        out[f"{m}_diff"] = mean_interval([np.subtract(x, y) for x, y in zip(a, b)])
+        out[f"{m}_diff"] = mean_interval([np.subtract(x, y) for x, y in zip(a, b, strict=True)])
         out[f"{m}_robust"] = robust_comparison(a, b)
     return out
 

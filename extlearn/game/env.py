@@ -90,8 +90,5 @@ def make_env(
         t = get_task(task)
         env = TaskEpisode(env, t, start_ram(t, ckpt_dir), p.noops, p.random_noops, max_steps)
     env = ResizeObservation(env, (p.size, p.size))
-    if p.stack > 1:
-        env = FrameStackObservation(env, p.stack)
-    else:
-        env = ReshapeObservation(env, (1, p.size, p.size))
+    env = FrameStackObservation(env, p.stack) if p.stack > 1 else ReshapeObservation(env, (1, p.size, p.size))
     return env

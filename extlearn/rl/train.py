@@ -162,12 +162,12 @@ def _make_callback(out: Path, n_done_episodes: int, every: int, save):
         an update, so weights, optimizer and step count agree)."""
 
         def _on_training_start(self):
-            self.file = open(out / "episodes.jsonl", "a")
+            self.file = open(out / "episodes.jsonl", "a")  # noqa: SIM115 (open for the whole training; closed at its end)
             self.episodes = n_done_episodes
             self.last_ckpt = self.num_timesteps
 
         def _on_step(self) -> bool:
-            for done, info in zip(self.locals["dones"], self.locals["infos"]):
+            for done, info in zip(self.locals["dones"], self.locals["infos"], strict=True):
                 if not done:
                     continue
                 ep = info["episode_returns"]

@@ -102,7 +102,7 @@ class LearnPotential:
 
     @torch.no_grad()
     def step(self, actions, infos: list[dict]) -> np.ndarray:
-        for i, (a, info) in enumerate(zip(actions, infos)):
+        for i, (a, info) in enumerate(zip(actions, infos, strict=True)):
             self.counts[i, int(a)] += info.get("frames", 1)
         freq = self.counts / np.maximum(self.counts.sum(1, keepdims=True), 1.0)
         p = torch.sigmoid(self.model(torch.from_numpy(freq), self.sentence.expand(self.n_envs, -1))).numpy()
@@ -154,7 +154,7 @@ class ExtLearnPotential:
         # Rounded as the feature cache stores them, so the model sees what it was trained on.
         feats = self.image.encode_pairs(np.stack(pairs)).astype(np.float16).astype(np.float32)
         self.encoded += len(feats)
-        for i, f in zip(owners, feats):
+        for i, f in zip(owners, feats, strict=True):
             self.rows[i, :-1] = self.rows[i, 1:]
             self.rows[i, -1] = f
             self.count[i] += 1
