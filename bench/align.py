@@ -38,7 +38,8 @@ def main():
     args = ap.parse_args()
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory() as tmp:
-        build(args.demo, f"{tmp}/ds", BuildConfig(explore=args.clips, explore_train=0, demo_frames=2000), log=lambda m: None)
+        build(args.demo, f"{tmp}/ds", BuildConfig(explore=args.clips, explore_train=0, demo_frames=2000),
+              log=lambda m: None)
         ds = load_dataset(f"{tmp}/ds")
         n_frames = len(ds) * len(FRAME_INDICES)
         enc = make_image_encoder()  # exports the ONNX model once, outside the timings
@@ -53,9 +54,9 @@ def main():
         t = time.perf_counter()
         frame_features(ds)
         cached_read = time.perf_counter() - t
-        print(f"frames: {n_frames}; cache pipeline ({args.workers} workers, incl. regeneration): {cache_fps:.0f} frames/s; "
-              f"bare onnxruntime (1 thread, frames in memory): {bare_fps:.0f} frames/s; ratio {cache_fps / bare_fps:.2f}; "
-              f"second run reads the cache in {cached_read:.2f} s")
+        print(f"frames: {n_frames}; cache pipeline ({args.workers} workers, incl. regeneration): "
+              f"{cache_fps:.0f} frames/s; bare onnxruntime (1 thread, frames in memory): {bare_fps:.0f} frames/s; "
+              f"ratio {cache_fps / bare_fps:.2f}; second run reads the cache in {cached_read:.2f} s")
         inp = Inputs.load(ds, "efficientnet-lite0", "minilm")
         pairs = PairSampler(ds, "train").sample(args.steps * 256, seed=0)
         for name in MODELS:
@@ -71,7 +72,8 @@ def main():
                 loss.backward()
                 opt.step()
             pps = args.steps * 256 / (time.perf_counter() - t)
-            print(f"{name}: {pps:.0f} training pairs/s (1 thread, batch 256); one default 40,000-pair epoch ≈ {40_000 / pps:.0f} s")
+            print(f"{name}: {pps:.0f} training pairs/s (1 thread, batch 256); "
+                  f"one default 40,000-pair epoch ≈ {40_000 / pps:.0f} s")
 
 
 if __name__ == "__main__":

@@ -35,12 +35,13 @@ def main():
             t = time.perf_counter()
             card = build(args.demo, f"{tmp}/{k}", cfg, log=lambda m: None)
             seconds = time.perf_counter() - t
-            rows[name] = {"seconds": round(seconds, 1), **{c: card["counts"][c] for c in ("clips", "human_clips", "descriptions")},
+            rows[name] = {"seconds": round(seconds, 1),
+                          **{c: card["counts"][c] for c in ("clips", "human_clips", "descriptions")},
                           "demo_replay_seconds": card["seconds"]["replay"]}
     base = next(iter(rows.values()))["seconds"]
     for name, r in rows.items():
-        print(f"{name:>42}: {r['seconds']:6.1f} s = {r['seconds'] / base:5.1f}x  ({r['clips']} clips, {r['descriptions']} "
-              f"descriptions; demo replay {r['demo_replay_seconds']} s)")
+        print(f"{name:>42}: {r['seconds']:6.1f} s = {r['seconds'] / base:5.1f}x  ({r['clips']} clips, "
+              f"{r['descriptions']} descriptions; demo replay {r['demo_replay_seconds']} s)")
     print(json.dumps(rows))
 
 

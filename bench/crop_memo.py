@@ -66,7 +66,8 @@ def main() -> None:
                "identical": bool(np.array_equal(feats[0], feats[agent.CROP_MEMO]))}
         out["tasks"][task] = row
         print(f"task {task:>2}: {row['crop_hit_rate']:.1%} of crops remembered; {row['ms_per_pair_off']:.2f} -> "
-              f"{row['ms_per_pair_on']:.2f} ms per pair ({row['speedup']:.2f}x); identical {row['identical']}", flush=True)
+              f"{row['ms_per_pair_on']:.2f} ms per pair ({row['speedup']:.2f}x); identical {row['identical']}",
+              flush=True)
     print(json.dumps(out))
 
 

@@ -53,7 +53,8 @@ def main() -> None:
     rows = [count(t, args.learn_dir / "game_state_ckpts", args.steps, args.seed) for t in args.tasks]
     print(f"{'task':>4} {'episodes':>8} {'LEARN rule':>10} {'survival rule':>13} {'lethal':>6}")
     for r in rows:
-        print(f"{r['task']:>4} {r['episodes']:>8} {r['learn_rule_successes']:>10} {r['successes']:>13} {r['lethal_touch_episodes']:>6}")
+        print(f"{r['task']:>4} {r['episodes']:>8} {r['learn_rule_successes']:>10} {r['successes']:>13} "
+              f"{r['lethal_touch_episodes']:>6}")
     print(json.dumps(rows))
 
 

@@ -31,12 +31,14 @@ def main() -> None:
     total: dict[tuple, list[float]] = defaultdict(lambda: [0.0, 0])
     for res in sorted(Path(a.grid, "runs").glob("*/result.json")):
         ident = read_result(res)["identity"]
-        if not KINDS[ident["reward"]].shapes or "shaping" in ident or "zero_at_termination" in ident or not ident["lam"]:
+        if (not KINDS[ident["reward"]].shapes or "shaping" in ident or "zero_at_termination" in ident
+                or not ident["lam"]):
             continue  # no term, or not the potential form
         for e in read_episodes(res.parent / "episodes.jsonl"):
             total[(ident["reward"], ident["task"])][0] -= e["language_return"] / (ident["lam"] * (1 - a.gamma))
             total[(ident["reward"], ident["task"])][1] += e["length"]
-    rows = [{"reward": k, "task": t, "mean_phi": round(s / n, 3), "steps": n} for (k, t), (s, n) in sorted(total.items())]
+    rows = [{"reward": k, "task": t, "mean_phi": round(s / n, 3), "steps": n}
+            for (k, t), (s, n) in sorted(total.items())]
     for r in rows:
         print(f"{r['reward']:>18} task {r['task']:>2}: mean phi {r['mean_phi']:.3f} over {r['steps']:,} steps")
     print(json.dumps(rows))

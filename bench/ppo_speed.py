@@ -31,8 +31,8 @@ def main() -> None:
             r = train(TrainArgs(task=a.task, out=f"{tmp}/{preset}", steps=a.steps, preset=preset, learn_dir=a.learn_dir,
                                 eval_steps=0, checkpoint_every=10**9), progress=False)
             sps[preset] = r["sps"]
-            print(f"--preset {preset:<8} {r['steps']:>6} steps in {r['train_wall_s']:>6.1f} s = {r['sps']:>6.1f} steps/s",
-                  flush=True)
+            print(f"--preset {preset:<8} {r['steps']:>6} steps in {r['train_wall_s']:>6.1f} s = "
+                  f"{r['sps']:>6.1f} steps/s", flush=True)
     base = a.presets[0]
     for preset in a.presets[1:]:
         print(f"ratio {preset} / {base}: {sps[preset] / sps[base]:.2f}")

@@ -31,7 +31,8 @@ def main() -> None:
     ap.add_argument("--learn-run", required=True)
     ap.add_argument("--task", type=int, default=4)
     ap.add_argument("--steps", type=int, default=4096)
-    ap.add_argument("--preset", default="default", help="default: frame skip 4, 8 envs; learn: LEARN's (skip 2-4, 1 env)")
+    ap.add_argument("--preset", default="default",
+                    help="default: frame skip 4, 8 envs; learn: LEARN's (skip 2-4, 1 env)")
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args()
     results, memo = {}, agent.CROP_MEMO

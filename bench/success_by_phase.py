@@ -40,7 +40,8 @@ def main() -> None:
     try:
         spec, runs = load_runs(a.grid)
         if a.base:
-            runs = [r for r in runs if r["reward"] != "none"] + [r for r in load_runs(a.base)[1] if r["reward"] == "none"]
+            runs = ([r for r in runs if r["reward"] != "none"]
+                    + [r for r in load_runs(a.base)[1] if r["reward"] == "none"])
     except ExtlearnError as e:
         sys.exit(f"error: {e}")
     if a.bins < 1:
@@ -65,7 +66,8 @@ def main() -> None:
         fm = sum(by_key[(kind, *k)]["final_successes"] or 0 for k in keys)
         fb = sum(by_key[("none", *k)]["final_successes"] or 0 for k in keys)
         rows.append({
-            "reward": kind, "pairs": len(keys), "bins": [f"{edges[i] // 1000}-{edges[i + 1] // 1000}k" for i in range(a.bins)],
+            "reward": kind, "pairs": len(keys),
+            "bins": [f"{edges[i] // 1000}-{edges[i + 1] // 1000}k" for i in range(a.bins)],
             "successes": [sum(c[i] for c in mine) for i in range(a.bins)],
             "none_successes": [sum(c[i] for c in base) for i in range(a.bins)],
             "final": fm, "none_final": fb,
@@ -105,7 +107,8 @@ def print_rows(rows: list[dict], project: int | None) -> None:
 
     for row in rows:
         cells = [f"{m}/{b} ({ratio(m, b)})" for m, b in zip(row["successes"], row["none_successes"], strict=True)]
-        print(f"{row['reward']:>9} vs ExtOnly, {row['pairs']} pairs: training successes per bin (shaped/ExtOnly, ratio)")
+        print(f"{row['reward']:>9} vs ExtOnly, {row['pairs']} pairs: "
+              "training successes per bin (shaped/ExtOnly, ratio)")
         print("    " + "  ".join(f"{b}: {c}" for b, c in zip(row["bins"], cells, strict=True))
               + f"  final policy: {row['final']}/{row['none_final']} ({ratio(row['final'], row['none_final'])})")
         if "projected_auc_ratio" in row:

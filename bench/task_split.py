@@ -65,11 +65,13 @@ def _read_rows(path: Path) -> list[dict]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--learn-dir", type=Path)
-    ap.add_argument("--from", dest="from_files", type=Path, nargs="+", help="JSON outputs of earlier runs: split their rows")
+    ap.add_argument("--from", dest="from_files", type=Path, nargs="+",
+                    help="JSON outputs of earlier runs: split their rows")
     ap.add_argument("--steps", type=int, default=20_000, help="agent steps of random play per task")
     ap.add_argument("--preset", default="default", help="env/PPO preset the grid will use")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--tasks", type=int, nargs="+", default=sorted(TASKS), help="measure only these (the split needs all)")
+    ap.add_argument("--tasks", type=int, nargs="+", default=sorted(TASKS),
+                    help="measure only these (the split needs all)")
     args = ap.parse_args()
     if args.from_files:
         rows = [r for f in args.from_files for r in _read_rows(f)]

@@ -20,8 +20,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from extlearn.experiments.stats import load_runs, mean_interval, paired  # noqa: E402
 
-SHAPING = ("lam", "form", "shaping", "phi_floor", "full_window", "phi_smooth", "zero_at_termination", "normalize_advantage",
-           "preset")
+SHAPING = ("lam", "form", "shaping", "phi_floor", "full_window", "phi_smooth", "zero_at_termination",
+           "normalize_advantage", "preset")
 
 
 def main() -> None:
@@ -83,7 +83,8 @@ def main() -> None:
         p = r.get("paired", {})
         print(f"{r['grid']:<12} {r['reward']:<10} {r['runs']:>4}  {json.dumps(r['auc']):<28} "
               f"{json.dumps(r['final_successes']):<26} {json.dumps(r.get('auc_ratio_per_task', {})):<26} "
-              f"{r.get('auc_ratio_geomean', '-'):>8}  {fmt(p.get('auc_ratio'), p.get('auc_ci'), p.get('auc_unbounded')):<24} "
+              f"{r.get('auc_ratio_geomean', '-'):>8}  "
+              f"{fmt(p.get('auc_ratio'), p.get('auc_ci'), p.get('auc_unbounded')):<24} "
               f"{fmt(p.get('final_ratio'), p.get('final_ci'), p.get('final_unbounded')):<22}")
 
 

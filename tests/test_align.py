@@ -29,7 +29,8 @@ torch.set_num_threads(1)
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     root = tmp_path_factory.mktemp("align")
-    build(DEMO, root / "ds", BuildConfig(explore=30, explore_train=0, demo_frames=11_500, stride=150))  # train, select and test rooms
+    # train, select and test rooms
+    build(DEMO, root / "ds", BuildConfig(explore=30, explore_train=0, demo_frames=11_500, stride=150))
     ds = load_dataset(root / "ds")
     inp = Inputs.load(ds, "efficientnet-lite0", "minilm")
     return root, ds, inp
@@ -37,8 +38,8 @@ def tiny(tmp_path_factory):
 
 def quick_cfg(**kw):
     # BCE alone: these tests are about the labels and the machinery (the contrastive term has its own test)
-    base = dict(epochs=2, pairs_per_epoch=512, eval_pairs=256, batch=64, lr=1e-3, patience=5, image_encoder="efficientnet-lite0",
-                loss="bce")
+    base = dict(epochs=2, pairs_per_epoch=512, eval_pairs=256, batch=64, lr=1e-3, patience=5,
+                image_encoder="efficientnet-lite0", loss="bce")
     base.update(kw)
     return TrainConfig(**base)
 
@@ -76,7 +77,8 @@ def test_tiny_model_overfits_tiny_data(tiny):
     idx = np.arange(len(pairs))
     y = torch.from_numpy(pairs.label).float()
     for _ in range(150):
-        loss = torch.nn.functional.binary_cross_entropy_with_logits(model(*batch_inputs("ext-learn", inp, pairs, idx, rng)), y)
+        loss = torch.nn.functional.binary_cross_entropy_with_logits(
+            model(*batch_inputs("ext-learn", inp, pairs, idx, rng)), y)
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -142,7 +144,8 @@ def test_shuffled_labels_give_chance(tiny, monkeypatch):
         return p
 
     monkeypatch.setattr(PairSampler, "sample", shuffled)
-    state = train(ds.path, ds.path.parent / "shuffled", quick_cfg(epochs=3, pairs_per_epoch=2048), TINY, log=lambda m: None)
+    state = train(ds.path, ds.path.parent / "shuffled", quick_cfg(epochs=3, pairs_per_epoch=2048), TINY,
+                  log=lambda m: None)
     accs = [h["select_accuracy_same_room"] for h in state["history"]] + [h["select_accuracy"] for h in state["history"]]
     assert all(abs(a - 0.5) < 0.12 for a in accs), accs
 
@@ -175,14 +178,15 @@ def test_eval_and_score_commands(tiny, learn_dir, tmp_path, capsys):
     assert [t["task"] for t in rise["per_task"]] == list(range(1, 16))
     again = evaluate(tmp_path / "run", learn_dir)  # the same fixed draws and episodes: the same numbers
     assert again["test"] == result["test"] and again["phi_rise"] == rise
-    assert main(["align", "eval", str(tmp_path / "run"), "--learn-dir", str(learn_dir), "--phi-on-play", "--epsilon", "0",
-                 "--max-steps", "40", "--json"]) == 0
+    assert main(["align", "eval", str(tmp_path / "run"), "--learn-dir", str(learn_dir), "--phi-on-play",
+                 "--epsilon", "0", "--max-steps", "40", "--json"]) == 0
     play = json.loads(capsys.readouterr().out)["phi_on_play"]
     assert play["tuning"]["tasks"] == [4, 8] and play["report"]["tasks"] == [5, 7, 10, 11]
     assert [t["task"] for t in play["all"]["per_task"]] == list(range(1, 16))
     assert all(0 <= t["mean_phi"] <= 1 for t in play["all"]["per_task"]) and play["settings"]["epsilons"] == [0.0]
     pairs = tmp_path / "pairs.jsonl"
-    pairs.write_text('{"start_frame": 0, "text": "climb down the ladder"}\n{"start_frame": 400, "text": "jump over the skull"}\n')
+    pairs.write_text('{"start_frame": 0, "text": "climb down the ladder"}\n'
+                     '{"start_frame": 400, "text": "jump over the skull"}\n')
     assert main(["align", "score", str(tmp_path / "run"), "--demo", str(DEMO), "--pairs", str(pairs), "--json"]) == 0
     probs = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert len(probs) == 2 and all(0 <= p <= 1 for p in probs)
@@ -281,7 +285,8 @@ def test_training_subset_keeps_rollouts_whole(tiny):
     assert set(human) <= set(sub) and len(sub) >= n and len(sub) < len(train_clips)
     kept = set(traj[np.setdiff1d(sub, human)])
     assert all((t in kept) == (i in set(sub)) for i, t in zip(explore, traj[explore], strict=True))  # whole rollouts
-    assert np.array_equal(sub, training_subset(ds, n, seed=0)) and not np.array_equal(sub, training_subset(ds, n, seed=1))
+    assert (np.array_equal(sub, training_subset(ds, n, seed=0))
+            and not np.array_equal(sub, training_subset(ds, n, seed=1)))
     assert len(training_subset(ds, 10**9)) == len(train_clips)
 
 
@@ -302,10 +307,12 @@ def test_contrastive_loss_learns_and_is_refused_for_learn(tiny, tmp_path):
         loss.backward()
         opt.step()
     assert np.isfinite(first) and float(loss) < 0.5 * first
-    state = train(ds.path, tmp_path / "nce", quick_cfg(epochs=1, loss="bce+nce", nce_pairs=16), TINY, log=lambda m: None)
+    state = train(ds.path, tmp_path / "nce", quick_cfg(epochs=1, loss="bce+nce", nce_pairs=16), TINY,
+                  log=lambda m: None)
     assert state["epoch"] == 1 and np.isfinite(state["history"][0]["train_loss"])
     with pytest.raises(ExtlearnError, match="a learn model trains with bce only"):
-        train(ds.path, tmp_path / "learn-nce", quick_cfg(model="learn", loss="bce+nce"), {"width": 32}, log=lambda m: None)
+        train(ds.path, tmp_path / "learn-nce", quick_cfg(model="learn", loss="bce+nce"), {"width": 32},
+              log=lambda m: None)
 
 
 def test_default_loss_is_the_models_and_is_recorded(tiny, tmp_path):

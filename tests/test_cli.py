@@ -15,7 +15,8 @@ from extlearn.cli import main
 
 def run_cli(*args):
     env = {k: v for k, v in os.environ.items() if k != "EXTLEARN_LEARN_DIR"}
-    return subprocess.run([sys.executable, "-m", "extlearn", *args], capture_output=True, text=True, env=env, timeout=300)
+    return subprocess.run([sys.executable, "-m", "extlearn", *args], capture_output=True, text=True, env=env,
+                          timeout=300)
 
 
 def assert_one_line_error(proc, *needles):
@@ -36,7 +37,8 @@ def test_verify_json_all_solved(learn_dir, capsys):
 
 
 def test_verify_fails_on_a_missing_solution(learn_dir, tmp_path, capsys):
-    assert main(["tasks", "verify", "--json", "--task", "4", "--solutions", str(tmp_path), "--learn-dir", str(learn_dir)]) == 1
+    assert main(["tasks", "verify", "--json", "--task", "4", "--solutions", str(tmp_path),
+                 "--learn-dir", str(learn_dir)]) == 1
     out = json.loads(capsys.readouterr().out)
     assert out["solved"] == 0 and "no stored solution" in out["per_task"][0]["error"]
 
@@ -56,7 +58,8 @@ def test_show_and_gallery_write_pngs(learn_dir, tmp_path):
 
 
 def test_solve_finds_and_stores_an_easy_task(learn_dir, tmp_path):
-    assert main(["tasks", "solve", "--task", "12", "--seconds", "60", "--solutions", str(tmp_path), "--learn-dir", str(learn_dir)]) == 0
+    assert main(["tasks", "solve", "--task", "12", "--seconds", "60", "--solutions", str(tmp_path),
+                 "--learn-dir", str(learn_dir)]) == 0
     rec = json.loads((tmp_path / "task_12.json").read_text())
     assert rec["task"] == 12 and rec["steps"] == rec["noops"] + len(rec["actions"])
     assert main(["tasks", "verify", "--task", "12", "--solutions", str(tmp_path), "--learn-dir", str(learn_dir)]) == 0
@@ -68,11 +71,13 @@ def test_missing_learn_dir():
 
 def test_wrong_ckpt_dir(tmp_path):
     assert_one_line_error(run_cli("tasks", "verify", "--ckpt-dir", str(tmp_path / "nope")), "nope", "not a directory")
-    assert_one_line_error(run_cli("tasks", "gallery", "--out", str(tmp_path / "g.png"), "--ckpt-dir", str(tmp_path)), "ckpt-1-2.npy")
+    assert_one_line_error(run_cli("tasks", "gallery", "--out", str(tmp_path / "g.png"), "--ckpt-dir", str(tmp_path)),
+                          "ckpt-1-2.npy")
 
 
 def test_unknown_task(learn_dir):
-    assert_one_line_error(run_cli("tasks", "show", "99", "--out", "x.png", "--learn-dir", str(learn_dir)), "unknown task '99'")
+    assert_one_line_error(run_cli("tasks", "show", "99", "--out", "x.png", "--learn-dir", str(learn_dir)),
+                          "unknown task '99'")
 
 
 def test_truncated_npy(ckpt_dir, tmp_path):
@@ -90,7 +95,8 @@ def test_malicious_instruction_pickle(tmp_path):
 
 
 def test_png_name_required(learn_dir, tmp_path):
-    assert_one_line_error(run_cli("tasks", "gallery", "--out", str(tmp_path / "g.jpg"), "--learn-dir", str(learn_dir)), ".png")
+    assert_one_line_error(run_cli("tasks", "gallery", "--out", str(tmp_path / "g.jpg"), "--learn-dir", str(learn_dir)),
+                          ".png")
 
 
 # ------------------------------------------------------------------ data commands
@@ -99,7 +105,8 @@ DEMO = SHARED / "atari-demo" / "MontezumaRevenge.demo"
 
 def test_data_build_stats_sheet(tmp_path, capsys):
     out = tmp_path / "ds"
-    assert main(["data", "build", "--demo", str(DEMO), "--out", str(out), "--explore", "20", "--explore-train", "0", "--demo-frames", "800"]) == 0
+    assert main(["data", "build", "--demo", str(DEMO), "--out", str(out), "--explore", "20", "--explore-train", "0",
+                 "--demo-frames", "800"]) == 0
     capsys.readouterr()
     assert main(["data", "stats", str(out), "--json"]) == 0
     stats = json.loads(capsys.readouterr().out)
@@ -115,7 +122,8 @@ def test_data_build_stats_sheet(tmp_path, capsys):
 
 
 def test_data_bad_input(tmp_path):
-    assert_one_line_error(run_cli("data", "build", "--demo", str(tmp_path / "no.demo"), "--out", str(tmp_path / "o")), "no.demo")
+    assert_one_line_error(run_cli("data", "build", "--demo", str(tmp_path / "no.demo"), "--out", str(tmp_path / "o")),
+                          "no.demo")
     junk = tmp_path / "junk.demo"
     junk.write_bytes(b"\x80\x04not a pickle at all")
     assert_one_line_error(run_cli("data", "build", "--demo", str(junk), "--out", str(tmp_path / "o")), "junk.demo")
@@ -130,8 +138,9 @@ def test_demo_on_a_tiny_configuration_prints_only_its_stages(tmp_path, learn_dir
     import re
 
     args = ["demo", "--demo", str(DEMO), "--learn-dir", str(learn_dir), "--out", str(tmp_path / "d"),
-            "--demo-frames", "11500", "--stride", "150", "--explore", "30", "--epochs", "1", "--pairs-per-epoch", "2000",
-            "--tasks", "4", "--steps", "256", "--eval-steps", "64", "--preset", "learn", "--workers", "1"]
+            "--demo-frames", "11500", "--stride", "150", "--explore", "30", "--epochs", "1",
+            "--pairs-per-epoch", "2000", "--tasks", "4", "--steps", "256", "--eval-steps", "64", "--preset", "learn",
+            "--workers", "1"]
     proc = subprocess.run([sys.executable, "-m", "extlearn", *args], capture_output=True, text=True, timeout=900,
                           env={**os.environ, "OMP_NUM_THREADS": "1"})
     assert proc.returncode == 0, proc.stderr[-3000:]

@@ -32,7 +32,8 @@ def demo_slice():
     return demo, replay_demo(demo)
 
 
-SMALL = BuildConfig(explore=40, explore_train=0, demo_frames=11_500, stride=150)  # reaches room 12, the first select room
+# reaches room 12, the first select room
+SMALL = BuildConfig(explore=40, explore_train=0, demo_frames=11_500, stride=150)
 
 
 @pytest.fixture(scope="module")

@@ -225,8 +225,8 @@ def test_spec_settings_reach_every_run_and_old_grids_keep_their_hash(tmp_path, t
     old["align_models"] = {"learn": model_digest(tiny_runs["learn"])}
     assert old["align_models"]["learn"].startswith("sha256:")
     assert plain.digest() == hashlib.sha256(json.dumps(old, sort_keys=True).encode()).hexdigest()[:16]
-    assert set(plain.runs()[0].identity()) == {"task", "reward", "align_model", "instruction", "steps", "seed", "preset",
-                                               "lam", "form", "eval_steps"}
+    assert set(plain.runs()[0].identity()) == {"task", "reward", "align_model", "instruction", "steps", "seed",
+                                               "preset", "lam", "form", "eval_steps"}
     tuned = load_spec(_spec(tmp_path, tiny_runs, learn_dir, phi_floor="0.5", full_window="true",
                             normalize_advantage="false", lam="0.3"))
     assert tuned.digest() != plain.digest()

@@ -99,7 +99,8 @@ def test_forms_on_a_made_up_phi():
                                atol=1e-6)
     np.testing.assert_allclose(run(ShapingConfig(lam, g, "milestone", milestone_threshold=0.6, milestone_hold=2)),
                                [0, 0, 0, 0, lam, 0, 0])
-    np.testing.assert_allclose(run(ShapingConfig(lam, g, "milestone", milestone_threshold=0.6)), [0, lam, 0, 0, 0, 0, 0])
+    np.testing.assert_allclose(run(ShapingConfig(lam, g, "milestone", milestone_threshold=0.6)),
+                               [0, lam, 0, 0, 0, 0, 0])
 
 
 @pytest.mark.unit
@@ -205,7 +206,8 @@ def test_diagnose_cli_reads_the_models_kind_and_refuses_bad_input(tiny_runs, lea
                        (["--task", "4"], "--align-model or --reward"),
                        (["--task", "4", "--reward", "random", "--epsilon", "2"], "expected distinct probabilities"),
                        (["--task", "4", "--reward", "random", "--text", "go"], "reads no instruction"),
-                       (["--task", "4", "--align-model", str(tiny_runs["learn"]), "--reward", "ext-learn"], "is a learn run")):
+                       (["--task", "4", "--align-model", str(tiny_runs["learn"]), "--reward", "ext-learn"],
+                        "is a learn run")):
         p = subprocess.run(base + bad, capture_output=True, text=True)
         assert p.returncode == 2 and match in p.stderr and len(p.stderr.strip().splitlines()) == 1, (bad, p.stderr)
 

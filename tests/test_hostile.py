@@ -62,9 +62,9 @@ BAD_TEXTS = {"NUL": "go\x00left", "newline": "go left\nthen right", "ANSI escape
 @pytest.mark.parametrize("what", BAD_TEXTS)
 def test_text_that_is_not_one_line_of_words_is_refused(what, tiny_runs, learn_dir, tmp_path, capsys):
     out = tmp_path / "run"
-    refused(capsys, ["rl", "train", "--task", "4", "--reward", "learn", "--align-model", str(tiny_runs["learn"]), "--text",
-                     BAD_TEXTS[what], "--steps", "64", "--learn-dir", str(learn_dir), "--out", str(out)], tiny_runs["learn"],
-            names="text")
+    refused(capsys, ["rl", "train", "--task", "4", "--reward", "learn", "--align-model", str(tiny_runs["learn"]),
+                     "--text", BAD_TEXTS[what], "--steps", "64", "--learn-dir", str(learn_dir), "--out", str(out)],
+            tiny_runs["learn"], names="text")
     assert not out.exists()
 
 

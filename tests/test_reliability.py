@@ -22,9 +22,11 @@ ENV = {**os.environ, "OMP_NUM_THREADS": "1"}
 def test_a_second_writer_is_refused_with_the_holders_pid(tmp_path):
     lock = tmp_path / "run" / ".lock"
     with exclusive(lock, "run"):
-        code = ("import sys; sys.path.insert(0, %r)\nfrom extlearn.common.fileio import exclusive\nfrom extlearn.common.errors import "
-                "ExtlearnError\ntry:\n    with exclusive(%r, 'run'): print('got it')\nexcept ExtlearnError as e: print(e)")
-        out = subprocess.run([sys.executable, "-c", code % (str(ROOT), str(lock))], capture_output=True, text=True).stdout
+        code = ("import sys; sys.path.insert(0, %r)\nfrom extlearn.common.fileio import exclusive\n"
+                "from extlearn.common.errors import ExtlearnError\n"
+                "try:\n    with exclusive(%r, 'run'): print('got it')\nexcept ExtlearnError as e: print(e)")
+        out = subprocess.run([sys.executable, "-c", code % (str(ROOT), str(lock))], capture_output=True,
+                             text=True).stdout
         assert out.strip() == f"run: in use by another extlearn process (pid {os.getpid()}); let it finish or stop it"
     with exclusive(lock, "run"):  # released with the block
         pass
@@ -93,7 +95,8 @@ def test_align_train_refuses_a_ppo_run_folder(tmp_path):
     (rl_run / "config.json").write_text(config)
     with pytest.raises(ExtlearnError, match="not an alignment run and not empty"):
         train(tmp_path / "ds", rl_run, TrainConfig(model="learn", epochs=1), log=lambda m: None)
-    assert (rl_run / "config.json").read_text() == config and sorted(p.name for p in rl_run.iterdir()) == ["config.json"]
+    assert ((rl_run / "config.json").read_text() == config
+            and sorted(p.name for p in rl_run.iterdir()) == ["config.json"])
 
 
 def _children(pid: int) -> list[int]:
@@ -146,7 +149,8 @@ def test_a_stopped_grid_leaves_no_worker_and_resumes(tmp_path, learn_dir, how):
         for w in [proc.pid, *workers]:
             os.kill(w, signal.SIGCONT)
         proc.kill()
-        raise AssertionError(f"the grid did not stop within 30 s of {how}:\n{(tmp_path / 'log').read_text()[-2000:]}") from None
+        raise AssertionError(f"the grid did not stop within 30 s of {how}:\n"
+                             f"{(tmp_path / 'log').read_text()[-2000:]}") from None
     stopped = time.time() - t
     deadline = time.time() + 15
     while time.time() < deadline and any(_alive(w) for w in workers):
@@ -176,10 +180,12 @@ def bad_input_world(tmp_path_factory, learn_dir, tiny_runs):
     files.mkdir()
     (files / "empty.toml").write_text("")
     (files / "broken.toml").write_text("tasks = [4\n")
-    (files / "bool.toml").write_text(f'tasks = [true]\nrewards = ["none"]\nseeds = [0]\nsteps = 64\nlearn_dir = "{learn_dir}"\n')
+    (files / "bool.toml").write_text(f'tasks = [true]\nrewards = ["none"]\nseeds = [0]\nsteps = 64\n'
+                                     f'learn_dir = "{learn_dir}"\n')
     (files / "huge.toml").write_text(f'tasks = [4]\nrewards = ["none"]\nseeds = [0]\nsteps = {10**12}\n'
                                      f'learn_dir = "{learn_dir}"\n')
-    (files / "twice.toml").write_text(f'tasks = [4, 4]\nrewards = ["none"]\nseeds = [0]\nsteps = 64\nlearn_dir = "{learn_dir}"\n')
+    (files / "twice.toml").write_text(f'tasks = [4, 4]\nrewards = ["none"]\nseeds = [0]\nsteps = 64\n'
+                                      f'learn_dir = "{learn_dir}"\n')
     (files / "pairs.bin").write_bytes(b"\xff\xfe garbage\n")
     (files / "pairs_range.jsonl").write_text('{"start_frame": -4, "text": "go"}\n')
     (files / "pairs_shape.jsonl").write_text('{"frame": 0}\n')
@@ -233,7 +239,8 @@ def bad_input_world(tmp_path_factory, learn_dir, tiny_runs):
     grid_variant("grid_gj_nospec", "grid.json", edit_json(lambda o: {"digest": o["digest"]}))
     grid_variant("grid_gj_specstr", "grid.json", edit_json(lambda o: {"digest": o["digest"], "spec": "s"}))
     grid_variant("grid_gj_latin1", "grid.json", lambda p: p.write_bytes(b'{"spec": "\xe9"}'))
-    grid_variant("grid_res_noauc", "runs/RUN/result.json", edit_json(lambda o: {k: v for k, v in o.items() if k != "auc"}))
+    grid_variant("grid_res_noauc", "runs/RUN/result.json",
+                 edit_json(lambda o: {k: v for k, v in o.items() if k != "auc"}))
     grid_variant("grid_res_aucstr", "runs/RUN/result.json", edit_json(lambda o: {**o, "auc": "high"}))
     grid_variant("grid_res_aucneg", "runs/RUN/result.json", edit_json(lambda o: {**o, "auc": -5}))
     grid_variant("grid_res_reward", "runs/RUN/result.json",
@@ -253,7 +260,8 @@ def bad_input_world(tmp_path_factory, learn_dir, tiny_runs):
                        ("text_no_language", f'tasks = [4]\ntext = "go left"\n{spec}'),
                        ("floor_neg", f"tasks = [4]\nphi_floor = -0.5\n{spec}"),
                        ("learn_dir_missing", f'tasks = [4]\n{spec.replace(str(learn_dir), str(files / "nowhere"))}'),
-                       ("am_missing", f'tasks = [4]\n{spec.replace("none", "learn")}[align_models]\nlearn = "nowhere"\n'),
+                       ("am_missing",
+                        f'tasks = [4]\n{spec.replace("none", "learn")}[align_models]\nlearn = "nowhere"\n'),
                        ("am_wrong_kind", f'tasks = [4]\n{spec.replace("none", "ext-learn")}[align_models]\n'
                                          f'ext-learn = "{tiny_runs["learn"]}"\n')):
         (files / f"{name}.toml").write_text(body)
@@ -283,8 +291,10 @@ def _corpus(w) -> list[tuple[list[str], str]]:
         (["tasks", "show", "4", "--out", "/proc/x.png", "--learn-dir", L], "cannot write"),
         (["tasks", "gallery", "--out", str(f / "a_file" / "x.png"), "--learn-dir", L], "cannot write"),
         (["tasks", "verify", "--task", "0", "--learn-dir", L], "unknown task"),
-        (["tasks", "solve", "--task", "4", "--seconds", "-1", "--learn-dir", L, "--solutions", str(out / "s")], "--seconds"),
-        (["tasks", "solve", "--task", "4", "--seconds", "nan", "--learn-dir", L, "--solutions", str(out / "s")], "--seconds"),
+        (["tasks", "solve", "--task", "4", "--seconds", "-1", "--learn-dir", L, "--solutions", str(out / "s")],
+         "--seconds"),
+        (["tasks", "solve", "--task", "4", "--seconds", "nan", "--learn-dir", L, "--solutions", str(out / "s")],
+         "--seconds"),
         (["tasks", "solve", "--task", "4", "--seconds", "1", "--learn-dir", L, "--solutions", str(f / "a_file")],
          "a file, not a folder of solutions"),
         (["tasks", "list", "--instructions", str(f / "pairs.bin"), "--learn-dir", L], "pairs.bin"),
@@ -331,7 +341,8 @@ def _corpus(w) -> list[tuple[list[str], str]]:
         (rl + ["--out", str(out / "r3"), "--lam", "nan"], "lam must be a finite number"),
         (rl + ["--out", str(out / "r4"), "--steps", str(10**20)], "1..1,000,000,000"),
         (rl + ["--out", str(out / "r5"), "--reward", "learn"], "needs an alignment run"),
-        (rl + ["--out", str(out / "r6"), "--reward", "ext-learn", "--align-model", str(w["lrn"])], "a 'learn' alignment run"),
+        (rl + ["--out", str(out / "r6"), "--reward", "ext-learn", "--align-model", str(w["lrn"])],
+         "a 'learn' alignment run"),
         (rl + ["--out", str(out / "r7"), "--phi-floor", "1.5"] + lrn, "[0, 1)"),
         (rl + ["--out", str(out / "r8"), "--eval-steps", "-3"], "--eval-steps -3"),
         (rl + ["--out", str(f / "a_file")], "a_file"),
@@ -361,21 +372,23 @@ def _corpus(w) -> list[tuple[list[str], str]]:
             ("res_aucneg", "auc = -5"), ("res_reward", "identity reward 'bogus'"), ("res_identlist", "identity = [1]"),
             ("res_nan", "auc = nan"), ("episodes_bad", "step = 'x'"), ("episodes_bin", "unreadable episode records"))],
         (["experiments", "pack", str(f / "grid_res_noauc"), "--out", str(out / "p2")], "no 'auc'"),
-        *[(["experiments", "run", str(f / f"{name}.toml"), "--out", str(out / f"g-{name}")], needle) for name, needle in (
+        *[(["experiments", "run", str(f / f"{name}.toml"), "--out", str(out / f"g-{name}")], needle)
+          for name, needle in (
             ("learn_dir_num", "learn_dir = 5: expected a string"), ("am_num", "(a string)"),
             ("am_unknown", "align_models.bogus"), ("task_nested", "integers only"), ("name_num", "name = 5"),
             ("instr_float", "integers only"), ("text_no_language", "reads an instruction"), ("floor_neg", "[0, 1)"),
             ("learn_dir_missing", "no game_state_ckpts"), ("am_missing", "not a run folder"),
             ("am_wrong_kind", "is a learn run, not ext-learn"), ("latin1", "not UTF-8"))],
         *[(["align", "eval", str(f / name), "--json"], needle) for name, needle in (
-            ("run_no_enc", "no 'encoders'"), ("run_enc_list", "encoders = ['none']"), ("run_model_list", "unknown model"),
+            ("run_no_enc", "no 'encoders'"), ("run_enc_list", "encoders = ['none']"),
+            ("run_model_list", "unknown model"),
             ("run_tc_extra", "bogus"), ("run_width_neg", "width = -4"), ("run_dropout_big", "dropout = 5.0"),
             ("run_nan", "NaN or infinite weights"))],
         (["align", "score", str(f / "run_heads3"), "--demo", str(DEMO), "--pairs", str(f / "pairs_range.jsonl")],
          "does not build the ext-learn model"),
         (rl + ["--out", str(out / "r15"), "--reward", "learn", "--align-model", str(f / "run_nan")], "NaN"),
-        (rl[:4] + ["--out", str(f / "ppo_state_neg"), "--steps", "1024", "--checkpoint-every", "512", "--eval-steps", "0",
-                   "--learn-dir", L], "damaged checkpoint"),
+        (rl[:4] + ["--out", str(f / "ppo_state_neg"), "--steps", "1024", "--checkpoint-every", "512",
+                   "--eval-steps", "0", "--learn-dir", L], "damaged checkpoint"),
         (rl + ["--out", ""], "--out: expected a path"),
         (["experiments", "run", str(f / "twice.toml"), "--out", ""], "--out: expected a path"),
         (demo[:-2] + ["--out", ds], "not a demo's and not empty"),

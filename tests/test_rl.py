@@ -118,9 +118,10 @@ def test_every_run_setting_is_a_cli_option_with_the_dataclass_default(tiny_runs,
         if f.name not in ("task", "out", "learn_dir"):
             assert getattr(args, f.name) == f.default, f.name
     out = tmp_path / "run"
-    p = subprocess.run([sys.executable, "-m", "extlearn", "rl", "train", "--task", "4", "--out", str(out), "--steps", "64",
-                        "--eval-steps", "0", "--reward", "ext-learn", "--align-model", str(tiny_runs["ext-learn"]),
-                        "--phi-floor", "0.6", "--full-window", "--shaping", "kept", "--no-normalize-advantage",
+    p = subprocess.run([sys.executable, "-m", "extlearn", "rl", "train", "--task", "4", "--out", str(out),
+                        "--steps", "64", "--eval-steps", "0", "--reward", "ext-learn",
+                        "--align-model", str(tiny_runs["ext-learn"]), "--phi-floor", "0.6", "--full-window",
+                        "--shaping", "kept", "--no-normalize-advantage",
                         "--learn-dir", str(learn_dir), "--json"], cwd=ROOT, capture_output=True, text=True,
                        env={**os.environ, "OMP_NUM_THREADS": "1"})
     assert p.returncode == 0, p.stderr[-2000:]
@@ -138,10 +139,12 @@ def test_cli_trains_on_own_words(tiny_runs, learn_dir, tmp_path):
     words = "climb down the ladder, then jump over the skull"
     base = [sys.executable, "-m", "extlearn", "rl", "train", "--task", "4", "--steps", "64", "--eval-steps", "0",
             "--learn-dir", str(learn_dir)]
-    p = subprocess.run(base + ["--out", str(tmp_path / "own"), "--reward", "learn", "--align-model", str(tiny_runs["learn"]),
-                               "--text", words], cwd=ROOT, capture_output=True, text=True)
+    p = subprocess.run(base + ["--out", str(tmp_path / "own"), "--reward", "learn",
+                               "--align-model", str(tiny_runs["learn"]), "--text", words],
+                       cwd=ROOT, capture_output=True, text=True)
     assert p.returncode == 0, p.stderr[-2000:]
     result = json.loads((tmp_path / "own" / "result.json").read_text())
     assert result["instruction_text"] == words and result["identity"]["text"] == words
-    p = subprocess.run(base + ["--out", str(tmp_path / "bad"), "--text", words], cwd=ROOT, capture_output=True, text=True)
+    p = subprocess.run(base + ["--out", str(tmp_path / "bad"), "--text", words], cwd=ROOT, capture_output=True,
+                       text=True)
     assert p.returncode == 2 and p.stderr.strip().splitlines() == ["error: text: reward none reads no instruction"]

@@ -119,7 +119,8 @@ def test_vector_wrappers_batch_to_the_single_env_values(tiny_runs, ckpt_dir):
     assert pot.model_calls <= n  # the model runs only on steps where a window changed
 
     pot = load_potential("ext-learn", tiny_runs["ext-learn"], TEXT, n_envs=2)
-    genv = LanguageShapingVector(gym.vector.SyncVectorEnv([lambda: CaptureClipScreens(make_env(4, ckpt_dir, DET))] * 2), pot)
+    genv = LanguageShapingVector(gym.vector.SyncVectorEnv([lambda: CaptureClipScreens(make_env(4, ckpt_dir, DET))] * 2),
+                                 pot)
     genv.reset(seed=0)
     got = []
     for k in range(n):

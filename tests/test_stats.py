@@ -70,7 +70,8 @@ def test_ratio_interval_is_fiellers():
 
     rare = [[0.0, 0.0, 0.0, 0.0, 8.0]]  # a kind that succeeds in one run of five
     steady = [[4.0, 5.0, 6.0, 5.0, 5.0]]
-    delta_low = 0.32 - student_t.ppf(0.975, 4) * np.std(np.subtract(rare[0], 0.32 * np.array(steady[0])), ddof=1) / 5**0.5 / 5
+    delta_low = (0.32 - student_t.ppf(0.975, 4) * np.std(np.subtract(rare[0], 0.32 * np.array(steady[0])), ddof=1)
+                 / 5**0.5 / 5)
     assert delta_low < 0  # the old interval's lower end
     ri = ratio_interval(rare, steady)
     assert ri["ci"][0] == 0.0 and ri["ci"][1] > ri["ratio"] == pytest.approx(0.32)
@@ -90,7 +91,8 @@ def test_uneven_and_single_run_counts():
 
 
 def _run(task, reward, seed, auc, final, instruction=1):
-    return {"task": task, "reward": reward, "seed": seed, "instruction": instruction, "auc": auc, "final_successes": final}
+    return {"task": task, "reward": reward, "seed": seed, "instruction": instruction, "auc": auc,
+            "final_successes": final}
 
 
 def test_paired_by_task_and_seed():

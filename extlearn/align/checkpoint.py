@@ -92,7 +92,8 @@ def build_model(cfg: dict) -> torch.nn.Module:
         raise ExtlearnError(f"model_config does not build the {cfg['model']} model ({first_line(e)})") from None
 
 
-def load_model(run_dir: str | Path, which: str = "best", image_encoder: str | None = None, text_encoder: str | None = None):
+def load_model(run_dir: str | Path, which: str = "best", image_encoder: str | None = None,
+               text_encoder: str | None = None):
     """Model and config of a run; ``image_encoder``/``text_encoder``, if given, must be the
     encoders it was trained on."""
     cfg = read_config(run_dir)
@@ -120,7 +121,8 @@ def load_model(run_dir: str | Path, which: str = "best", image_encoder: str | No
         raise ExtlearnError(f"{path}: unexpected tensor {extra[0]!r}")
     bad = [k for k in own if own[k].shape != state[k].shape]
     if bad:
-        raise ExtlearnError(f"{path}: tensor {bad[0]!r} has shape {tuple(state[bad[0]].shape)}, expected {tuple(own[bad[0]].shape)}")
+        raise ExtlearnError(f"{path}: tensor {bad[0]!r} has shape {tuple(state[bad[0]].shape)}, "
+                            f"expected {tuple(own[bad[0]].shape)}")
     bad = [k for k, v in state.items() if v.is_floating_point() and not torch.isfinite(v).all()]
     if bad:  # a diverged or damaged run: its probabilities would be NaN, and so every reward
         raise ExtlearnError(f"{path}: tensor {bad[0]!r} holds NaN or infinite weights")

@@ -26,7 +26,8 @@ class TrainConfig:
     patience: int = option(4, "epochs without a better select-room accuracy before stopping", range=POSITIVE)
     # Chosen on the select rooms: the paper's any-section negatives gave the full-screen
     # Ext-LEARN 0.623 select accuracy vs 0.603 with same-room negatives (docs/alignment.md; results/align-protocol).
-    scheme: str = option("trajectory", "training negatives: trajectory (the paper's), same-room or learn", choices=SCHEMES)
+    scheme: str = option("trajectory", "training negatives: trajectory (the paper's), same-room or learn",
+                         choices=SCHEMES)
     shuffle_frames: bool = option(False, "ablation: frames in random order (training and evaluation)")
     train_clips: int | None = option(None, "train on about N training clips (every human one, then whole exploration "
                                            "rollouts in a seeded order): learning curves; default all",

@@ -95,7 +95,8 @@ class WindowScorer:
         """(instructions, sampled frames) probabilities along the episode of ``actions``."""
         def frames():  # the window ending at each sampled frame
             screens = episode_frames(task_id, ckpt_dir, actions)
-            return torch.from_numpy(windows(self.run.image_features().encode_at(screens, range(0, len(screens), SAMPLE_EVERY))))
+            return torch.from_numpy(windows(self.run.image_features().encode_at(
+                screens, range(0, len(screens), SAMPLE_EVERY))))
 
         def action_freq():  # LEARN: action frequencies of the episode so far, as its potential reads them
             ends = range(0, len(actions), SAMPLE_EVERY)
@@ -124,7 +125,8 @@ def task_measures(run: AlignmentRun, learn_dir: str | Path, random_episodes: int
         best[:, j] = (p[:, WINDOW - 1 :] if p.shape[1] >= WINDOW else p[:, -1:]).max(1)
         mine = own == tid
         r_sol = np.array([rise(x, terminal=False) for x in p])
-        r_rand = [np.mean([rise(x, terminal=False) for x in scorer.probs(tid, ckpt_dir, random_actions(tid, ckpt_dir, s, steps))[mine]])
+        r_rand = [np.mean([rise(x, terminal=False)
+                           for x in scorer.probs(tid, ckpt_dir, random_actions(tid, ckpt_dir, s, steps))[mine]])
                   for s in range(random_episodes)]
         per_task.append({"task": tid, "own": float(r_sol[mine].mean()), "others": float(r_sol[~mine].mean()),
                          "random": float(np.mean(r_rand))})
@@ -156,7 +158,8 @@ def evaluate(run_dir: str | Path, learn_dir: str | Path | None = None, data: str
     run.check_features(inp)  # the features read are the ones it was trained on, before any number
     prior = text_prior(ds, tc.scheme, seed=tc.seed)
     result = {"model": cfg["model"], "train_scheme": tc.scheme,
-              "split": {"train_rooms": list(TRAIN_ROOMS), "select_rooms": list(SELECT_ROOMS), "test_rooms": list(TEST_ROOMS)}}
+              "split": {"train_rooms": list(TRAIN_ROOMS), "select_rooms": list(SELECT_ROOMS),
+                        "test_rooms": list(TEST_ROOMS)}}
     for split in ("test", "select"):
         draws = judged_draws(ds, split, tc.eval_pairs)
         m = judge(model, cfg["model"], inp, draws, shuffle_frames=tc.shuffle_frames)

@@ -26,7 +26,8 @@ class Inputs:
     text_encoder: str
 
     @classmethod
-    def load(cls, ds: Dataset, image_encoder: str, text_encoder: str, need_frames: bool = True, build: bool = True) -> Inputs:
+    def load(cls, ds: Dataset, image_encoder: str, text_encoder: str, need_frames: bool = True,
+             build: bool = True) -> Inputs:
         (tok, mask, pooled), text_name = text_features(ds, text_encoder, build=build)
         if need_frames:  # one encoder, or several separated by commas (their features side by side)
             parts = [frame_features(ds, name.strip(), build=build) for name in image_encoder.split(",")]
@@ -35,10 +36,12 @@ class Inputs:
         else:
             frames, image_name = torch.zeros((len(ds), MODEL_FRAMES, 1), dtype=torch.float16), "none"
         return cls(frames, torch.from_numpy(np.array(tok)), torch.from_numpy(mask),
-                   torch.from_numpy(np.ascontiguousarray(pooled)), torch.from_numpy(action_frequencies(np.asarray(ds.actions))),
-                   image_name, text_name)
+                   torch.from_numpy(np.ascontiguousarray(pooled)),
+                   torch.from_numpy(action_frequencies(np.asarray(ds.actions))), image_name, text_name)
 
 
-def batch_inputs(model_name: str, inp: Inputs, pairs: Pairs, idx: np.ndarray, rng: np.random.Generator, shuffle_frames: bool = False):
+def batch_inputs(model_name: str, inp: Inputs, pairs: Pairs, idx: np.ndarray, rng: np.random.Generator,
+                 shuffle_frames: bool = False):
     """Arguments of ``model(*args)`` for rows ``idx`` of ``pairs`` (the model kind builds them)."""
-    return MODELS[model_name].batch(inp, pairs.clip[idx], pairs.desc[idx], pairs.random_actions[idx], rng, shuffle_frames)
+    return MODELS[model_name].batch(inp, pairs.clip[idx], pairs.desc[idx], pairs.random_actions[idx], rng,
+                                    shuffle_frames)

@@ -51,7 +51,8 @@ class AlignmentRun:
         if "text" not in self._encoders:
             from extlearn.encoders.text import make_text_encoder
 
-            text = make_text_encoder(self.cfg["train_config"]["text_encoder"], self.cfg["model_config"].get("max_tokens", 32))
+            text = make_text_encoder(self.cfg["train_config"]["text_encoder"],
+                                     self.cfg["model_config"].get("max_tokens", 32))
             self._check("text", text.name)
             self._encoders["text"] = text
         return self._encoders["text"]

@@ -39,7 +39,8 @@ def read_pairs(path: str | Path, frames: int) -> list[tuple[int, str]]:
             raise ExtlearnError(f'{path}:{n}: expected {{"start_frame": S (an integer), "text": "..."}}')
         text = check_words(text, f"{path}:{n}: text")
         if not 0 <= s <= frames - CLIP_FRAMES:
-            raise ExtlearnError(f"{path}:{n}: start_frame {s} outside 0..{frames - CLIP_FRAMES} (the demo has {frames} frames)")
+            raise ExtlearnError(f"{path}:{n}: start_frame {s} outside 0..{frames - CLIP_FRAMES} "
+                                f"(the demo has {frames} frames)")
         out.append((s, text))
     if not out:
         raise ExtlearnError(f"{path}: no pairs")
@@ -58,8 +59,9 @@ def score_demo_pairs(run_dir: str | Path, demo_path: str | Path, pairs_path: str
         last = max(s for s, _ in pairs) + CLIP_FRAMES
         rams = replay_demo(demo.head(((last + 99) // 100) * 100 + 100)).rams
         image, player, every = run.image_features(), ClipPlayer(), tuple(range(CLIP_FRAMES))
-        return torch.from_numpy(np.stack([image.encode_at(player.play(rams[s], demo.actions[s : s + CLIP_FRAMES], every),
-                                                          FRAME_INDICES) for s, _ in pairs]))
+        return torch.from_numpy(np.stack([
+            image.encode_at(player.play(rams[s], demo.actions[s : s + CLIP_FRAMES], every), FRAME_INDICES)
+            for s, _ in pairs]))
 
     def action_freq():
         return torch.from_numpy(action_frequencies(np.stack([demo.actions[s : s + CLIP_FRAMES] for s, _ in pairs])))

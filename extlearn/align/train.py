@@ -127,7 +127,8 @@ def _resume(out: Path, model, opt, config: dict, log) -> dict:
         old = read_config(out)
         same_data = (old["data"].get("created") == config["data"]["created"]
                      and Path(old["data"].get("path", "")).resolve() == Path(config["data"]["path"]))
-        if old["train_config"] != config["train_config"] or old["model_config"] != config["model_config"] or not same_data:
+        if (old["train_config"] != config["train_config"] or old["model_config"] != config["model_config"]
+                or not same_data):
             raise ExtlearnError(f"{out}: holds a different run (other settings or data); choose another folder")
         state = read_json(state_path, "an alignment run's state")
         from safetensors.torch import load_file
@@ -149,7 +150,8 @@ def _resume(out: Path, model, opt, config: dict, log) -> dict:
     return state
 
 
-def _epoch(model, opt, inp: Inputs, ds, pairs, cfg: TrainConfig, rng: np.random.Generator, epoch: int) -> tuple[float, int]:
+def _epoch(model, opt, inp: Inputs, ds, pairs, cfg: TrainConfig, rng: np.random.Generator,
+           epoch: int) -> tuple[float, int]:
     """One pass over ``pairs`` in a random order: the summed loss and the pairs seen."""
     model.train()
     order = rng.permutation(len(pairs))
@@ -160,7 +162,8 @@ def _epoch(model, opt, inp: Inputs, ds, pairs, cfg: TrainConfig, rng: np.random.
             logits = model(*batch_inputs(cfg.model, inp, pairs, idx, rng, cfg.shuffle_frames))
             loss = F.binary_cross_entropy_with_logits(logits, torch.from_numpy(pairs.label[idx]).float())
             if cfg.loss == "bce+nce":
-                loss = loss + contrastive_loss(model, inp, pairs, idx[: cfg.nce_pairs], ds.desc_clip, rng, cfg.shuffle_frames)
+                loss = loss + contrastive_loss(model, inp, pairs, idx[: cfg.nce_pairs], ds.desc_clip, rng,
+                                               cfg.shuffle_frames)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
@@ -177,7 +180,8 @@ def _train(ds, inp: Inputs, out: Path, cfg: TrainConfig, config: dict, log) -> d
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     state = _resume(out, model, opt, config, log)
     if state["done"]:
-        log(f"{out}: already finished (best select accuracy {state['best_select_accuracy']:.4f} at epoch {state['best_epoch']})")
+        log(f"{out}: already finished (best select accuracy {state['best_select_accuracy']:.4f} "
+            f"at epoch {state['best_epoch']})")
         return state
 
     from torch.utils.tensorboard import SummaryWriter
@@ -196,11 +200,13 @@ def _train(ds, inp: Inputs, out: Path, cfg: TrainConfig, config: dict, log) -> d
         train_seconds = time.monotonic() - t0
         sel = judge(model, cfg.model, inp, select_draws, shuffle_frames=cfg.shuffle_frames)
         if not np.isfinite(total):
-            raise ExtlearnError(f"{out}: training loss is not finite at epoch {epoch} (learning rate {cfg.lr} too large?)")
+            raise ExtlearnError(f"{out}: training loss is not finite at epoch {epoch} "
+                                f"(learning rate {cfg.lr} too large?)")
         if total / n > MAX_LOSS:  # a chance model's BCE is 0.69, InfoNCE's log(batch): this is divergence
             raise ExtlearnError(f"{out}: training diverged at epoch {epoch} (mean loss {total / n:.3g} > {MAX_LOSS}; "
                                 f"learning rate {cfg.lr} too large?); nothing of this epoch was kept as best")
-        rec = {"epoch": epoch, "train_loss": total / n, **{f"select_{k}": v for k, v in sel.items() if k not in _NOT_LOGGED},
+        rec = {"epoch": epoch, "train_loss": total / n,
+               **{f"select_{k}": v for k, v in sel.items() if k not in _NOT_LOGGED},
                "train_seconds": round(train_seconds, 1), "pairs_per_second": round(n / train_seconds)}
         for k, v in rec.items():
             if k != "epoch":

@@ -56,8 +56,8 @@ def main(argv: list[str] | None = None) -> int:
             raise
 
         first = first_line(e) if str(e).strip() else ""
-        print(f"error: unexpected {type(e).__name__}{': ' + first if first else ''} (an input extlearn does not check, or "
-              "a bug: EXTLEARN_TRACEBACK=1 shows where)", file=sys.stderr)
+        print(f"error: unexpected {type(e).__name__}{': ' + first if first else ''} "
+              "(an input extlearn does not check, or a bug: EXTLEARN_TRACEBACK=1 shows where)", file=sys.stderr)
         return 2
 
 

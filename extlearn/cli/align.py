@@ -110,8 +110,10 @@ def add_commands(sub) -> None:
     asub = align.add_subparsers(dest="command", required=True)
     q = asub.add_parser("features", help="encode a data set's frames and descriptions once (cached beside it)")
     q.add_argument("--data", required=True)
-    q.add_argument("--image-encoder", default=DEFAULT_IMAGE_FEATURES, help=f"image encoder(s), comma-separated (default {DEFAULT_IMAGE_FEATURES})")
-    q.add_argument("--text-encoder", default="minilm", help="'minilm' (offline default), a Hugging Face name or a local folder")
+    q.add_argument("--image-encoder", default=DEFAULT_IMAGE_FEATURES,
+                   help=f"image encoder(s), comma-separated (default {DEFAULT_IMAGE_FEATURES})")
+    q.add_argument("--text-encoder", default="minilm",
+                   help="'minilm' (offline default), a Hugging Face name or a local folder")
     q.add_argument("--workers", type=int, help="encoding processes (default: all cores)")
     q.set_defaults(func=cmd_align_features)
     q = asub.add_parser("train", help="train Ext-LEARN or LEARN on a data set")
@@ -120,7 +122,8 @@ def add_commands(sub) -> None:
     add_arguments(q, AlignTrainConfig)  # every field of TrainConfig, its default and help from there
     q.add_argument("--set", nargs="*", metavar="KEY=VALUE", help="model config fields, e.g. width=256 temporal=false")
     q.set_defaults(func=cmd_align_train)
-    q = asub.add_parser("eval", help="test- and select-room pair accuracy/AUROC, text-prior control, task retrieval and phi rise")
+    q = asub.add_parser("eval", help="test- and select-room pair accuracy/AUROC, text-prior control, task retrieval "
+                                     "and phi rise")
     q.add_argument("run")
     q.add_argument("--data", help="the data set (default: the one the run was trained on)")
     q.add_argument("--learn-dir", help=f"LEARN's files, for task retrieval (env {LEARN_DIR_ENV})")

@@ -57,7 +57,8 @@ def one_thread() -> None:
 
 
 def add_learn_args(q, instructions: bool = False) -> None:
-    q.add_argument("--learn-dir", help=f"folder with LEARN's game_state_ckpts/ and test_lang_data.pkl (env {LEARN_DIR_ENV})")
+    q.add_argument("--learn-dir",
+                   help=f"folder with LEARN's game_state_ckpts/ and test_lang_data.pkl (env {LEARN_DIR_ENV})")
     q.add_argument("--ckpt-dir", help="start-state folder, if not <learn-dir>/game_state_ckpts")
     if instructions:
         q.add_argument("--instructions", help="LEARN's test_lang_data.pkl, if not in <learn-dir>")

@@ -14,8 +14,8 @@ from extlearn.game.render import save_png
 
 def cmd_data_build(args) -> int:
     given = {"human_descriptions": args.human_descriptions, "explore_descriptions": args.explore_descriptions}
-    cfg = BuildConfig(explore=args.explore, explore_train=args.explore_train, seed=args.seed, demo_frames=args.demo_frames,
-                      **{k: v for k, v in given.items() if v is not None})
+    cfg = BuildConfig(explore=args.explore, explore_train=args.explore_train, seed=args.seed,
+                      demo_frames=args.demo_frames, **{k: v for k, v in given.items() if v is not None})
     card = build(args.demo, args.out, cfg, force=args.force, log=lambda m: print(m, file=sys.stderr))
     c = card["counts"]
     print(f"wrote {args.out}: {c['clips']} clips ({c['human_clips']} human, {c['explore_clips']} exploration), "
@@ -27,7 +27,8 @@ def cmd_data_stats(args) -> int:
     ds = load_dataset(args.dir)
     c = ds.card["counts"]
     split = ds.card["split"]
-    crossing = sum(s is None or s != ds.split[i] for i, s in enumerate(clip_splits(ds.ram_trace)))  # recomputed, not read
+    # recomputed, not read
+    crossing = sum(s is None or s != ds.split[i] for i, s in enumerate(clip_splits(ds.ram_trace)))
     stats = {
         "clips": c["clips"],
         "human_clips": c["human_clips"],
@@ -83,7 +84,8 @@ def add_commands(sub) -> None:
     q.add_argument("--explore", type=int, default=BuildConfig.explore,
                    help="exploration clips over every room (default %(default)s; 0 for the human part only)")
     q.add_argument("--explore-train", type=int, default=BuildConfig.explore_train,
-                   help="more exploration clips, wholly in the training rooms (default %(default)s; 0 for the small build)")
+                   help="more exploration clips, wholly in the training rooms "
+                        "(default %(default)s; 0 for the small build)")
     q.add_argument("--human-descriptions", type=int, help="descriptions per human clip (default 8)")
     q.add_argument("--explore-descriptions", type=int, help="descriptions per exploration clip (default 2)")
     q.add_argument("--demo-frames", type=int, help="use only the demo's first N frames (quick builds)")

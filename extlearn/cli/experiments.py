@@ -84,7 +84,8 @@ def add_commands(sub) -> None:
     q.add_argument("grid", help="grid folder")
     q.add_argument("--out", required=True, help="folder to write (e.g. results/NAME)")
     q.add_argument("--share", action="append", metavar="PACK",
-                   help="a committed pack whose identical runs are listed in shared.json, not stored twice (repeatable)")
+                   help="a committed pack whose identical runs are listed in shared.json, not stored twice "
+                        "(repeatable)")
     q.set_defaults(func=cmd_experiments_pack)
     q = esub.add_parser("rerun", help="train one finished run again from its record and compare the results")
     q.add_argument("grid", help="grid folder or pack (e.g. results/verify-100k)")

@@ -91,7 +91,8 @@ def cmd_shaping_diagnose(args) -> int:
 
     def show(row):
         if not args.json:
-            f = {k: "-" if row[k] is None else f"{row[k]:.3f}" for k in ("mean_phi", "fires", "spearman", "auroc_near_far")}
+            f = {k: "-" if row[k] is None else f"{row[k]:.3f}"
+                 for k in ("mean_phi", "fires", "spearman", "auroc_near_far")}
             print(f"task {row['task']:>2}: mean phi {f['mean_phi']}, fires {f['fires']}, Spearman(phi, progress) "
                   f"{f['spearman']}, AUROC near/far {f['auroc_near_far']} ({row['steps']} steps)")
 
@@ -116,7 +117,8 @@ def add_diagnose_options(q) -> None:
 def add_commands(sub) -> None:
     rl = sub.add_parser("rl", help="PPO on a task with language shaping")
     rsub = rl.add_subparsers(dest="command", required=True)
-    q = rsub.add_parser("train", help="train (or resume) one PPO run; writes episodes.jsonl, tb/, checkpoint/, result.json")
+    q = rsub.add_parser("train",
+                        help="train (or resume) one PPO run; writes episodes.jsonl, tb/, checkpoint/, result.json")
 
     add_arguments(q, TrainArgs)  # every field of TrainArgs, its default and help from there
     q.add_argument("--learn-dir", help=f"LEARN's data folder (env {LEARN_DIR_ENV})")
@@ -135,7 +137,8 @@ def add_commands(sub) -> None:
     q.add_argument("--task", nargs="+", required=True, help="task id(s) 1..15")
     q.add_argument("--align-model", help="an alignment run (its model is the reward kind)")
 
-    q.add_argument("--reward", choices=REWARD_KINDS, help="a reward kind without a model (random, oracle-progress, ...)")
+    q.add_argument("--reward", choices=REWARD_KINDS,
+                   help="a reward kind without a model (random, oracle-progress, ...)")
     q.add_argument("--instruction", type=int, default=1, choices=(1, 2, 3), help="which human instruction (1..3)")
     q.add_argument("--text", help="your own instruction, in words (instead of --instruction)")
     add_diagnose_options(q)

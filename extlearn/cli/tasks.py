@@ -135,7 +135,8 @@ def cmd_tasks_solve(args) -> int:
         record["actions"] = record["actions"][: replay.steps - record["noops"]]
         record["steps"] = replay.steps
         path = save_solution(record, out_dir)
-        print(f"task {tid:>2}: solved in {record['steps']} steps ({sol.searched_steps} searched, {sol.seconds:.1f}s) -> {path}")
+        print(f"task {tid:>2}: solved in {record['steps']} steps ({sol.searched_steps} searched, "
+              f"{sol.seconds:.1f}s) -> {path}")
     return 1 if failed else 0
 
 

@@ -76,7 +76,8 @@ def add_arguments(parser: argparse.ArgumentParser, cls, skip=(), required=()) ->
             parser.add_argument(name, action=argparse.BooleanOptionalAction, default=f.default,
                                 help=f"{help_text} (default: %(default)s)")
             continue
-        kw = {"type": kind, "help": help_text + (" (default: %(default)s)" if has_default and f.default is not None else "")}
+        kw = {"type": kind,
+              "help": help_text + (" (default: %(default)s)" if has_default and f.default is not None else "")}
         if str(f.type).startswith("tuple["):
             kw["nargs"] = "+"
         if f.metadata.get("choices"):

@@ -115,7 +115,8 @@ def exclusive(path: str | Path, what: str):
     except BlockingIOError:
         holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
         os.close(fd)
-        raise ExtlearnError(f"{what}: in use by another extlearn process (pid {holder}); let it finish or stop it") from None
+        raise ExtlearnError(f"{what}: in use by another extlearn process (pid {holder}); "
+                            "let it finish or stop it") from None
     try:
         os.ftruncate(fd, 0)
         os.pwrite(fd, str(os.getpid()).encode(), 0)

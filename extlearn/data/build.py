@@ -31,7 +31,8 @@ class BuildConfig:
     # 30,000 (ten times the default build's training clips) was chosen on the select rooms:
     # same-room accuracy 0.694 against 0.648 with none (docs/alignment.md, "Data scale"; results/align-scale).
     explore_train: int = 30_000
-    human_descriptions: int = 8  # per human clip: 6,880 on the full demo (860 clips after the split), the paper had 6,870
+    # per human clip: 6,880 on the full demo (860 clips after the split), the paper had 6,870
+    human_descriptions: int = 8
     explore_descriptions: int = 2  # per exploration clip
     seed: int = 0
     demo_frames: int | None = None  # only the start of the demo (tests, quick builds)
@@ -55,7 +56,8 @@ def vocabulary(texts) -> set[str]:
 
 
 def _take(c: ClipBatch, keep: np.ndarray) -> ClipBatch:
-    return ClipBatch([c.source[i] for i in keep], [c.trajectory[i] for i in keep], c.start_frame[keep], c.actions[keep], c.rams[keep])
+    return ClipBatch([c.source[i] for i in keep], [c.trajectory[i] for i in keep], c.start_frame[keep], c.actions[keep],
+                     c.rams[keep])
 
 
 def clip_splits(rams: np.ndarray) -> list[str | None]:
@@ -74,7 +76,8 @@ def training_room_exploration(demo_rams: np.ndarray, n: int, seed: int) -> ClipB
     """``n`` exploration clips that lie wholly in the training rooms, from rollouts started
     there. Rollouts that wander out lose those clips, so rounds go on until ``n`` are kept;
     each round has its own random stream and trajectory names."""
-    out = ClipBatch([], [], np.zeros(0, np.int64), np.zeros((0, CLIP_FRAMES), np.uint8), np.zeros((0, CLIP_FRAMES + 1, 128), np.uint8))
+    out = ClipBatch([], [], np.zeros(0, np.int64), np.zeros((0, CLIP_FRAMES), np.uint8),
+                    np.zeros((0, CLIP_FRAMES + 1, 128), np.uint8))
     with tqdm(total=n, desc="explore training rooms", unit="clip", disable=None) as bar:
         for rnd in range(20):
             want = n - len(out)
@@ -88,7 +91,8 @@ def training_room_exploration(demo_rams: np.ndarray, n: int, seed: int) -> ClipB
     return out
 
 
-def build(demo_path: str | Path, out: str | Path, cfg: BuildConfig = BuildConfig(), force: bool = False, log=print) -> dict:
+def build(demo_path: str | Path, out: str | Path, cfg: BuildConfig = BuildConfig(), force: bool = False,
+          log=print) -> dict:
     """Build a data set into ``out``; one build per folder at a time (a lock file beside it)."""
     out = Path(out)
     check_config(cfg)
@@ -103,7 +107,8 @@ def _build(demo_path: str | Path, out: Path, cfg: BuildConfig, force: bool, log)
     with tqdm(total=demo.frames, desc="replay demo", unit="frame", unit_scale=True, disable=None) as bar:
         replay = replay_demo(demo, progress=bar.update)
     if replay.mismatches:
-        log(f"warning: {len(replay.mismatches)} demo segments did not land on the next checkpoint: {replay.mismatches[:3]}")
+        log(f"warning: {len(replay.mismatches)} demo segments did not land on the next checkpoint: "
+            f"{replay.mismatches[:3]}")
     t_replay = time.monotonic() - t0
     clips = human_clips(demo.actions, replay.rams, cfg.stride)
     if cfg.explore:
@@ -150,15 +155,16 @@ def _build(demo_path: str | Path, out: Path, cfg: BuildConfig, force: bool, log)
         "format": FORMAT,
         "version": VERSION,
         "created": datetime.now(UTC).isoformat(timespec="seconds"),
-        "sources": [{"name": Path(demo_path).name, "sha256": demo.sha256, "public": DEMO_SOURCE, "frames": demo.frames}],
+        "sources": [{"name": Path(demo_path).name, "sha256": demo.sha256, "public": DEMO_SOURCE,
+                     "frames": demo.frames}],
         "emulator": f"ale-py {ale_py.__version__}",
         "clip": {"frames": CLIP_FRAMES, "stride": cfg.stride, "frame_indices": list(FRAME_INDICES)},
         "narrator_version": narrator.NARRATOR_VERSION,
         "split": {"by": "room of every frame", "train_rooms": list(TRAIN_ROOMS), "select_rooms": list(SELECT_ROOMS),
                   "test_rooms": list(TEST_ROOMS), "val_rooms": list(VAL_ROOMS), "dropped_crossing": dropped},
-        "build": {"explore": cfg.explore, "explore_train": cfg.explore_train, "human_descriptions": cfg.human_descriptions,
-                  "explore_descriptions": cfg.explore_descriptions, "seed": cfg.seed,
-                  "demo_frames": demo.frames},
+        "build": {"explore": cfg.explore, "explore_train": cfg.explore_train,
+                  "human_descriptions": cfg.human_descriptions, "explore_descriptions": cfg.explore_descriptions,
+                  "seed": cfg.seed, "demo_frames": demo.frames},
         "demo_check": {"segments": replay.segments, "exact": replay.exact_segments, "mismatches": replay.mismatches},
         "counts": counts,
     }

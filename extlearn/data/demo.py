@@ -40,7 +40,8 @@ class Demo:
     def head(self, frames: int) -> Demo:
         """Only the first ``frames`` frames (and the checkpoints inside them)."""
         keep = self.checkpoint_frames < min(frames, self.frames)
-        return Demo(self.path, self.sha256, self.actions[:frames], self.checkpoint_frames[keep], self.checkpoint_rams[keep])
+        return Demo(self.path, self.sha256, self.actions[:frames], self.checkpoint_frames[keep],
+                    self.checkpoint_rams[keep])
 
 
 def load_demo(path: str | Path, max_frames: int | None = None) -> Demo:
@@ -53,7 +54,8 @@ def load_demo(path: str | Path, max_frames: int | None = None) -> Demo:
     blob = path.read_bytes()
     data = load_pickle(path)
     if not isinstance(data, dict) or not {"actions", "checkpoints", "checkpoint_action_nr"} <= set(data):
-        raise ExtlearnError(f"{path}: not a demo file (expected a dict with actions, checkpoints, checkpoint_action_nr)")
+        raise ExtlearnError(f"{path}: not a demo file "
+                            "(expected a dict with actions, checkpoints, checkpoint_action_nr)")
     try:
         actions = _integers(data["actions"], path, "actions", 0, 17)
         frames = _integers(data["checkpoint_action_nr"], path, "checkpoint_action_nr")
@@ -62,7 +64,8 @@ def load_demo(path: str | Path, max_frames: int | None = None) -> Demo:
                          for i, c in enumerate(data["checkpoints"])])
     except (TypeError, ValueError) as e:
         raise ExtlearnError(f"{path}: malformed demo arrays ({e})") from None
-    if len(frames) != len(rams) or len(frames) == 0 or np.any(np.diff(frames) != SEGMENT) or frames[0] != SEGMENT or frames[-1] >= len(actions):
+    if (len(frames) != len(rams) or len(frames) == 0 or np.any(np.diff(frames) != SEGMENT) or frames[0] != SEGMENT
+            or frames[-1] >= len(actions)):
         raise ExtlearnError(f"{path}: checkpoints must come every {SEGMENT} frames within the {len(actions)} actions")
     demo = Demo(path, hashlib.sha256(blob).hexdigest(), actions.astype(np.uint8), frames, rams)
     if max_frames is not None and max_frames > demo.frames:

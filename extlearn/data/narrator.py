@@ -40,7 +40,8 @@ LASER_FLOOR_Y = 220  # RAM y at and above which the player is on the gates' floo
 NEAR = 16  # px: an enemy this close to the jump counts as jumped over
 
 # Inventory bits and what a person would call them.
-ITEM_NAMES = {0x80: "torch", 0x40: "sword", 0x20: "sword", 0x10: "key", 0x08: "key", 0x04: "key", 0x02: "key", 0x01: "amulet"}
+ITEM_NAMES = {0x80: "torch", 0x40: "sword", 0x20: "sword", 0x10: "key", 0x08: "key", 0x04: "key", 0x02: "key",
+              0x01: "amulet"}
 KEY_BITS = 0x1E
 
 MIN_WALK = 8  # px of net horizontal movement for a walk to be worth saying
@@ -101,9 +102,11 @@ def _jumps(k: _Track) -> tuple[list[Event], np.ndarray]:
     out, airborne = [], np.zeros(T + 1, dtype=bool)
     t = 0
     while t < T:
-        if int(k.actions[t]) in FIRE_ACTIONS and not climbing[t] and y[min(t + 8, T)] - y[t] >= 3 and room[min(t + 8, T)] == room[t]:
+        if (int(k.actions[t]) in FIRE_ACTIONS and not climbing[t] and y[min(t + 8, T)] - y[t] >= 3
+                and room[min(t + 8, T)] == room[t]):
             base, end = y[t], t + 1
-            while end < T and end - t < 40 and not (y[end] <= base and end - t > 6) and room[end] == room[t] and not climbing[end]:
+            while (end < T and end - t < 40 and not (y[end] <= base and end - t > 6) and room[end] == room[t]
+                   and not climbing[end]):
                 end += 1
             airborne[t : end + 1] = True
             enemy = _enemy_near(k.rams[t]) or _enemy_near(k.rams[min((t + end) // 2, T)])
@@ -136,9 +139,11 @@ def _falls(k: _Track, airborne: np.ndarray) -> list[Event]:
     T, y, room, climbing = k.T, k.y, k.room, k.climbing
     out, t = [], 1
     while t <= T:
-        if not climbing[t] and not airborne[t] and 0 < y[t - 1] - y[t] < 20 and room[t] == room[t - 1] and room[t - 1] == room[max(t - 2, 0)]:
+        if (not climbing[t] and not airborne[t] and 0 < y[t - 1] - y[t] < 20 and room[t] == room[t - 1]
+                and room[t - 1] == room[max(t - 2, 0)]):
             s = t - 1
-            while t + 1 <= T and not climbing[t + 1] and 0 <= y[t] - y[t + 1] < 20 and room[t + 1] == room[s] and not airborne[t + 1]:
+            while (t + 1 <= T and not climbing[t + 1] and 0 <= y[t] - y[t + 1] < 20 and room[t + 1] == room[s]
+                   and not airborne[t + 1]):
                 t += 1
             if y[s] - y[t] >= MIN_FALL:
                 out.append(Event("fall", s, t, "down"))
@@ -154,7 +159,8 @@ def _walks(k: _Track) -> list[Event]:
         dx = x[t + 1] - x[t]
         if dx != 0 and abs(dx) < 20 and not climbing[t + 1] and room[t + 1] == room[t]:
             sign, s, net = np.sign(dx), t, 0
-            while t < T and room[t + 1] == room[s] and not climbing[t + 1] and np.sign(x[t + 1] - x[t]) in (0, sign) and abs(x[t + 1] - x[t]) < 20:
+            while (t < T and room[t + 1] == room[s] and not climbing[t + 1] and np.sign(x[t + 1] - x[t]) in (0, sign)
+                   and abs(x[t + 1] - x[t]) < 20):
                 net += x[t + 1] - x[t]
                 t += 1
             if abs(net) >= MIN_WALK:
@@ -172,7 +178,8 @@ def _lasers(k: _Track) -> list[Event]:
     for lo, hi in LASER_GATES.get(int(room[0]), ()):
         side, since = 0, 0
         for t in range(T + 1):
-            if room[t] != room[0] or y[t] < LASER_FLOOR_Y or lives[t] != lives[since] or (t and abs(x[t] - x[t - 1]) >= 20):
+            if (room[t] != room[0] or y[t] < LASER_FLOOR_Y or lives[t] != lives[since]
+                    or (t and abs(x[t] - x[t - 1]) >= 20)):
                 side, since = 0, t  # off the floor, a lost life or a respawn: start again
                 continue
             px = x[t] + 2.5
@@ -279,27 +286,35 @@ _WALK = {
               "run right", "head right", "move towards the right", "go towards the right side"],
 }
 _CLIMB = {
-    ("up", "ladder"): ["climb up the ladder", "go up the ladder", "climb the ladder", "ascend the ladder", "climb up the stairs"],
-    ("down", "ladder"): ["climb down the ladder", "go down the ladder", "descend the ladder", "get down the ladder", "climb down the stairs"],
+    ("up", "ladder"): ["climb up the ladder", "go up the ladder", "climb the ladder", "ascend the ladder",
+                       "climb up the stairs"],
+    ("down", "ladder"): ["climb down the ladder", "go down the ladder", "descend the ladder", "get down the ladder",
+                         "climb down the stairs"],
     ("up", "rope"): ["climb up the rope", "go up the rope", "climb the rope", "pull yourself up the rope"],
     ("down", "rope"): ["climb down the rope", "go down the rope", "slide down the rope", "descend the rope"],
 }
 _JUMP = ["jump", "hop", "leap", "make a jump", "do a jump"]
-_JUMP_OVER = ["jump over the {e}", "leap over the {e}", "hop over the {e}", "jump across the {e}", "avoid the {e} by jumping"]
-_TIMES = {2: ["twice", "two times"], 3: ["three times", "a few times"], 4: ["several times", "a few times", "again and again"]}
+_JUMP_OVER = ["jump over the {e}", "leap over the {e}", "hop over the {e}", "jump across the {e}",
+              "avoid the {e} by jumping"]
+_TIMES = {2: ["twice", "two times"], 3: ["three times", "a few times"],
+          4: ["several times", "a few times", "again and again"]}
 _FALL = ["fall down", "drop down", "fall off the ledge", "drop to the floor below", "fall"]
 _PICKUP = {
     "key": ["pick up the key", "grab the key", "get the key", "collect the key", "take the key"],
-    "jewel": ["pick up the jewel", "grab the gem", "collect the jewel", "get the treasure", "take the gem", "pick up the item"],
+    "jewel": ["pick up the jewel", "grab the gem", "collect the jewel", "get the treasure", "take the gem",
+              "pick up the item"],
     "sword": ["pick up the sword", "grab the sword", "get the sword", "take the sword"],
     "torch": ["pick up the torch", "grab the torch", "get the torch", "take the torch"],
     "amulet": ["pick up the amulet", "grab the amulet", "get the amulet", "collect the amulet"],
 }
 _DOOR = ["open the door", "unlock the door", "use the key to open the door", "go through the door"]
 _ROOM = {
-    "left": ["go to the next room on the left", "leave the room to the left", "exit to the left", "enter the room on the left"],
-    "right": ["go to the next room on the right", "leave the room to the right", "exit to the right", "enter the room on the right"],
-    "down": ["go down to the room below", "enter the room below", "leave the room going down", "go down to the next room"],
+    "left": ["go to the next room on the left", "leave the room to the left", "exit to the left",
+             "enter the room on the left"],
+    "right": ["go to the next room on the right", "leave the room to the right", "exit to the right",
+              "enter the room on the right"],
+    "down": ["go down to the room below", "enter the room below", "leave the room going down",
+             "go down to the next room"],
     "up": ["go up to the room above", "enter the room above", "leave the room going up", "go up to the next room"],
 }
 _LASER = ["go through the laser gate", "pass the lasers", "get past the laser gate", "walk through the lasers",
@@ -310,7 +325,8 @@ _IDLE = ["stand still", "wait", "do nothing", "stay in place", "don't move", "st
 _JOIN = [" and ", " and then ", " then ", ", then ", ", ", " and after that ", ". then "]
 
 _MAX_CLAUSES = 4
-_SALIENT = {"pickup": 5, "door": 5, "die": 5, "laser": 4, "room": 4, "climb": 3, "jump": 2, "fall": 2, "walk": 1, "idle": 0}
+_SALIENT = {"pickup": 5, "door": 5, "die": 5, "laser": 4, "room": 4, "climb": 3, "jump": 2, "fall": 2, "walk": 1,
+            "idle": 0}
 
 
 def _clause(e: Event, rng: random.Random) -> str:

@@ -38,11 +38,12 @@ def contact_sheet(ds: Dataset, clips: list[int], scale: float = 0.5) -> Image.Im
 
 
 def pick_clips(ds: Dataset, n: int, seed: int, source: str | None = None) -> list[int]:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:  # numpy's generator refuses it with a traceback
+    # numpy's generator refuses it with a traceback
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ExtlearnError(f"{seed!r}: expected a non-negative integer", setting="seed")
     pool = np.arange(len(ds)) if source is None else np.nonzero(ds.clips["source"] == source)[0]
     if len(pool) == 0:  # an empty sheet is no answer
-        raise ExtlearnError(f"{source}: no clip of {ds.path} comes from this source" if source else f"{ds.path}: no clips",
-                            setting="source" if source else None)
+        raise ExtlearnError(f"{source}: no clip of {ds.path} comes from this source" if source
+                            else f"{ds.path}: no clips", setting="source" if source else None)
     rng = np.random.default_rng(seed)
     return sorted(int(c) for c in rng.choice(pool, size=min(n, len(pool)), replace=False))

@@ -84,7 +84,8 @@ def exploration_clips(
     visited = np.unique(demo_rams[:-1, R.ROOM])
     rooms = visited if rooms is None else np.array(sorted(set(int(r) for r in rooms) & set(visited.tolist())))
     if len(rooms) == 0:
-        raise ExtlearnError("exploration: none of the requested rooms is visited by the demo (use more demo frames, or no training-room exploration)")
+        raise ExtlearnError("exploration: none of the requested rooms is visited by the demo "
+                            "(use more demo frames, or no training-room exploration)")
     per_rollout = (rollout_frames - CLIP_FRAMES) // STRIDE + 1
     ale = make_ale()
     source, traj, starts, actions, rams = [], [], [], [], []
@@ -109,5 +110,6 @@ def exploration_clips(
         if k > 50 * max(1, n_clips // per_rollout) + 100:
             break  # every rollout died at once: give up rather than loop forever
     if not source:
-        return ClipBatch([], [], np.zeros(0, np.int64), np.zeros((0, CLIP_FRAMES), np.uint8), np.zeros((0, CLIP_FRAMES + 1, 128), np.uint8))
+        return ClipBatch([], [], np.zeros(0, np.int64), np.zeros((0, CLIP_FRAMES), np.uint8),
+                         np.zeros((0, CLIP_FRAMES + 1, 128), np.uint8))
     return ClipBatch(source, traj, np.array(starts), np.stack(actions), np.stack(rams))

@@ -38,7 +38,8 @@ N_ACTIONS = 18  # ALE's full action set: it aborts the process natively on any o
 CARD_KEYS = {"created": str, "narrator_version": int, "counts": dict, "split": dict, "demo_check": dict}
 CARD_COUNTS = ("clips", "human_clips", "explore_clips", "descriptions", "rooms", "train_clips", "select_clips",
                "test_clips", "vocabulary")
-CARD_SPLIT = {"train_rooms": list, "select_rooms": list, "test_rooms": list, "val_rooms": list, "dropped_crossing": dict}
+CARD_SPLIT = {"train_rooms": list, "select_rooms": list, "test_rooms": list, "val_rooms": list,
+              "dropped_crossing": dict}
 CARD_DEMO_CHECK = ("segments", "exact")
 CLIP_COLUMNS = {"id": "int", "source": "str", "trajectory": "str", "start_frame": "int", "room": "int", "level": "int",
                 "split": "str"}
@@ -99,7 +100,8 @@ def check_out(out: str | Path, force: bool) -> None:
         raise ExtlearnError(f"{out}: already exists (force replaces it)", setting="out")
 
 
-def write_dataset(out: str | Path, card: dict, clips: dict, desc_clip, desc_text, arrays: dict, force: bool = False) -> Path:
+def write_dataset(out: str | Path, card: dict, clips: dict, desc_clip, desc_text, arrays: dict,
+                  force: bool = False) -> Path:
     """Write a complete data set to ``out`` atomically (a temporary folder renamed into place)."""
     out = Path(out)
     check_out(out, force)
@@ -108,7 +110,8 @@ def write_dataset(out: str | Path, card: dict, clips: dict, desc_clip, desc_text
     tmp.mkdir(parents=True)
     try:
         pq.write_table(pa.table(clips), tmp / "clips.parquet")
-        pq.write_table(pa.table({"clip": np.asarray(desc_clip, dtype=np.int64), "text": list(desc_text)}), tmp / "descriptions.parquet")
+        pq.write_table(pa.table({"clip": np.asarray(desc_clip, dtype=np.int64), "text": list(desc_text)}),
+                       tmp / "descriptions.parquet")
         for name in ARRAYS:
             np.save(tmp / f"{name}.npy", arrays[name], allow_pickle=False)
         (tmp / CARD).write_text(json.dumps(card, indent=2) + "\n")  # last: a folder with a card is complete
@@ -188,7 +191,8 @@ def load_dataset(path: str | Path) -> Dataset:
         raise ExtlearnError(f"{card_path}: not an extlearn data-set card")
     version = card.get("version")
     if isinstance(version, bool) or not isinstance(version, int) or version != VERSION:  # 2.0 and true are not 2
-        raise ExtlearnError(f"{card_path}: data-set version {version!r} is not supported (this extlearn reads version {VERSION}: rebuild it with `extlearn data build`)")
+        raise ExtlearnError(f"{card_path}: data-set version {version!r} is not supported "
+                            f"(this extlearn reads version {VERSION}: rebuild it with `extlearn data build`)")
     _check_card(card, card_path)
     n, n_desc = card["counts"]["clips"], card["counts"]["descriptions"]
     clips_t = _read_table(path / "clips.parquet", CLIP_COLUMNS)

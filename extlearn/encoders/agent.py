@@ -13,9 +13,10 @@ agent locator (:mod:`extlearn.encoders.locator`, pixels only) finds him:
   frames (dx/8, dy/8, in pixels) and the two visible flags. With the model's centred inputs
   the positions become relative to the clip's mean.
 
-``agent`` is the three together, computed in one pass. Each is an image encoder like the full-screen ones (``name``, ``dim``, ``encode``; ``pairs``
-for those that read the screen 5 frames later too), so the feature cache, training and
-shaping use them unchanged; combine them with commas.
+``agent`` is the three together, computed in one pass. Each is an image encoder like the
+full-screen ones (``name``, ``dim``, ``encode``; ``pairs`` for those that read the screen 5
+frames later too), so the feature cache, training and shaping use them unchanged; combine
+them with commas.
 """
 
 from __future__ import annotations

@@ -66,7 +66,8 @@ _worker_state: dict = {}
 def _init_worker(image_name: str, start_ram, actions):
     os.environ["OMP_NUM_THREADS"] = "1"
 
-    _worker_state.update(encoder=make_image_encoder(image_name), player=ClipPlayer(), start_ram=start_ram, actions=actions)
+    _worker_state.update(encoder=make_image_encoder(image_name), player=ClipPlayer(), start_ram=start_ram,
+                         actions=actions)
 
 
 def clip_frames(player, encoder, start_ram, actions) -> np.ndarray:
@@ -82,7 +83,8 @@ def clip_frames(player, encoder, start_ram, actions) -> np.ndarray:
 
 def _encode_chunk(rows: list[int]):
     st = _worker_state
-    frames = np.concatenate([clip_frames(st["player"], st["encoder"], st["start_ram"][i], st["actions"][i]) for i in rows])
+    frames = np.concatenate([clip_frames(st["player"], st["encoder"], st["start_ram"][i], st["actions"][i])
+                             for i in rows])
     feats = st["encoder"].encode(frames).reshape(len(rows), len(FRAME_INDICES), -1)
     return rows, feats.astype(np.float16)
 
@@ -94,8 +96,8 @@ def frame_features(ds: Dataset, image_name: str = "efficientnet-lite0", workers:
     folder = _folder(ds, encoder.name)
     if not _complete(folder, ds, {"frames.npy": len(ds)}):
         if not build:
-            raise ExtlearnError(f"{ds.path}: no frame features for {encoder.name}, or damaged ones (run `extlearn align "
-                                f"features --data {ds.path}`: it builds them again)")
+            raise ExtlearnError(f"{ds.path}: no frame features for {encoder.name}, or damaged ones "
+                                f"(run `extlearn align features --data {ds.path}`: it builds them again)")
         _build_frames(ds, image_name, encoder, folder, workers)
     return np.load(folder / "frames.npy", mmap_mode="r"), encoder.name
 
@@ -122,7 +124,8 @@ def _build_frames(ds, image_name, encoder, folder: Path, workers):
     chunks = [todo[i : i + CHUNK] for i in range(0, len(todo), CHUNK)]
     workers = workers or max(1, min(os.cpu_count() or 1, 8))
     ctx = mp.get_context("spawn")
-    with (tqdm(total=n, initial=n - len(todo), desc=f"encode frames ({workers} proc)", unit="clip", disable=None) as bar,
+    with (tqdm(total=n, initial=n - len(todo), desc=f"encode frames ({workers} proc)", unit="clip",
+               disable=None) as bar,
           ctx.Pool(workers, _init_worker, (image_name, np.asarray(ds.start_ram), np.asarray(ds.actions))) as pool):
         for k, (rows, f) in enumerate(pool.imap_unordered(_encode_chunk, chunks)):
             feats[rows] = f
@@ -154,7 +157,8 @@ def text_features(ds: Dataset, text_name: str = "minilm", max_tokens: int = 32, 
             shutil.rmtree(folder)
         folder.mkdir(parents=True)
         texts = ds.desc_text
-        tok = np.lib.format.open_memmap(folder / "tokens.npy", mode="w+", dtype=np.float16, shape=(len(texts), max_tokens, encoder.dim))
+        tok = np.lib.format.open_memmap(folder / "tokens.npy", mode="w+", dtype=np.float16,
+                                        shape=(len(texts), max_tokens, encoder.dim))
         mask = np.zeros((len(texts), max_tokens), dtype=bool)
         pooled = np.zeros((len(texts), encoder.dim), dtype=np.float16)
         step = 512
@@ -166,4 +170,5 @@ def text_features(ds: Dataset, text_name: str = "minilm", max_tokens: int = 32, 
         np.save(folder / "mask.npy", mask)
         np.save(folder / "pooled.npy", pooled)
         _write_meta(folder, ds, encoder.name, len(texts))
-    return (np.load(folder / "tokens.npy", mmap_mode="r"), np.load(folder / "mask.npy"), np.load(folder / "pooled.npy")), encoder.name
+    return ((np.load(folder / "tokens.npy", mmap_mode="r"), np.load(folder / "mask.npy"),
+             np.load(folder / "pooled.npy")), encoder.name)

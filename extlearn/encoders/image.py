@@ -25,7 +25,8 @@ DEFAULT_IMAGE = "efficientnet-lite0"
 
 
 def cache_dir() -> Path:
-    root = os.environ.get("EXTLEARN_CACHE") or os.path.join(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"), "extlearn")
+    root = (os.environ.get("EXTLEARN_CACHE")
+            or os.path.join(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"), "extlearn"))
     return Path(root)
 
 
@@ -44,7 +45,8 @@ def _export_lite0(weights: Path, out: Path, grid: bool, shape: tuple[int, int, i
     from efficientnet_lite_pytorch import EfficientNet
 
     with contextlib.redirect_stdout(io.StringIO()):  # the package prints a line on every load
-        net = EfficientNet.from_pretrained("efficientnet-lite0", weights_path=str(weights)).eval()  # ReLU6: no set_swish
+        # ReLU6: no set_swish
+        net = EfficientNet.from_pretrained("efficientnet-lite0", weights_path=str(weights)).eval()
 
     class Features(torch.nn.Module):
         """uint8 NHWC screens -> ImageNet-normalised NCHW -> globally pooled 1280-d features

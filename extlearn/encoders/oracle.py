@@ -30,7 +30,8 @@ class OracleTrack:
         pass
 
     def encode(self, frames: np.ndarray) -> np.ndarray:
-        raise ExtlearnError("image encoder oracle-track reads RAM, not screens: it is a diagnostic for `align train`/`align eval` pair figures only")
+        raise ExtlearnError("image encoder oracle-track reads RAM, not screens: it is a diagnostic for "
+                            "`align train`/`align eval` pair figures only")
 
     @staticmethod
     def encode_ram(now: np.ndarray, later: np.ndarray) -> np.ndarray:

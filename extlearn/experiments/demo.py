@@ -83,7 +83,8 @@ def run_demo(demo_path: str | Path, learn_dir: str | Path, out: str | Path, cfg:
 
     ckpt_dir, instructions = learn_files(learn_dir)
     if not ckpt_dir.is_dir() or not instructions.is_file():
-        raise ExtlearnError(f"{learn_dir}: expected LEARN's game_state_ckpts/ and test_lang_data.pkl", setting="learn_dir")
+        raise ExtlearnError(f"{learn_dir}: expected LEARN's game_state_ckpts/ and test_lang_data.pkl",
+                            setting="learn_dir")
 
     for task in cfg.tasks:  # what stage 3 reads, checked in the first second
         start_ram(get_task(task), ckpt_dir)
@@ -100,7 +101,8 @@ def run_demo(demo_path: str | Path, learn_dir: str | Path, out: str | Path, cfg:
     for kind, epochs in (("ext-learn", cfg.epochs), ("learn", 3 * cfg.epochs)):
         runs[kind] = out / "align" / kind
         _stage(log, 2, f"{kind} alignment model -> {runs[kind]} (frame features are computed once and cached)")
-        state = train_alignment(data, runs[kind], TrainConfig(model=kind, epochs=epochs, pairs_per_epoch=cfg.pairs_per_epoch,
+        state = train_alignment(data, runs[kind], TrainConfig(model=kind, epochs=epochs,
+                                                              pairs_per_epoch=cfg.pairs_per_epoch,
                                                               eval_pairs=min(10_000, cfg.pairs_per_epoch)), log=log)
         log(f"  best select-room pair accuracy (same-room negatives) {state['best_select_accuracy']:.3f}")
     spec_path = out / "grid.toml"

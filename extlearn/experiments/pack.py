@@ -29,7 +29,8 @@ def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
     if not (grid_dir / "grid.json").is_file():
         raise ExtlearnError(f"{grid_dir}: not a grid folder (no grid.json)")
     if out.resolve() == grid_dir.resolve() or grid_dir.resolve() in out.resolve().parents:
-        raise ExtlearnError(f"{out}: inside the grid it packs ({grid_dir}); pack into a folder outside it", setting="out")
+        raise ExtlearnError(f"{out}: inside the grid it packs ({grid_dir}); pack into a folder outside it",
+                            setting="out")
     if out.exists() and any(out.iterdir()) and not (out / "grid.json").is_file():
         raise ExtlearnError(f"{out}: a folder that is not a packed grid; choose another")
     if (out / "grid.json").is_file() and (out / "grid.json").read_bytes() != (grid_dir / "grid.json").read_bytes():

@@ -153,8 +153,9 @@ def write_report(grid_dir: str | Path) -> Path:
     pairs = [[LABELS.get(a, a), LABELS.get(b, b), p["pairs"], _ratio(p, "auc"), _ratio(p, "final_successes")]
              for a, _, b in (name.partition("_vs_") for name in s["paired"]) for p in [s["paired"][f"{a}_vs_{b}"]]
              if b != "none"]
-    per_run = [[r["task"], r["reward"], r["instruction"] if KINDS[r["reward"]].language else "-", r["seed"], r["steps_done"],
-                f"{r['auc']:.3f}", r["final_successes"]] for r in sorted(runs, key=lambda r: (r["task"], r["reward"], r["seed"]))]
+    per_run = [[r["task"], r["reward"], r["instruction"] if KINDS[r["reward"]].language else "-", r["seed"],
+                r["steps_done"], f"{r['auc']:.3f}", r["final_successes"]]
+               for r in sorted(runs, key=lambda r: (r["task"], r["reward"], r["seed"]))]
 
     def img(p: Path) -> str:
         return f'<img src="data:image/png;base64,{base64.b64encode(p.read_bytes()).decode()}" alt="{p.name}">'
@@ -164,10 +165,11 @@ def write_report(grid_dir: str | Path) -> Path:
                  if v.get("mean") is not None) or any(
         d[k]["auc"].get("mean") is not None and d[k]["auc"]["ci"] is None for d in s["per_task"].values() for k in d)
     note = "<p>* no interval: one run per task.</p>" if single else ""
+    rewards, steps, eval_steps = ", ".join(spec["rewards"]), spec["steps"], spec["eval_steps"]
     body = f"""<h1>extlearn grid: {html.escape(str(spec.get('name')))}</h1>
 <h2>Against ExtOnly (paired: same task and seed)</h2>{_headline(s)}
-<p>{len(spec['tasks'])} tasks x {', '.join(spec['rewards'])} x instructions {spec['instructions']} x seeds {spec['seeds']};
-{spec['steps']:,} steps per run, PPO preset <code>{spec['preset']}</code>, final policy evaluated for {spec['eval_steps']:,} steps.
+<p>{len(spec['tasks'])} tasks x {rewards} x instructions {spec['instructions']} x seeds {spec['seeds']};
+{steps:,} steps per run, PPO preset <code>{spec['preset']}</code>, final policy evaluated for {eval_steps:,} steps.
 {sum(s['runs'].values())} of {s['expected_runs']} runs finished{f' (<b>{missing} missing</b>)' if missing else ''}.</p>
 <p>AUC: area under cumulative successful episodes vs. timesteps, divided by the step budget (LEARN's).
 Final successes: successful episodes of the final policy in the evaluation steps.

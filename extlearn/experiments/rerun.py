@@ -42,13 +42,14 @@ def rerun(grid_dir: str | Path, run: str, out: str | Path, learn_dir: str | None
     from extlearn.rl.train import args_from_dict, read_episodes, read_result, train
 
     if not run or run in (".", "..") or "/" in run or "\\" in run or "\0" in run:
-        raise ExtlearnError(f"{run!r}: expected a run id (a folder name under {Path(grid_dir) / 'runs'})", setting="run")
+        raise ExtlearnError(f"{run!r}: expected a run id (a folder name under {Path(grid_dir) / 'runs'})",
+                            setting="run")
     from extlearn.experiments.stats import run_folders
 
     folder = run_folders(grid_dir).get(run, Path(grid_dir) / "runs" / run)
     if not (folder / "result.json").is_file():
-        raise ExtlearnError(f"{folder}: no finished run there (no result.json); the runs are in {Path(grid_dir) / 'runs'}",
-                            setting="run")
+        raise ExtlearnError(f"{folder}: no finished run there (no result.json); "
+                            f"the runs are in {Path(grid_dir) / 'runs'}", setting="run")
     out = Path(out)
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise ExtlearnError(f"{out}: exists; a re-run goes into a new folder", setting="out")
@@ -67,8 +68,8 @@ def rerun(grid_dir: str | Path, run: str, out: str | Path, learn_dir: str | None
     differences = _differences(stored, new)
     old_eps, new_eps = read_episodes(folder / "episodes.jsonl"), read_episodes(out / "episodes.jsonl")
     # a field records gained since (lethal_touches) is not a difference: what was stored is compared
-    new_eps = [{k: b[k] for k in a if k in b} if isinstance(a, dict) else b for a, b in zip(old_eps, new_eps, strict=False)] + \
-        new_eps[len(old_eps):]
+    new_eps = [{k: b[k] for k in a if k in b} if isinstance(a, dict) else b
+               for a, b in zip(old_eps, new_eps, strict=False)] + new_eps[len(old_eps):]
     first = next((i for i, (a, b) in enumerate(zip(old_eps, new_eps, strict=False)) if a != b), None)
     if first is not None:
         differences.append(f"episode {first}: {old_eps[first]} stored, {new_eps[first]} now")

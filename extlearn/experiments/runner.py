@@ -81,7 +81,8 @@ def prepare_grid(spec: GridSpec, grid_dir: str | Path) -> list[dict]:
 
 
 def _progress(total: int, already: int):
-    return tqdm(total=total, initial=already, unit="run", desc="grid", dynamic_ncols=True, disable=None)  # None: a terminal only
+    # disable=None: a terminal only
+    return tqdm(total=total, initial=already, unit="run", desc="grid", dynamic_ncols=True, disable=None)
 
 
 def run_grid(spec: GridSpec, grid_dir: str | Path, backend: str = "local", workers: int | None = None,
@@ -216,7 +217,8 @@ def _check_reachable(address: str, timeout: float = 5.0) -> None:
     try:
         socket.create_connection((host, int(port)), timeout=timeout).close()
     except OSError as e:
-        raise ExtlearnError(f"{address}: no Ray cluster reachable there ({e.strerror or e})", setting="address") from None
+        raise ExtlearnError(f"{address}: no Ray cluster reachable there ({e.strerror or e})",
+                            setting="address") from None
 
 
 def _run_ray(todo, workers, address, finished, state):
@@ -230,7 +232,8 @@ def _run_ray(todo, workers, address, finished, state):
         else:
             ray.init(num_cpus=workers, log_to_driver=False, include_dashboard=False)
     except (ConnectionError, RuntimeError, ValueError) as e:
-        raise ExtlearnError(f"{address}: cannot connect to a Ray cluster ({first_line(e)})", setting="address") from None
+        raise ExtlearnError(f"{address}: cannot connect to a Ray cluster ({first_line(e)})",
+                            setting="address") from None
     try:
         remote = ray.remote(num_cpus=1)(run_one)
         pending = [remote.remote(a) for a in todo]

@@ -70,8 +70,8 @@ def load_runs(grid_dir: str | Path) -> tuple[dict, list[dict]]:
     runs = []
     for folder in run_folders(grid_dir).values():
         r = read_result(folder / "result.json")
-        runs.append({**r["identity"], "auc": r["auc"], "final_successes": r["final_successes"], "steps_done": r["steps"],
-                     "episodes": r["episodes"], "folder": folder})
+        runs.append({**r["identity"], "auc": r["auc"], "final_successes": r["final_successes"],
+                     "steps_done": r["steps"], "episodes": r["episodes"], "folder": folder})
     return spec, runs
 
 

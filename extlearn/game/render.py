@@ -56,7 +56,8 @@ def annotate(frame: np.ndarray, task: Task, title: str, goal_frame: np.ndarray |
             (task.start_xy, START_COLOUR, 0),
         ):
             cx, cy = screen_xy(x, y)
-            box = (ox + (cx - tol - 4) * SCALE, (cy - tol - 20) * SCALE, ox + (cx + tol + 4) * SCALE, (cy + tol) * SCALE)
+            box = (ox + (cx - tol - 4) * SCALE, (cy - tol - 20) * SCALE,
+                   ox + (cx + tol + 4) * SCALE, (cy + tol) * SCALE)
             draw.rectangle(box, outline=colour, width=2)
     draw.text((4, h * SCALE + 6), title, fill=(255, 255, 255), font=font(16))
     return img
@@ -68,7 +69,8 @@ def task_picture(task: Task, ckpt_dir: str | Path, goal_frame: np.ndarray | None
 
 
 def gallery(ckpt_dir: str | Path, columns: int = 5) -> Image.Image:
-    tiles = [annotate(start_frame(t, ckpt_dir), t, f"{t.id}: room {t.start_room} -> {t.goal_text}") for t in TASKS.values()]
+    tiles = [annotate(start_frame(t, ckpt_dir), t, f"{t.id}: room {t.start_room} -> {t.goal_text}")
+             for t in TASKS.values()]
     tw, th = tiles[0].size
     rows = -(-len(tiles) // columns)
     sheet = Image.new("RGB", (columns * (tw + 8), rows * (th + 8)), (40, 40, 40))

@@ -40,14 +40,16 @@ def load_solution(task_id: int, directory: Path = SOLUTIONS_DIR) -> dict:
     rounded (12.9), read as a number (true, "0123") or fail deep in the environment."""
     path = solution_path(task_id, directory)
     if not path.is_file():
-        raise ExtlearnError(f"{path}: no stored solution for task {task_id} (run `extlearn tasks solve --task {task_id}`)")
+        raise ExtlearnError(f"{path}: no stored solution for task {task_id} "
+                            f"(run `extlearn tasks solve --task {task_id}`)")
 
     try:
         rec = json.loads(read_bounded(path, MAX_JSON_BYTES, "a solution").decode("utf-8"))
     except (ValueError, UnicodeDecodeError, RecursionError) as e:
         raise ExtlearnError(f"{path}: not a solution file ({type(e).__name__}: {e})") from None
     if not isinstance(rec, dict) or not {"actions", "frameskip", "noops"} <= set(rec):
-        raise ExtlearnError(f"{path}: not a solution file (expected a JSON object with task, frameskip, noops, actions)")
+        raise ExtlearnError(f"{path}: not a solution file "
+                            "(expected a JSON object with task, frameskip, noops, actions)")
     task, frameskip, noops, actions = rec.get("task", task_id), rec["frameskip"], rec["noops"], rec["actions"]
     expected = None
     if not _whole(task):

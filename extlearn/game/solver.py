@@ -121,7 +121,8 @@ def solve(
     while time.monotonic() < deadline:
         keys = list(archive)
         # Go-Explore's count-based priority: rarely chosen and rarely passed-through cells first.
-        weights = np.array([1.0 / math.sqrt(1.0 + archive[k].chosen) + 1.0 / math.sqrt(1.0 + archive[k].seen) for k in keys])
+        weights = np.array([1.0 / math.sqrt(1.0 + archive[k].chosen) + 1.0 / math.sqrt(1.0 + archive[k].seen)
+                            for k in keys])
         cell = archive[keys[rng.choice(len(keys), p=weights / weights.sum())]]
         cell.chosen += 1
         ale.restoreState(cell.state)
@@ -150,7 +151,8 @@ def solve(
             prev_y = int(ram[R.PLAYER_Y])
             known = archive.get(key)
             if known is None or len(actions) < len(known.actions):
-                archive[key] = known = _Cell(list(actions), ale.cloneState(), *((known.chosen, known.seen) if known else (0, 0)))
+                archive[key] = known = _Cell(list(actions), ale.cloneState(),
+                                             *((known.chosen, known.seen) if known else (0, 0)))
             known.seen += 1
         now = time.monotonic()
         if progress is not None and now - last_report >= 1.0:

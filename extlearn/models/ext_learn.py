@@ -68,7 +68,8 @@ class ExtLearn(nn.Module):
         self.text_pos = nn.Parameter(torch.zeros(1, cfg.max_tokens, w))
         self.text_enc = _encoder(cfg)
         fused = 3 * w if cfg.fuse == "concat-product" else 2 * w
-        self.head = nn.Sequential(nn.LayerNorm(fused), nn.Linear(fused, w), nn.GELU(), nn.Dropout(cfg.dropout), nn.Linear(w, 1))
+        self.head = nn.Sequential(nn.LayerNorm(fused), nn.Linear(fused, w), nn.GELU(), nn.Dropout(cfg.dropout),
+                                  nn.Linear(w, 1))
         nn.init.normal_(self.frame_pos, std=0.02)
         nn.init.normal_(self.text_pos, std=0.02)
 

@@ -40,9 +40,10 @@ class TrainArgs:
     lam_fade: int = option(0, "the language term fades out over the first N successful training episodes: an episode "
                               "begun after n successes is shaped with lambda * max(0, 1 - n/N) (0: never fades)",
                            range=Range(0, MAX_STEPS, "a whole number of episodes"))
-    form: str = option(DEFAULT_FORM, "potential: prob (phi = p, measured default) or learn (LEARN's 2p - 1)", choices=FORMS)
-    phi_floor: float = option(0.0, "confident potential: phi = max(0, (p - floor) / (1 - floor)), a bonus only once the "
-                                   "model is sure (prob form; 0 = off)", range=Range(0, 1, high_open=True))
+    form: str = option(DEFAULT_FORM, "potential: prob (phi = p, measured default) or learn (LEARN's 2p - 1)",
+                       choices=FORMS)
+    phi_floor: float = option(0.0, "confident potential: phi = max(0, (p - floor) / (1 - floor)), a bonus only once "
+                                   "the model is sure (prob form; 0 = off)", range=Range(0, 1, high_open=True))
     full_window: bool = option(False, "Ext-LEARN: phi = 0 until the window holds 15 real frames (instead of repeating "
                                       "its oldest frame, which the model never saw in training)")
     phi_smooth: int = option(1, "Ext-LEARN: P(match) as the mean of the episode's last N windows (1: the latest "
@@ -68,7 +69,8 @@ class TrainArgs:
                 check_value(TrainArgs, f.name, getattr(self, f.name), "run settings")
         kind = KINDS.get(self.reward)
         if kind is not None and not kind.model and self.align_model:
-            raise ExtlearnError(f"{self.align_model}: reward {self.reward} reads no alignment run", setting="align_model")
+            raise ExtlearnError(f"{self.align_model}: reward {self.reward} reads no alignment run",
+                                setting="align_model")
         if kind is not None and not kind.shapes and self.shaping != DEFAULT_SHAPING:
             raise ExtlearnError(f"{self.shaping}: reward {self.reward} adds no shaping term", setting="shaping")
         if self.shaping != "milestone" and (self.milestone_threshold, self.milestone_hold) != (0.5, 1):
@@ -133,7 +135,8 @@ def legacy_settings(d: dict, where: str) -> dict:
         raise ExtlearnError(f"{where}: zero_at_termination must be a boolean, not {zero!r}")
     if not zero:
         if d.get("shaping", "kept") != "kept":
-            raise ExtlearnError(f"{where}: zero_at_termination = false is the kept form, but shaping is {d['shaping']!r}")
+            raise ExtlearnError(f"{where}: zero_at_termination = false is the kept form, "
+                                f"but shaping is {d['shaping']!r}")
         d["shaping"] = "kept"
     return d
 

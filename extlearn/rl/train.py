@@ -138,8 +138,8 @@ class Prepared:
             self.instruction = args.text.strip()
         elif kind.language:
             self.instruction = task_instruction(instructions, self.task, args.instruction)
-        self.potential = load_potential(args.reward, args.align_model, self.instruction or "", self.ppo.n_envs, args.form,
-                                        floor=args.phi_floor, full_window=args.full_window, seed=args.seed,
+        self.potential = load_potential(args.reward, args.align_model, self.instruction or "", self.ppo.n_envs,
+                                        args.form, floor=args.phi_floor, full_window=args.full_window, seed=args.seed,
                                         smooth=args.phi_smooth, task=self.task.id, ckpt_dir=self.ckpt_dir)
 
     def make_venv(self, seed: int):
@@ -287,7 +287,8 @@ def _train(args: TrainArgs, prepared: Prepared, out: Path, identity: dict, progr
     if ckpt.exists() and not ckpt.is_dir():
         raise damaged(ckpt, NotADirectoryError("not a folder"), "delete it to train this run again from step 0")
     # any checkpoint file there means a checkpoint: one without its state is refused, not retrained over
-    found = ckpt.is_dir() and any(f.name in ("state.json", "policy.safetensors", "optimizer.pt") for f in ckpt.iterdir())
+    found = ckpt.is_dir() and any(f.name in ("state.json", "policy.safetensors", "optimizer.pt")
+                                  for f in ckpt.iterdir())
     state = _load_checkpoint(ckpt, model, args.steps + p.n_steps * p.n_envs) if found else None
     if state:
         episodes = state["episodes"]

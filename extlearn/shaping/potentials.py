@@ -317,10 +317,12 @@ def load_potential(kind: str, run_dir: str | Path | None, instruction: str, n_en
     run = None
     if spec.model:
         if run_dir is None:
-            raise ExtlearnError(f"reward {kind} needs an alignment run (align_model: a run folder from `extlearn align train`)")
+            raise ExtlearnError(f"reward {kind} needs an alignment run "
+                                "(align_model: a run folder from `extlearn align train`)")
         run = AlignmentRun.load(run_dir, which)
         if run.kind.name != spec.model:
-            raise ExtlearnError(f"{run_dir}: a {run.kind.name!r} alignment run, but reward {kind} needs a {spec.model!r} run")
+            raise ExtlearnError(f"{run_dir}: a {run.kind.name!r} alignment run, "
+                                f"but reward {kind} needs a {spec.model!r} run")
     elif run_dir is not None:
         raise ExtlearnError(f"{run_dir}: reward {kind} reads no alignment run", setting="align_model")
     return POTENTIALS[kind].create(run, instruction, n_envs, cfg)
