@@ -50,7 +50,8 @@ class AlignmentRun:
     def text_encoder(self):
         """The run's text encoder (cached), checked to be the one it was trained on."""
         if "text" not in self._encoders:
-            text = make_text_encoder(self.cfg["train_config"]["text_encoder"], self.cfg["model_config"].get("max_tokens", 32))
+            text = make_text_encoder(self.cfg["train_config"]["text_encoder"],
+                                     self.cfg["model_config"].get("max_tokens", 32))
             self._check("text", text.name)
             self._encoders["text"] = text
         return self._encoders["text"]

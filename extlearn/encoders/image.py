@@ -21,7 +21,8 @@ from extlearn.game.emulator import FRAME_SHAPE
 
 
 def cache_dir() -> Path:
-    root = os.environ.get("EXTLEARN_CACHE") or os.path.join(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"), "extlearn")
+    root = (os.environ.get("EXTLEARN_CACHE")
+            or os.path.join(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"), "extlearn"))
     return Path(root)
 
 
@@ -40,7 +41,8 @@ def _export_lite0(weights: Path, out: Path, grid: bool, shape: tuple[int, int, i
     from efficientnet_lite_pytorch import EfficientNet
 
     with contextlib.redirect_stdout(io.StringIO()):  # the package prints a line on every load
-        net = EfficientNet.from_pretrained("efficientnet-lite0", weights_path=str(weights)).eval()  # ReLU6: no set_swish
+        # ReLU6: no set_swish
+        net = EfficientNet.from_pretrained("efficientnet-lite0", weights_path=str(weights)).eval()
 
     class Features(torch.nn.Module):
         """uint8 NHWC screens -> ImageNet-normalised NCHW -> globally pooled 1280-d features
@@ -138,14 +140,14 @@ class FeatureMemo:
         keys = [hashlib.blake2b(im.tobytes(), digest_size=16).digest() for im in images]
         rows = [self.rows.get(k) for k in keys]
         unseen: dict[bytes, int] = {}  # each new image once, even when it repeats in the batch
-        for i, (k, r) in enumerate(zip(keys, rows)):
+        for i, (k, r) in enumerate(zip(keys, rows, strict=True)):
             if r is None:
                 unseen.setdefault(k, i)
-        new = dict(zip(unseen, run(images[list(unseen.values())]))) if unseen else {}
+        new = dict(zip(unseen, run(images[list(unseen.values())]), strict=True)) if unseen else {}
         self.misses += len(unseen)
         self.hits += len(images) - len(unseen)
-        rows = [new[k] if r is None else r for k, r in zip(keys, rows)]
-        for k, r in zip(keys, rows):
+        rows = [new[k] if r is None else r for k, r in zip(keys, rows, strict=True)]
+        for k, r in zip(keys, rows, strict=True):
             self.rows[k] = r
             self.rows.move_to_end(k)
         while len(self.rows) > self.size:

@@ -12,6 +12,7 @@ their own checkpoints. A failing run is recorded and does not stop the others.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import json
 import multiprocessing as mp
@@ -80,7 +81,8 @@ def prepare_grid(spec: GridSpec, grid_dir: str | Path) -> list[dict]:
 
 
 def _progress(total: int, already: int):
-    return tqdm(total=total, initial=already, unit="run", desc="grid", dynamic_ncols=True, disable=None)  # None: a terminal only
+    # disable=None: a terminal only
+    return tqdm(total=total, initial=already, unit="run", desc="grid", dynamic_ncols=True, disable=None)
 
 
 def run_grid(spec: GridSpec, grid_dir: str | Path, backend: str = "local", workers: int | None = None,
@@ -170,10 +172,8 @@ def _worker_setup() -> None:
     """A pool worker: dies with its parent (a killed grid leaves no run training on), and
     leaves Ctrl-C to the parent, which stops every worker at once."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
+    with contextlib.suppress(OSError, AttributeError):
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG (Linux)
-    except (OSError, AttributeError):
-        pass
 
 
 def _interrupt(signum, frame):
@@ -198,10 +198,8 @@ def _run_local(todo, workers, address, finished, state):
         pool.join()
     except BaseException:  # Ctrl-C, SIGTERM: every worker now; each unfinished run resumes from its checkpoint
         for p in pool._pool:  # a paused worker (kill -STOP) would hold its SIGTERM, and terminate() would wait forever
-            try:
+            with contextlib.suppress(ProcessLookupError, TypeError):
                 os.kill(p.pid, signal.SIGCONT)
-            except (ProcessLookupError, TypeError):
-                pass
         pool.terminate()
         pool.join()
         raise
@@ -219,7 +217,8 @@ def _check_reachable(address: str, timeout: float = 5.0) -> None:
     try:
         socket.create_connection((host, int(port)), timeout=timeout).close()
     except OSError as e:
-        raise ExtlearnError(f"{address}: no Ray cluster reachable there ({e.strerror or e})", setting="address") from None
+        raise ExtlearnError(f"{address}: no Ray cluster reachable there ({e.strerror or e})",
+                            setting="address") from None
 
 
 def _run_ray(todo, workers, address, finished, state):
@@ -233,7 +232,8 @@ def _run_ray(todo, workers, address, finished, state):
         else:
             ray.init(num_cpus=workers, log_to_driver=False, include_dashboard=False)
     except (ConnectionError, RuntimeError, ValueError) as e:
-        raise ExtlearnError(f"{address}: cannot connect to a Ray cluster ({first_line(e)})", setting="address") from None
+        raise ExtlearnError(f"{address}: cannot connect to a Ray cluster ({first_line(e)})",
+                            setting="address") from None
     try:
         remote = ray.remote(num_cpus=1)(run_one)
         pending = [remote.remote(a) for a in todo]

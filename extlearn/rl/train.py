@@ -164,12 +164,12 @@ def _make_callback(out: Path, n_done_episodes: int, every: int, save):
         an update, so weights, optimizer and step count agree)."""
 
         def _on_training_start(self):
-            self.file = open(out / "episodes.jsonl", "a")
+            self.file = open(out / "episodes.jsonl", "a")  # noqa: SIM115 (open for the whole training; closed at its end)
             self.episodes = n_done_episodes
             self.last_ckpt = self.num_timesteps
 
         def _on_step(self) -> bool:
-            for done, info in zip(self.locals["dones"], self.locals["infos"]):
+            for done, info in zip(self.locals["dones"], self.locals["infos"], strict=True):
                 if not done:
                     continue
                 ep = info["episode_returns"]
@@ -289,7 +289,8 @@ def _train(args: TrainArgs, prepared: Prepared, out: Path, identity: dict, progr
     if ckpt.exists() and not ckpt.is_dir():
         raise damaged(ckpt, NotADirectoryError("not a folder"), "delete it to train this run again from step 0")
     # any checkpoint file there means a checkpoint: one without its state is refused, not retrained over
-    found = ckpt.is_dir() and any(f.name in ("state.json", "policy.safetensors", "optimizer.pt") for f in ckpt.iterdir())
+    found = ckpt.is_dir() and any(f.name in ("state.json", "policy.safetensors", "optimizer.pt")
+                                  for f in ckpt.iterdir())
     state = _load_checkpoint(ckpt, model, args.steps + p.n_steps * p.n_envs) if found else None
     if state:
         episodes = state["episodes"]

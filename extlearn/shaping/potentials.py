@@ -102,7 +102,7 @@ class LearnPotential:
 
     @torch.no_grad()
     def step(self, actions, infos: list[dict]) -> np.ndarray:
-        for i, (a, info) in enumerate(zip(actions, infos)):
+        for i, (a, info) in enumerate(zip(actions, infos, strict=True)):
             self.counts[i, int(a)] += info.get("frames", 1)
         freq = self.counts / np.maximum(self.counts.sum(1, keepdims=True), 1.0)
         p = torch.sigmoid(self.model(torch.from_numpy(freq), self.sentence.expand(self.n_envs, -1))).numpy()
@@ -154,7 +154,7 @@ class ExtLearnPotential:
         # Rounded as the feature cache stores them, so the model sees what it was trained on.
         feats = self.image.encode_pairs(np.stack(pairs)).astype(np.float16).astype(np.float32)
         self.encoded += len(feats)
-        for i, f in zip(owners, feats):
+        for i, f in zip(owners, feats, strict=True):
             self.rows[i, :-1] = self.rows[i, 1:]
             self.rows[i, -1] = f
             self.count[i] += 1
@@ -317,10 +317,12 @@ def load_potential(kind: str, run_dir: str | Path | None, instruction: str, n_en
     run = None
     if spec.model:
         if run_dir is None:
-            raise ExtlearnError(f"reward {kind} needs an alignment run (align_model: a run folder from `extlearn align train`)")
+            raise ExtlearnError(f"reward {kind} needs an alignment run "
+                                "(align_model: a run folder from `extlearn align train`)")
         run = AlignmentRun.load(run_dir, which)
         if run.kind.name != spec.model:
-            raise ExtlearnError(f"{run_dir}: a {run.kind.name!r} alignment run, but reward {kind} needs a {spec.model!r} run")
+            raise ExtlearnError(f"{run_dir}: a {run.kind.name!r} alignment run, "
+                                f"but reward {kind} needs a {spec.model!r} run")
     elif run_dir is not None:
         raise ExtlearnError(f"{run_dir}: reward {kind} reads no alignment run", setting="align_model")
     return POTENTIALS[kind].create(run, instruction, n_envs, cfg)
