@@ -328,6 +328,7 @@ def _corpus(w) -> list[tuple[list[str], str]]:
         (at + ["--out", str(f / "not_json")], "not valid JSON"),
         (["align", "eval", str(f / "nowhere")], "not a run folder"),
         (["align", "eval", str(f / "not_json")], "not valid JSON"),
+        (["align", "eval", str(w["lrn"]), "--reliability", str(out / "rel.txt")], "expected a .png file name"),
         (["align", "score", str(w["lrn"]), "--demo", str(DEMO), "--pairs", str(f / "pairs.bin")], "not UTF-8"),
         (["align", "score", str(w["lrn"]), "--demo", str(DEMO), "--pairs", str(f / "nowhere.jsonl")], "no such file"),
         (["align", "score", str(w["lrn"]), "--demo", str(DEMO), "--pairs", str(f / "pairs_range.jsonl")], "outside"),
