@@ -316,12 +316,17 @@ def test_a_model_kind_computes_only_the_play_inputs_it_reads():
         assert "text" in kind.features and set(kind.features) <= {"text", "image"}
 
 
-def test_every_committed_run_keeps_its_id():
+def test_every_committed_run_keeps_its_id(monkeypatch):
     """A run's id is its identity's hash: every run packed under results/ must get the same
     identity and id from its stored arguments under today's code (old ids never move)."""
     from pathlib import Path
 
+    import extlearn.align.checkpoint
     from extlearn.rl.args import legacy_settings
+
+    # The stored identity already holds the model as the run saw it (a digest, or a path where the
+    # folder held no model then); a reward model rebuilt at that path on this machine must not change it
+    monkeypatch.setattr(extlearn.align.checkpoint, "model_digest", lambda path: None)
 
     root = Path(__file__).resolve().parents[1] / "results"
     folders = sorted(p.parent for p in root.glob("*/runs/*/config.json")) + sorted(
