@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The verification grid's two reward models (specs/verify-100k.toml's align_models), rebuilt
 # from the public human demo. Training is deterministic for the same code, data and one torch
-# thread (measured: two LEARN trainings on one build agree to every printed digit), and a
+# thread on one machine (measured: two LEARN trainings on one build agree to every printed digit;
+# another machine gave other digests: results/verify-100k/README.md), and a
 # grid names its models by content (a hash of architecture, encoders and weights), so a
 # rebuild that differs makes another grid instead of mixing into this one.
 #   bash specs/reward-models.sh ../shared/data/atari-demo/MontezumaRevenge.demo ../exp
