@@ -180,7 +180,7 @@ def plot_reliability(result: dict, out: str | Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, 2, figsize=(9, 5.6), height_ratios=[3, 1], sharex=True)
+    fig, axes = plt.subplots(2, 2, figsize=(9, 5.6), height_ratios=[3, 1], sharex=True, layout="constrained")
     for c, split in enumerate(("test", "select")):
         bins, top, bottom = result[split]["reliability_same_room"], axes[0, c], axes[1, c]
         top.plot([0, 1], [0, 1], color="gray", lw=0.8, ls="--", label="calibrated")
