@@ -80,8 +80,7 @@ def calibration(probs: np.ndarray, labels: np.ndarray, bins: int = CALIBRATION_B
 def pair_metrics(probs: np.ndarray, labels: np.ndarray) -> dict:
     eps = 1e-7
     loss = -np.mean(labels * np.log(probs + eps) + (1 - labels) * np.log(1 - probs + eps))
-    return {"accuracy": float(((probs > 0.5) == labels).mean()), "auroc": auroc(probs, labels), "loss": float(loss),
-            "ece": calibration(probs, labels)[0]}
+    return {"accuracy": float(((probs > 0.5) == labels).mean()), "auroc": auroc(probs, labels), "loss": float(loss)}
 
 
 def judged_draws(ds: Dataset, split: str, n: int) -> dict[str, Pairs]:
@@ -109,13 +108,14 @@ def judge(model, model_name: str, inp: Inputs, draws: dict[str, Pairs], shuffle_
     out = {}
     for scheme, pairs in draws.items():
         probs = score_pairs(model, model_name, inp, pairs, shuffle_frames=shuffle_frames)
-        m = pair_metrics(probs, pairs.label)
+        ece, bins = calibration(probs, pairs.label)
+        m = {**pair_metrics(probs, pairs.label), "ece": ece}
         out.update({f"{k}{JUDGED[scheme]}": v for k, v in m.items()})
         if scheme == "same-room":
             out["milestone_threshold"] = false_positive_threshold(probs[pairs.label == 0])
             out["milestone_fpr"] = MILESTONE_FPR
             if reliability:
-                out["reliability_same_room"] = calibration(probs, pairs.label)[1]
+                out["reliability_same_room"] = bins
     out["pairs"] = len(next(iter(draws.values())))
     return out
 
