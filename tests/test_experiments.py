@@ -98,9 +98,15 @@ def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny
     assert r["packed"] == 8 and r["unfinished"] == 0
     assert not list(packed.rglob("checkpoint")) and not list(packed.rglob("tb")) and not list(packed.rglob("*.jsonl"))
     assert summarize(packed) == s, "the packed copy alone gives every figure"
-    first_bytes = {p: p.read_bytes() for p in packed.rglob("*.gz")}
+    # one file per run beside the episodes: result.json holds the arguments, and gives the same config
+    from extlearn.rl.train import read_config
+
+    assert not list(packed.rglob("config.json"))
+    for folder in (grid / "runs").iterdir():
+        assert read_config(packed / "runs" / folder.name) == json.loads((folder / "config.json").read_text())
+    first_bytes = {p: p.read_bytes() for p in packed.rglob("runs/*/*")}
     pack_grid(grid, packed)
-    assert {p: p.read_bytes() for p in packed.rglob("*.gz")} == first_bytes
+    assert {p: p.read_bytes() for p in packed.rglob("runs/*/*")} == first_bytes
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "notes.txt").write_text("mine")
@@ -111,10 +117,10 @@ def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny
 
     moved = tmp_path / "moved"  # a copy whose reward model is not here any more
     shutil.copytree(packed, moved)
-    for config in moved.glob("runs/t04-learn-*/config.json"):
-        stored = json.loads(config.read_text())
+    for result in moved.glob("runs/t04-learn-*/result.json"):  # a pack keeps the arguments in result.json
+        stored = json.loads(result.read_text())
         stored["args"]["align_model"] = str(tmp_path / "gone")
-        config.write_text(json.dumps(stored))
+        result.write_text(json.dumps(stored))
     page = write_report(moved).read_text()
     assert "Not drawn" in page and f"{tmp_path / 'gone'}: not a run folder" in page
     assert 'alt="fig_phi_traces.png"' not in page
@@ -158,6 +164,11 @@ def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny
         rerun(packed, lang_run, tmp_path / "rerun", progress=False)
     with pytest.raises(ExtlearnError, match="no finished run there"):
         rerun(packed, "t04-nope", tmp_path / "rerun4", progress=False)
+    stripped = json.loads(res.read_text())
+    del stripped["args"]
+    res.write_text(json.dumps(stripped))
+    with pytest.raises(ExtlearnError, match="no config.json beside it, and no 'args' in it"):
+        rerun(tampered, lang_run, tmp_path / "rerun5", progress=False)
     # Another grid sharing runs (here: ExtOnly's) copies them from a grid or a pack, trains nothing.
     shares = load_spec(_spec(tmp_path, tiny_runs, learn_dir, name='"tiny-none"', rewards='["none"]'))
     assert shares.digest() != spec.digest()

@@ -323,17 +323,18 @@ def test_every_committed_run_keeps_its_id(monkeypatch):
 
     import extlearn.align.checkpoint
     from extlearn.rl.args import legacy_settings
+    from extlearn.rl.train import read_config
 
     # The stored identity already holds the model as the run saw it (a digest, or a path where the
     # folder held no model then); a reward model rebuilt at that path on this machine must not change it
     monkeypatch.setattr(extlearn.align.checkpoint, "model_digest", lambda path: None)
 
     root = Path(__file__).resolve().parents[1] / "results"
-    folders = sorted(p.parent for p in root.glob("*/runs/*/config.json")) + sorted(
-        p.parent for p in root.glob("*/*/runs/*/config.json"))
+    folders = sorted(p.parent for p in root.glob("*/runs/*/result.json")) + sorted(
+        p.parent for p in root.glob("*/*/runs/*/result.json"))
     assert len(folders) > 100
     for folder in folders:
-        stored = json.loads((folder / "config.json").read_text())
+        stored = read_config(folder)
         args = legacy_settings(dict(stored["args"]), str(folder))
         args["align_model"] = stored["identity"].get("align_model")  # the model by content, as the id holds it
         run = TrainArgs(**args)

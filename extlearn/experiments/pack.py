@@ -1,9 +1,10 @@
 """A grid's results in a form to commit: what the report needs and nothing else.
 
 ``pack_grid(GRID, OUT)`` writes ``OUT/grid.json`` and, for every finished run,
-``OUT/runs/<id>/{config.json, result.json, episodes.jsonl.gz}`` (no checkpoints, no
-TensorBoard logs; the gzip streams carry no time stamp, so packing twice gives the same
-bytes), then the report (``summary.json``, figures, ``report.html``) from the packed copy.
+``OUT/runs/<id>/{result.json, episodes.jsonl.gz}``: result.json with the run's arguments
+folded in (its config.json's ``args``; one small file costs a whole disk block), no checkpoints,
+no TensorBoard logs; the gzip streams carry no time stamp, so packing twice gives the same
+bytes. Then the report (``summary.json``, figures, ``report.html``) from the packed copy.
 ``extlearn experiments report OUT`` recomputes every figure from it alone, and a pack is a
 grid folder: copied back (``cp -r OUT GRID``), ``extlearn experiments run SPEC --out GRID``
 runs only what it lacks (its finished runs are done), so a grid can go on in a later session
@@ -19,7 +20,7 @@ import shutil
 from pathlib import Path
 
 from extlearn.common.errors import ExtlearnError
-from extlearn.rl.train import finished_episodes
+from extlearn.rl.train import finished_episodes, packed_result
 
 
 def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
@@ -44,6 +45,7 @@ def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
     theirs = [run_folders(p) for p in share]
     for run in load_runs(grid_dir)[1]:  # every record checked before anything is written
         finished_episodes(run["folder"], run)
+        packed_result(run["folder"])
     (out / "runs").mkdir(parents=True, exist_ok=True)
     shutil.copyfile(grid_dir / "grid.json", out / "grid.json")
     skipped = sum(1 for run in (grid_dir / "runs").glob("*") if not (run / "result.json").is_file())
@@ -56,8 +58,8 @@ def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
             continue
         dest = out / "runs" / name
         dest.mkdir(exist_ok=True)
-        for name in ("config.json", "result.json"):
-            shutil.copyfile(run / name, dest / name)
+        (dest / "config.json").unlink(missing_ok=True)  # a pack written before the two files were one
+        (dest / "result.json").write_text(packed_result(run))
         episodes = run / "episodes.jsonl"
         if episodes.is_file():
             (dest / "episodes.jsonl.gz").write_bytes(gzip.compress(episodes.read_bytes(), compresslevel=9, mtime=0))
@@ -77,7 +79,7 @@ def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
 
 def _same_run(run: Path, twin: Path) -> bool:
     """The same result and episode records (``run`` as a grid holds it, ``twin`` as a pack does)."""
-    if (run / "result.json").read_bytes() != (twin / "result.json").read_bytes():
+    if packed_result(run) != packed_result(twin):
         return False
     mine = (run / "episodes.jsonl").read_bytes() if (run / "episodes.jsonl").is_file() else \
         gzip.decompress((run / "episodes.jsonl.gz").read_bytes())

@@ -13,7 +13,7 @@ from extlearn.common.errors import ExtlearnError, first_line
 from extlearn.common.fileio import atomic_write_text
 from extlearn.experiments.stats import band, curves, load_runs, summarize
 from extlearn.kinds import KINDS
-from extlearn.rl.train import Prepared, args_from_dict
+from extlearn.rl.train import Prepared, args_from_dict, read_config
 from extlearn.shaping.trace import plot, solution_trace
 
 LABELS = {name: k.label for name, k in KINDS.items()}
@@ -96,7 +96,7 @@ def plot_phi_traces(spec: dict, runs: list[dict], out: Path) -> tuple[Path | Non
         if not mine or not KINDS[kind].shapes:
             continue
         try:
-            stored = json.loads((mine[0]["folder"] / "config.json").read_text())
+            stored = read_config(mine[0]["folder"])
             args = args_from_dict(stored["args"])
             prepared = Prepared(args, n_envs=1)
             if args.identity() != stored["identity"]:

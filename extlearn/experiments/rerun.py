@@ -1,6 +1,6 @@
 """Re-run one finished run of a grid or pack from its own record, and compare.
 
-``rerun(GRID, RUN_ID, OUT)`` trains the run again from ``runs/<id>/config.json`` into a new
+``rerun(GRID, RUN_ID, OUT)`` trains the run again from its stored arguments (``read_config``) into a new
 folder (the same seed, the same arguments; only where it is written, and where the task
 files and the reward model are found, may change: the run's identity — which names the reward
 model by content — must come out the same), then compares the new ``result.json`` and episode
@@ -17,7 +17,6 @@ from dataclasses import replace
 from pathlib import Path
 
 from extlearn.common.errors import ExtlearnError
-from extlearn.common.fileio import check_record, read_json
 
 MACHINE_FIELDS = ("train_wall_s", "sps")  # how fast, not what happened
 
@@ -39,7 +38,7 @@ def rerun(grid_dir: str | Path, run: str, out: str | Path, learn_dir: str | None
           align_model: str | None = None, progress: bool = True) -> dict:
     """Train ``run`` of ``grid_dir`` again into ``out``; returns ``{"differences": [...],
     "episodes": n}`` (an empty list: the same run, figure for figure and episode for episode)."""
-    from extlearn.rl.train import args_from_dict, read_episodes, read_result, train
+    from extlearn.rl.train import args_from_dict, read_config, read_episodes, read_result, train
 
     if not run or run in (".", "..") or "/" in run or "\\" in run or "\0" in run:
         raise ExtlearnError(f"{run!r}: expected a run id (a folder name under {Path(grid_dir) / 'runs'})",
@@ -54,8 +53,7 @@ def rerun(grid_dir: str | Path, run: str, out: str | Path, learn_dir: str | None
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise ExtlearnError(f"{out}: exists; a re-run goes into a new folder", setting="out")
     stored = read_result(folder / "result.json")
-    config = check_record(read_json(folder / "config.json", "a PPO run's config"), folder / "config.json",
-                          identity="dict", args="dict")
+    config = read_config(folder)
     args = args_from_dict(config["args"])
     args = replace(args, out=str(out), learn_dir=learn_dir or args.learn_dir,
                    align_model=align_model or args.align_model)

@@ -59,9 +59,11 @@ def _atomic_json(path: Path, obj) -> None:
 
 def read_result(path: Path) -> dict:
     """A finished run's result.json, every figure a report reads checked (a file changed by hand
-    is one line naming it, not a KeyError in a plot)."""
+    is one line naming it, not a KeyError in a plot). A packed run's ``args`` are left out: they
+    are its config (``read_config``), not its result."""
     r = check_record(read_json(path, "a PPO run's result"), path, version="int", identity="dict", steps="int",
                      episodes="int", successes="int", auc="number")
+    r.pop("args", None)
     if r["version"] != RESULT_VERSION:
         raise ExtlearnError(f"{path}: version {r['version']!r}; this extlearn reads version {RESULT_VERSION} "
                             "(written by another extlearn?)")
@@ -74,6 +76,34 @@ def read_result(path: Path) -> dict:
         if r.get(key) is not None and r[key] < 0:
             raise ExtlearnError(f"{path}: {key} = {r[key]!r}: expected a non-negative figure")
     return r
+
+
+def read_config(folder: Path) -> dict:
+    """A run's stored arguments, ``{"version", "identity", "args"}``: its config.json, or in a pack
+    (one file per run, not two) the ``args`` its result.json carries beside the same identity."""
+    folder = Path(folder)
+    if (folder / "config.json").is_file() or not (folder / "result.json").is_file():
+        path = folder / "config.json"
+        return check_record(read_json(path, "a PPO run's config"), path, version="int", identity="dict", args="dict")
+    path = folder / "result.json"
+    r = check_record(read_json(path, "a PPO run's result"), path, version="int", identity="dict")
+    if not isinstance(r.get("args"), dict):
+        raise ExtlearnError(f"{path}: no config.json beside it, and no 'args' in it (expected a run folder or a "
+                            "packed run)")
+    return {"version": r["version"], "identity": r["identity"], "args": r["args"]}
+
+
+def packed_result(folder: Path) -> str:
+    """The one file a pack keeps per run besides its episodes: result.json with the run's ``args``
+    folded in (the identity is the same in both files, so it is stored once)."""
+    folder = Path(folder)
+    if not (folder / "config.json").is_file():
+        read_config(folder)  # already packed: checked, kept as it is
+        return (folder / "result.json").read_text()
+    config, result = read_config(folder), read_json(folder / "result.json", "a PPO run's result")
+    if (config["version"], config["identity"]) != (result.get("version"), result.get("identity")):
+        raise ExtlearnError(f"{folder}: config.json and result.json name different runs (a damaged or edited record)")
+    return json.dumps({**result, "args": config["args"]}, indent=2)
 
 
 def finished_episodes(folder: Path, result: dict) -> list[dict]:
@@ -260,9 +290,9 @@ def train(args: TrainArgs, progress: bool = True) -> dict:
     at a time per run folder."""
     out = check_output(args.out, "out", folder=True)
     identity = args.identity()
-    if (out / "config.json").is_file():
-        old = read_json(out / "config.json", "a PPO run's config")
-        if old.get("identity") != identity:
+    if (out / "config.json").is_file() or (out / "result.json").is_file():
+        old = read_config(out)
+        if old["identity"] != identity:
             raise ExtlearnError(f"{out}: holds a different run ({old.get('identity')}); choose another folder")
         if (out / "result.json").is_file():
             return read_result(out / "result.json")
