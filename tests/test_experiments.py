@@ -35,8 +35,14 @@ def test_spec_errors(tmp_path, tiny_runs, learn_dir):
         load_spec(_spec(tmp_path, tiny_runs, learn_dir, tasks="[4, 99]"))
     with pytest.raises(ExtlearnError, match="unknown reward kind 'language'"):
         load_spec(_spec(tmp_path, tiny_runs, learn_dir, rewards='["none", "language"]'))
-    with pytest.raises(ExtlearnError, match="needs align_models.ext-learn"):
-        load_spec(_spec(tmp_path, tiny_runs, learn_dir, rewards='["ext-learn"]'))
+    # a kind whose model ships reads it where the spec names none, and the hash holds it as if named
+    from extlearn.align.shipped import default_run
+
+    shipped = load_spec(_spec(tmp_path, tiny_runs, learn_dir, rewards='["ext-learn"]'))
+    assert shipped.align_models["ext-learn"] == default_run("ext-learn")
+    named = _spec(tmp_path, tiny_runs, learn_dir, rewards='["ext-learn"]').read_text()
+    (tmp_path / "named.toml").write_text(named + f'ext-learn = "{default_run("ext-learn")}"\n')
+    assert load_spec(tmp_path / "named.toml").digest() == shipped.digest()
     with pytest.raises(ExtlearnError, match="unknown key"):
         load_spec(_spec(tmp_path, tiny_runs, learn_dir, budget="5"))
     with pytest.raises(ExtlearnError, match="no such grid spec"):

@@ -202,7 +202,7 @@ def test_diagnose_cli_reads_the_models_kind_and_refuses_bad_input(tiny_runs, lea
     out = json.loads(p.stdout.strip().splitlines()[-1])
     assert out["reward"] == "ext-learn" and out["tasks"] == [8] and out["per_task"][0]["steps"] > 0
     for bad, match in ((["--task", "4", "4", "--reward", "random"], "task 4 given twice"),
-                       (["--task", "4", "--reward", "ext-learn"], "needs --align-model"),
+                       (["--task", "4", "--reward", "learn"], "needs --align-model"),
                        (["--task", "4"], "--align-model or --reward"),
                        (["--task", "4", "--reward", "random", "--epsilon", "2"], "expected distinct probabilities"),
                        (["--task", "4", "--reward", "random", "--text", "go"], "reads no instruction"),

@@ -82,7 +82,7 @@ def test_errors_come_before_training(tiny_runs, learn_dir, tmp_path):
         (dict(reward="lang"), "expected one of none, random, learn, ext-learn"),
         (dict(task=16), "unknown task 16"),
         (dict(lam=float("inf")), "lam must be a finite number"),
-        (dict(align_model=None), "needs an alignment run"),
+        (dict(reward="learn", align_model=None), "needs an alignment run"),
         (dict(learn_dir=str(tmp_path / "nowhere")), "LEARN's data folder"),
         (dict(reward="none", align_model=None, text="go left"), "reward none reads no instruction"),
         (dict(text=""), "text: expected words"),
@@ -148,3 +148,11 @@ def test_cli_trains_on_own_words(tiny_runs, learn_dir, tmp_path):
     p = subprocess.run(base + ["--out", str(tmp_path / "bad"), "--text", words], cwd=ROOT, capture_output=True,
                        text=True)
     assert p.returncode == 2 and p.stderr.strip().splitlines() == ["error: text: reward none reads no instruction"]
+    # no --align-model: Ext-LEARN reads the model that ships with extlearn (named by its pinned digest)
+    from extlearn.align.shipped import SHIPPED
+
+    p = subprocess.run(base + ["--out", str(tmp_path / "shipped"), "--reward", "ext-learn", "--text", words],
+                       cwd=ROOT, capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr[-2000:]
+    config = json.loads((tmp_path / "shipped" / "config.json").read_text())
+    assert config["identity"]["align_model"] == SHIPPED["ext-learn"][1]

@@ -137,7 +137,7 @@ def test_bad_input_is_a_clear_error(tiny_runs, tmp_path):
     with pytest.raises(ExtlearnError, match="needs a 'learn' run"):
         load_potential("learn", tiny_runs["ext-learn"], TEXT)
     with pytest.raises(ExtlearnError, match="needs an alignment run"):
-        load_potential("ext-learn", None, TEXT)
+        load_potential("learn", None, TEXT)  # ext-learn's model ships; LEARN's does not
     with pytest.raises(ExtlearnError, match="reward kind 'lang'"):
         load_potential("lang", tiny_runs["ext-learn"], TEXT)
     other = tmp_path / "other"
@@ -257,3 +257,21 @@ def test_lam_fades_with_successes_and_is_constant_within_an_episode():
     assert _Shaper(load_potential("random", None, "", n_envs=1), ShapingConfig(lam)).episode_lam() == lam
     with pytest.raises(ExtlearnError, match="fade must be a whole number"):
         ShapingConfig(fade=-1)
+
+
+def test_the_shipped_ext_learn_model_is_the_default(ckpt_dir):
+    """The default Ext-LEARN model ships inside the package, its digest pinned: a run, a grid
+    and a potential that name no model read it (and name it by content, as any other)."""
+    from extlearn.align.checkpoint import model_digest
+    from extlearn.align.shipped import SHIPPED, default_run
+    from extlearn.rl.args import TrainArgs
+
+    folder, digest = SHIPPED["ext-learn"]
+    assert model_digest(folder) == digest, "the shipped weights are not the pinned model"
+    assert (folder / "best.safetensors").stat().st_size <= 5 * 2**20
+    assert default_run("learn") is None
+    args = TrainArgs(task=4, out="r", reward="ext-learn")
+    assert args.align_model == str(folder) and args.identity()["align_model"] == digest
+    pot = load_potential("ext-learn", None, TEXT)
+    phi = phi_along(pot, ckpt_dir, [0] * 40, "learn")
+    assert len(phi) == 40 and all(0.0 <= p <= 1.0 for p in phi) and len(set(phi)) > 1

@@ -80,7 +80,8 @@ def add_commands(sub) -> None:
     q.add_argument("out", help="grid folder")
     q.add_argument("--json", action="store_true", help="print the summary as one JSON object (last line)")
     q.set_defaults(func=cmd_experiments_report)
-    q = esub.add_parser("pack", help="a grid's results to commit: results (with their arguments), gzipped episodes, the report")
+    q = esub.add_parser("pack", help="a grid's results to commit: results (with their arguments), gzipped "
+                                     "episodes, the report")
     q.add_argument("grid", help="grid folder")
     q.add_argument("--out", required=True, help="folder to write (e.g. results/NAME)")
     q.add_argument("--share", action="append", metavar="PACK",

@@ -7,6 +7,7 @@ import json
 import os
 import sys
 
+from extlearn.align.shipped import default_run
 from extlearn.cli.common import LEARN_DIR_ENV, args_learn_dir, args_task_ids, one_thread
 from extlearn.common.config import add_arguments, from_namespace
 from extlearn.common.errors import ExtlearnError
@@ -50,6 +51,7 @@ def cmd_shaping_trace(args) -> int:
 
     from_namespace(TraceArgs, args).check()
     learn_dir = args_learn_dir(args)
+    args.align_model = args.align_model or default_run("ext-learn")
     kind = read_config(args.align_model)["model"]
     ckpt, instructions = learn_files(learn_dir)
     text = check_text(args.text, kind, "--text") or task_instruction(instructions, task, args.instruction)
@@ -75,7 +77,9 @@ def diagnose_kind(args) -> str:
     if not args.reward:
         raise ExtlearnError("--align-model or --reward: expected an alignment run, or a reward kind without a model")
     if reward_kind(args.reward).model:
-        raise ExtlearnError(f"--reward {args.reward} needs --align-model (an alignment run of that model)")
+        args.align_model = default_run(args.reward)  # the model that ships, where one does
+        if args.align_model is None:
+            raise ExtlearnError(f"--reward {args.reward} needs --align-model (an alignment run of that model)")
     return args.reward
 
 
@@ -140,7 +144,8 @@ def add_commands(sub) -> None:
     q.add_argument("--align-model", help="an alignment run (its model is the reward kind)")
 
     q.add_argument("--reward", choices=REWARD_KINDS,
-                   help="a reward kind without a model (random, oracle-progress, ...)")
+                   help="a reward kind without a model (random, oracle-progress, ...), or ext-learn for the model "
+                        "that ships with extlearn")
     q.add_argument("--instruction", type=int, default=1, choices=(1, 2, 3), help="which human instruction (1..3)")
     q.add_argument("--text", help="your own instruction, in words (instead of --instruction)")
     add_diagnose_options(q)

@@ -14,7 +14,7 @@
 
     [align_models]            # relative paths are relative to this file
     learn = "runs/learn"
-    ext-learn = "runs/ext-learn"
+    ext-learn = "runs/ext-learn"  # left out: the Ext-LEARN model that ships with extlearn
 
 A run's identity is a stable hash of its arguments (where it is written excluded), so the same
 run in two grids has the same id, and a run already finished is never run again.
@@ -29,6 +29,7 @@ import tomllib
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
+from extlearn.align.shipped import default_run
 from extlearn.common.config import check_value
 from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import MAX_JSON_BYTES, read_bounded
@@ -54,6 +55,14 @@ class GridSpec:
     learn_dir: str = ""
     name: str = "grid"
     settings: dict = field(default_factory=dict)  # TrainArgs fields (GRID_SETTINGS) given by the spec
+
+    def __post_init__(self):
+        # a kind whose model ships with extlearn reads it unless the spec names another; it is
+        # named here, so the grid's hash holds the model as explicit ones do
+        if not isinstance(self.rewards, list) or not isinstance(self.align_models, dict):
+            return  # refused by validate(), with the key named
+        shipped = {r: default_run(r) for r in self.rewards if isinstance(r, str) and r not in self.align_models}
+        self.align_models = {**self.align_models, **{r: run for r, run in shipped.items() if run is not None}}
 
     def setting(self, name: str):
         return self.settings.get(name, _RUN_DEFAULTS[name])
@@ -86,7 +95,7 @@ class GridSpec:
             if r not in REWARD_KINDS:
                 raise ExtlearnError(f"unknown reward kind {r!r} (expected {', '.join(REWARD_KINDS)})")
             if KINDS[r].model and r not in self.align_models:
-                raise ExtlearnError(f"reward {r!r} needs align_models.{r} (an alignment run folder)")
+                raise ExtlearnError(f"reward {r!r} needs align_models.{r} (an alignment run folder; none ships for it)")
         if wrong := [k for k in self.instructions if k not in (1, 2, 3)]:
             raise ExtlearnError(f"instruction {wrong[0]!r} out of range (1..3)")
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
 
+from extlearn.align.shipped import default_run
 from extlearn.common.config import Range, check_value, check_words, option
 from extlearn.common.errors import ExtlearnError
 from extlearn.kinds import (
@@ -29,7 +30,8 @@ class TrainArgs:
     task: int = option(help="task id 1..15", range=Range(1, 10**3))
     out: str = option(help="run folder (resumed if it holds this run's checkpoint)")
     reward: str = option("none", "; ".join(f"{k.name}: {k.label}" for k in KINDS.values()), choices=REWARD_KINDS)
-    align_model: str | None = option(None, "alignment run folder (extlearn align train) for learn / ext-learn")
+    align_model: str | None = option(None, "alignment run folder (extlearn align train) for learn / ext-learn; "
+                                           "ext-learn's default is the model that ships with extlearn")
     instruction: int = option(1, "which of the task's three human instructions (1..3)", choices=(1, 2, 3))
     text: str | None = option(None, "your own instruction, in words (instead of a human one by --instruction)")
     steps: int = option(500_000, "agent steps to train", range=Range(1, MAX_STEPS))
@@ -61,6 +63,10 @@ class TrainArgs:
     learn_dir: str = option("", "LEARN's data folder (game_state_ckpts/, test_lang_data.pkl)", flag=False)
     eval_steps: int = option(10_000, "final-policy evaluation length (0: none)", range=Range(0, MAX_STEPS))
     checkpoint_every: int = option(25_000, "steps between checkpoints", range=Range(1, MAX_STEPS))
+
+    def __post_init__(self):
+        if self.align_model is None and self.reward in KINDS and KINDS[self.reward].model:
+            self.align_model = default_run(self.reward)  # None where no model ships: refused when it is loaded
 
     def check(self) -> TrainArgs:
         """Every field's type and range, one line naming the field on the first that is wrong."""

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from extlearn.align.shipped import default_run
 from extlearn.common.errors import ExtlearnError
 from extlearn.game import ram as R
 from extlearn.game.solutions import load_solution, replay_solution
@@ -316,9 +317,10 @@ def load_potential(kind: str, run_dir: str | Path | None, instruction: str, n_en
     cfg = PotentialConfig(form, floor, full_window, smooth, seed, task, ckpt_dir).check()
     run = None
     if spec.model:
+        run_dir = run_dir if run_dir is not None else default_run(kind)
         if run_dir is None:
             raise ExtlearnError(f"reward {kind} needs an alignment run "
-                                "(align_model: a run folder from `extlearn align train`)")
+                                "(align_model: a run folder from `extlearn align train`; none ships for it)")
         run = AlignmentRun.load(run_dir, which)
         if run.kind.name != spec.model:
             raise ExtlearnError(f"{run_dir}: a {run.kind.name!r} alignment run, "

@@ -22,9 +22,10 @@ if TYPE_CHECKING:
 class TraceArgs:
     """``extlearn shaping trace``: its options are generated from these fields."""
 
-    align_model: str = option(help="alignment run folder (extlearn align train)")
     task: int = option(help="task id 1..15")
     out: str = option(help="PNG file")
+    align_model: str | None = option(None, "alignment run folder (extlearn align train); default: the Ext-LEARN "
+                                           "model that ships with extlearn")
     instruction: int = option(1, "which of the task's human instructions (1..3)", choices=(1, 2, 3))
     text: str | None = option(None, "your own instruction, in words (instead of --instruction)")
     lam: float = option(1.0, "language reward weight lambda", range=Range(0, 1000))

@@ -1,0 +1,29 @@
+"""The reward model that ships inside the package: the default Ext-LEARN alignment run, so that
+``extlearn rl train --reward ext-learn`` and ``load_potential("ext-learn", None, ...)`` work right
+after ``pip install``, with no 55-minute rebuild.
+
+``ext-learn/`` is the run folder ``specs/reward-models.sh`` wrote on 2026-12-17 as
+``runs13/agent-30k-nce`` (agent-centric EfficientNet-Lite0 crops, MiniLM text, BCE + InfoNCE, 11 epochs
+on the 30k-clip data set; ``state.json`` keeps its per-epoch select-room figures). Its weights are
+3.5 MB of safetensors. The digest is pinned here and checked by ``tests/test_shaping.py``. It is not
+the model the 2026-12-16 grids pinned (``sha256:8eab6906271e74c2``): that one could not be rebuilt on
+a later machine (results/verify-100k/README.md), which is why one now ships.
+
+Light on purpose (no torch): the run arguments resolve the default from here.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+_HERE = Path(__file__).resolve().parent
+
+# reward kind -> (run folder, its model digest as extlearn.align.checkpoint.model_digest gives it)
+SHIPPED = {"ext-learn": (_HERE / "ext-learn", "sha256:f12c718ef41bc5c8")}
+
+
+def default_run(kind: str) -> str | None:
+    """The run folder that ships for reward kind ``kind``; None where none does (only the default
+    Ext-LEARN model ships; LEARN's, a baseline, is built with ``specs/reward-models.sh``)."""
+    entry = SHIPPED.get(kind)
+    return str(entry[0]) if entry is not None else None
