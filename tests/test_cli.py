@@ -131,22 +131,25 @@ def test_data_bad_input(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
-def test_demo_on_a_tiny_configuration_prints_only_its_stages(tmp_path, learn_dir):
+@pytest.mark.parametrize("rebuild", [False, pytest.param(True, marks=pytest.mark.slow)])
+def test_demo_on_a_tiny_configuration_prints_only_its_stages(tmp_path, learn_dir, rebuild):
     """`extlearn demo` end to end on a tiny configuration: exit 0, a report, the summary as
     the last stdout line, and nothing on stderr but its own stages, epochs and progress (no
-    library warnings). Run again, every stage is found done."""
+    library warnings). Run again, every stage is found done. By default the grid reads the
+    Ext-LEARN model that ships; ``--rebuild`` trains one from the demo."""
     import re
 
     args = ["demo", "--demo", str(DEMO), "--learn-dir", str(learn_dir), "--out", str(tmp_path / "d"),
             "--demo-frames", "11500", "--stride", "150", "--explore", "30", "--epochs", "1",
             "--pairs-per-epoch", "2000", "--tasks", "4", "--steps", "256", "--eval-steps", "64", "--preset", "learn",
-            "--workers", "1"]
+            "--workers", "1"] + (["--rebuild"] if rebuild else [])
     proc = subprocess.run([sys.executable, "-m", "extlearn", *args], capture_output=True, text=True, timeout=900,
                           env={**os.environ, "OMP_NUM_THREADS": "1"})
     assert proc.returncode == 0, proc.stderr[-3000:]
     summary = json.loads(proc.stdout.strip().splitlines()[-1])
     assert set(summary["runs"]) == {"none", "learn", "ext-learn"} and summary["expected_runs"] == 3
     assert (tmp_path / "d" / "grid" / "report.html").is_file()
+    assert (tmp_path / "d" / "align" / "ext-learn").is_dir() == rebuild
     own = re.compile(r"^(\[demo \d/4\] |epoch \d+: train loss |  best select-room |grid: +\d+%|done in )")
     lines = [s for line in proc.stderr.splitlines() for s in line.split("\r") if s.strip()]
     strangers = [s for s in lines if not own.match(s)]

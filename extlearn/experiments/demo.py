@@ -1,7 +1,9 @@
 """``extlearn demo``: the whole pipeline, small, on a fresh machine.
 
 1. a data set from the human demo (+ a few exploration clips)     -> OUT/data
-2. a small Ext-LEARN and a LEARN alignment model                  -> OUT/align/{ext-learn,learn}
+2. a LEARN alignment model (and, with ``rebuild``, a small         -> OUT/align/{learn,ext-learn}
+   Ext-LEARN one; by default the grid reads the Ext-LEARN model
+   that ships with extlearn, extlearn/align/shipped)
 3. a small grid: a few tasks x the three reward kinds, short PPO  -> OUT/grid
 4. the report (tables, Fig. 3-style curves)                        -> OUT/grid/report.html
 
@@ -16,6 +18,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from extlearn.align.shipped import default_run
 from extlearn.common.config import option
 from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import check_output, claim_folder
@@ -33,7 +36,9 @@ class DemoConfig:
     explore: int = option(300, "exploration clips beside the human ones")
     demo_frames: int | None = option(None, "use only the demo's first N frames (default: all 53k)")
     stride: int = option(STRIDE, "emulator frames between human clip starts")
-    epochs: int = option(4, "Ext-LEARN epochs (LEARN gets three times as many)")
+    rebuild: bool = option(False, "train the Ext-LEARN model from the demo too, instead of reading the one that "
+                                  "ships with extlearn")
+    epochs: int = option(4, "Ext-LEARN epochs with --rebuild (LEARN gets three times as many)")
     pairs_per_epoch: int = option(20_000, "alignment pairs per epoch")
     tasks: tuple[int, ...] = option((4, 6), "tasks of the PPO grid")
     seeds: tuple[int, ...] = option((0,), "seeds of the PPO grid")
@@ -97,8 +102,11 @@ def run_demo(demo_path: str | Path, learn_dir: str | Path, out: str | Path, cfg:
     if not (data / "dataset.json").is_file():
         build(demo_path, data, BuildConfig(explore=cfg.explore, explore_train=0, demo_frames=cfg.demo_frames,
                                            stride=cfg.stride), log=log)
-    runs = {}
+    runs = {} if cfg.rebuild else {"ext-learn": Path(default_run("ext-learn"))}
     for kind, epochs in (("ext-learn", cfg.epochs), ("learn", 3 * cfg.epochs)):
+        if kind in runs:
+            _stage(log, 2, f"{kind} alignment model: the one that ships with extlearn ({runs[kind]})")
+            continue
         runs[kind] = out / "align" / kind
         _stage(log, 2, f"{kind} alignment model -> {runs[kind]} (frame features are computed once and cached)")
         state = train_alignment(data, runs[kind], TrainConfig(model=kind, epochs=epochs,
