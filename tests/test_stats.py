@@ -136,6 +136,30 @@ def test_robust_comparison_against_hand_values():
     assert robust_comparison([[3, 5, 9, 4]], [[2, 2, 3, 1]]) == r  # fixed seed: the same report every time
 
 
+def test_first_successes_by_hand(tmp_path):
+    """Runs that ever succeed, and the step of each one's first success, from the records."""
+    import json
+
+    from extlearn.experiments.stats import first_successes
+
+    def run(name, task, kind, eps):
+        folder = tmp_path / name
+        folder.mkdir()
+        (folder / "episodes.jsonl").write_text("".join(json.dumps({"step": st, "success": ok}) + "\n" for st, ok in eps))
+        return {"reward": kind, "task": task, "folder": folder, "episodes": len(eps)}
+
+    runs = [run("a", 1, "none", [(10, False), (20, False)]),
+            run("b", 1, "none", [(30, False), (40, True), (50, True)]),
+            run("c", 2, "none", []),
+            run("d", 1, "random", [(5, True)])]
+    f = first_successes(runs, [1, 2])
+    assert f["none"] == {"runs": 3, "succeeded": 1, "share": 1 / 3, "median_step": 40.0,
+                         "per_task": {"1": {"runs": 2, "succeeded": 1, "first_steps": [40]},
+                                      "2": {"runs": 1, "succeeded": 0, "first_steps": []}}}
+    assert f["random"]["per_task"]["2"] == {"runs": 0, "succeeded": 0, "first_steps": []}
+    assert f["random"]["median_step"] == 5.0
+
+
 def test_a_committed_pack_summarizes_to_its_summary_json():
     """The figures a results README quotes are recomputed from the packed records: summarize
     on a committed pack gives its summary.json exactly."""

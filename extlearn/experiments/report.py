@@ -194,6 +194,10 @@ def write_report(grid_dir: str | Path) -> Path:
     pairs = [[LABELS.get(a, a), LABELS.get(b, b), p["pairs"], _ratio(p, "auc"), _ratio(p, "final_successes")]
              for a, _, b in (name.partition("_vs_") for name in s["paired"]) for p in [s["paired"][f"{a}_vs_{b}"]]
              if b != "none"]
+    first = [[t] + [f"{f[k]['per_task'][t]['succeeded']} of {f[k]['per_task'][t]['runs']}"
+                    + (f" (first at {f[k]['per_task'][t]['first_steps'][0]:,})"
+                       if f[k]["per_task"][t]["first_steps"] else "") for k in kinds]
+             for f in [s["first_success"]] for t in s["per_task"]]
     per_run = [[r["task"], r["reward"], r["instruction"] if KINDS[r["reward"]].language else "-", r["seed"],
                 r["steps_done"], f"{r['auc']:.3f}", r["final_successes"]]
                for r in sorted(runs, key=lambda r: (r["task"], r["reward"], r["seed"]))]
@@ -222,6 +226,8 @@ ExtOnly's on the same tasks and seeds, [95% interval].</p>
 {_table(pairs, ['reward', 'against', 'pairs', 'AUC ratio', 'final successes ratio']) if pairs else ''}
 <h2>Per task (AUC; final successes)</h2>{_table(per_task, ['task'] + [LABELS.get(k, k) for k in kinds])}{note}
 {img(fig4)}
+<h2>Runs that ever succeed in training (earliest first success, agent step)</h2>
+{_table(first, ['task'] + [LABELS.get(k, k) for k in kinds])}
 {_phi_section(spec, fig_phi, phi_left_out, img)}
 <h2>Runs</h2>{_table(per_run, ['task', 'reward', 'instruction', 'seed', 'steps', 'AUC', 'final successes'])}"""
     page = f"""<!doctype html><html><head><meta charset="utf-8"><title>extlearn report</title><style>

@@ -239,7 +239,7 @@ def _kinds(runs) -> list[str]:
 def summarize(grid_dir: str | Path) -> dict:
     """{"overall": {kind: {metric: {"mean", "ci"}}}, "per_task": {"4": {kind: ...}},
     "paired": {"<kind>_vs_<base>": {...}} for every kind against every kind before it in
-    REWARD_KINDS, "runs", "runs_per_task", "expected_runs"}."""
+    REWARD_KINDS, "first_success" (first_successes), "runs", "runs_per_task", "expected_runs"}."""
     spec, runs = load_runs(grid_dir)
     if not runs:
         raise ExtlearnError(f"{grid_dir}: no finished runs yet")
@@ -258,8 +258,31 @@ def summarize(grid_dir: str | Path) -> dict:
     for i, kind in enumerate(kinds):  # every kind against every kind before it (ExtOnly first)
         for base in kinds[:i]:
             out["paired"][f"{kind}_vs_{base}"] = paired(runs, kind, base)
+    out["first_success"] = first_successes(runs, tasks)
     out["expected_runs"] = _expected(spec)
     return out
+
+
+def first_successes(runs: list[dict], tasks: list[int]) -> dict:
+    """Per kind and task: how many runs ever succeed in training, and the agent step of each
+    one's first success (sorted; the hard tasks' measure, where most runs never succeed and an
+    AUC is mostly zeros). ``share`` and ``median_step`` are over all the kind's runs."""
+    out = {}
+    for kind in _kinds(runs):
+        per_task, firsts, n = {}, [], 0
+        for t in tasks:
+            mine = [r for r in runs if r["reward"] == kind and r["task"] == t]
+            steps = sorted(s for r in mine if (s := _first_success(r)) is not None)
+            per_task[str(t)] = {"runs": len(mine), "succeeded": len(steps), "first_steps": steps}
+            firsts += steps
+            n += len(mine)
+        out[kind] = {"runs": n, "succeeded": len(firsts), "share": len(firsts) / n if n else None,
+                     "median_step": float(np.median(firsts)) if firsts else None, "per_task": per_task}
+    return out
+
+
+def _first_success(run: dict) -> int | None:
+    return next((e["step"] for e in finished_episodes(run["folder"], run) if e["success"]), None)
 
 
 def _expected(spec: dict) -> int:
