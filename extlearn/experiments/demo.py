@@ -43,7 +43,7 @@ class DemoConfig:
     tasks: tuple[int, ...] = option((4, 6), "tasks of the PPO grid")
     seeds: tuple[int, ...] = option((0,), "seeds of the PPO grid")
     steps: int = option(20_000, "PPO steps per run")
-    preset: str = option("default", "PPO preset", choices=tuple(PPO_PRESETS))
+    preset: str = option("fast", "PPO preset (fast: the verification grids')", choices=tuple(PPO_PRESETS))
     eval_steps: int = option(2_000, "final-policy evaluation steps per run")
     workers: int | None = option(None, "parallel PPO runs (default: all cores)")
 
