@@ -189,6 +189,8 @@ def test_diagnose_tells_a_phi_that_reads_the_game_from_one_that_does_not(learn_d
     assert abs(rand["spearman"]) < 0.2 and abs(rand["auroc_near_far"] - 0.5) < 0.2
     assert set(oracle["per_epsilon"]) == {"0", "1"} and oracle["per_epsilon"]["0"]["steps"] < oracle["steps"]
     assert 0.3 < rand["mean_phi"] < 0.7 and 0.3 < rand["fires"] < 0.7
+    # a milestone threshold set on far steps at 5% false positives: the oracle's near steps clear it, random's not
+    assert oracle["near_hits"] == 1.0 and rand["near_hits"] < 0.25 and 0.85 < rand["far_threshold"] < 1.0
 
 
 def test_diagnose_cli_reads_the_models_kind_and_refuses_bad_input(tiny_runs, learn_dir, tmp_path):

@@ -145,7 +145,8 @@ def test_first_successes_by_hand(tmp_path):
     def run(name, task, kind, eps):
         folder = tmp_path / name
         folder.mkdir()
-        (folder / "episodes.jsonl").write_text("".join(json.dumps({"step": st, "success": ok}) + "\n" for st, ok in eps))
+        lines = [json.dumps({"step": st, "success": ok}) + "\n" for st, ok in eps]
+        (folder / "episodes.jsonl").write_text("".join(lines))
         return {"reward": kind, "task": task, "folder": folder, "episodes": len(eps)}
 
     runs = [run("a", 1, "none", [(10, False), (20, False)]),

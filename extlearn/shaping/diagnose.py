@@ -11,7 +11,10 @@ read from RAM: 1 - dist(player, goal) / dist(start, goal) in the goal room (clip
 * ``mean_phi`` and ``fires`` (the share of steps with phi >= FIRE);
 * ``spearman``: Spearman's rank correlation of phi with progress (null where either is constant);
 * ``auroc_near_far``: the AUROC of phi for near-goal steps (progress >= NEAR) against far ones
-  (progress < FAR); null when one side is empty. 0.5: phi does not tell them apart.
+  (progress < FAR); null when one side is empty. 0.5: phi does not tell them apart;
+* ``far_threshold``: phi's (1 - MILESTONE_FPR) quantile over the far steps, a milestone threshold
+  set on the agent's kind of play at that false-positive rate (the select rooms' clips score
+  higher than play does), and ``near_hits``: the share of near-goal steps at or above it.
 
 A potential that ignores the frames (the random control) scores about 0.5 and 0; the RAM oracle
 about 1.
@@ -33,6 +36,7 @@ from extlearn.kinds import reward_kind
 EPSILONS = (0.0, 0.3, 1.0)
 NEAR, FAR = 0.7, 0.3  # progress of near-goal and far steps
 FIRE = 0.5  # phi at or above this: the potential "fires"
+MILESTONE_FPR = 0.05  # far steps at or above far_threshold
 
 
 @dataclass(frozen=True)
@@ -102,9 +106,11 @@ def measures(phi: np.ndarray, prog: np.ndarray) -> dict:
     a = None
     if near.any() and far.any():
         a = auroc(np.concatenate([phi[near], phi[far]]), np.r_[np.ones(near.sum()), np.zeros(far.sum())])
+    threshold = float(np.quantile(phi[far], 1 - MILESTONE_FPR)) if far.any() else None
+    hits = float((phi[near] >= threshold).mean()) if threshold is not None and near.any() else None
     return {"steps": int(len(phi)), "mean_phi": float(phi.mean()) if len(phi) else None,
             "fires": float((phi >= FIRE).mean()) if len(phi) else None, "spearman": rho, "auroc_near_far": a,
-            "near_steps": int(near.sum()), "far_steps": int(far.sum())}
+            "far_threshold": threshold, "near_hits": hits, "near_steps": int(near.sum()), "far_steps": int(far.sum())}
 
 
 def diagnose(task: Task, ckpt_dir, potential, settings: Settings = Settings()) -> dict:
