@@ -34,9 +34,9 @@ def reference() -> str:
 
 
 def main(argv: list[str]) -> int:
-    if len(argv) != 1:
+    if len(argv) != 1 or argv[0].startswith("-"):  # `--help` is a question, not a file to write
         print(__doc__, file=sys.stderr)
-        return 2
+        return 0 if argv[:1] in (["-h"], ["--help"]) else 2
     path = Path(argv[0])
     head = path.read_text().split(MARKER)[0] if path.is_file() else "# Command line\n\n"
     path.write_text(head.rstrip("\n") + "\n\n" + MARKER + "\n\n" + reference())
