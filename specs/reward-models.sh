@@ -5,8 +5,8 @@
 # another machine gave other digests: results/verify-100k/README.md), and a
 # grid names its models by content (a hash of architecture, encoders and weights), so a
 # rebuild that differs makes another grid instead of mixing into this one.
-# The Ext-LEARN model that ships inside the package (extlearn/align/shipped/ext-learn,
-# sha256:f12c718ef41bc5c8) is this script's runs13/agent-30k-nce as built on 2026-12-17; whether
+# The Ext-LEARN model that ships inside the package (extlearn/align/shipped/ext-learn) is the float16
+# rounding of this script's runs13/agent-30k-nce as built on 2026-12-17 (sha256:f12c718ef41bc5c8); whether
 # another machine rebuilds that digest is not yet known (its first rebuild did not give the pinned
 # 8eab6906271e74c2 of 2026-12-16).
 #   bash specs/reward-models.sh ../shared/data/atari-demo/MontezumaRevenge.demo ../exp

@@ -268,7 +268,7 @@ def test_the_shipped_ext_learn_model_is_the_default(ckpt_dir):
 
     folder, digest = SHIPPED["ext-learn"]
     assert model_digest(folder) == digest, "the shipped weights are not the pinned model"
-    assert (folder / "best.safetensors").stat().st_size <= 5 * 2**20
+    assert (folder / "best.safetensors").stat().st_size <= 2 * 2**20  # float16 weights: a small file
     assert default_run("learn") is None
     args = TrainArgs(task=4, out="r", reward="ext-learn")
     assert args.align_model == str(folder) and args.identity()["align_model"] == digest

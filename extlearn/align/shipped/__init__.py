@@ -4,8 +4,11 @@ after ``pip install``, with no 55-minute rebuild.
 
 ``ext-learn/`` is the run folder ``specs/reward-models.sh`` wrote on 2026-12-17 as
 ``runs13/agent-30k-nce`` (agent-centric EfficientNet-Lite0 crops, MiniLM text, BCE + InfoNCE, 11 epochs
-on the 30k-clip data set; ``state.json`` keeps its per-epoch select-room figures). Its weights are
-3.5 MB of safetensors. The digest is pinned here and checked by ``tests/test_shaping.py``. It is not
+on the 30k-clip data set; ``state.json`` keeps its per-epoch select-room figures), its weights stored
+as float16 (1.7 MB of safetensors, under the repository's 2 MiB a file; they load into the float32
+model). The float32 original is ``sha256:f12c718ef41bc5c8``, the model the 2026-12-17 tuning grids
+(results/tune-forms/ext-learn-*) name; along 150 steps of tasks 4 and 8's stored solutions the two
+give P(match) within 0.0002 of each other. The digest is pinned here and checked by ``tests/test_shaping.py``. It is not
 the model the 2026-12-16 grids pinned (``sha256:8eab6906271e74c2``): that one could not be rebuilt on
 a later machine (results/verify-100k/README.md), which is why one now ships.
 
@@ -19,7 +22,7 @@ from pathlib import Path
 _HERE = Path(__file__).resolve().parent
 
 # reward kind -> (run folder, its model digest as extlearn.align.checkpoint.model_digest gives it)
-SHIPPED = {"ext-learn": (_HERE / "ext-learn", "sha256:f12c718ef41bc5c8")}
+SHIPPED = {"ext-learn": (_HERE / "ext-learn", "sha256:e2f8e26d4347de3a")}
 
 
 def default_run(kind: str) -> str | None:
