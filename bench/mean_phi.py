@@ -19,6 +19,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from extlearn.experiments.stats import run_folders  # noqa: E402
 from extlearn.kinds import KINDS  # noqa: E402
 from extlearn.rl.train import read_episodes, read_result  # noqa: E402
 
@@ -29,12 +30,12 @@ def main() -> None:
     ap.add_argument("--gamma", type=float, default=0.99, help="the PPO preset's discount (fast, default: 0.99)")
     a = ap.parse_args()
     total: dict[tuple, list[float]] = defaultdict(lambda: [0.0, 0])
-    for res in sorted(Path(a.grid, "runs").glob("*/result.json")):
-        ident = read_result(res)["identity"]
+    for folder in run_folders(a.grid).values():
+        ident = read_result(folder / "result.json")["identity"]
         if (not KINDS[ident["reward"]].shapes or "shaping" in ident or "zero_at_termination" in ident
                 or not ident["lam"]):
             continue  # no term, or not the potential form
-        for e in read_episodes(res.parent / "episodes.jsonl"):
+        for e in read_episodes(folder / "episodes.jsonl"):
             total[(ident["reward"], ident["task"])][0] -= e["language_return"] / (ident["lam"] * (1 - a.gamma))
             total[(ident["reward"], ident["task"])][1] += e["length"]
     rows = [{"reward": k, "task": t, "mean_phi": round(s / n, 3), "steps": n}

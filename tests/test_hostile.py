@@ -44,13 +44,75 @@ def refused(capsys, argv, *inputs, names: str) -> str:
 
 @pytest.fixture
 def grid(tmp_path):
-    """Two finished ExtOnly runs of the committed tuning pack, as a grid folder."""
+    """Two finished ExtOnly runs of the committed tuning pack, as a grid folder of run folders
+    (``result.json`` with the arguments, ``episodes.jsonl.gz``: how packs kept runs until
+    2026-12-17, and still read)."""
+    from extlearn.rl.train import read_config, read_episodes, read_result
+
     g = tmp_path / "grid"
     (g / "runs").mkdir(parents=True)
     shutil.copyfile(PACK / "grid.json", g / "grid.json")
     for r in RUNS:
-        shutil.copytree(PACK / "runs" / r, g / "runs" / r)
+        src, dest = PACK / "runs" / r, g / "runs" / r
+        dest.mkdir()
+        (dest / "result.json").write_text(json.dumps({**read_result(src / "result.json"),
+                                                      "args": read_config(src)["args"]}))
+        lines = "".join(json.dumps(e) + "\n" for e in read_episodes(src / "episodes.jsonl"))
+        (dest / "episodes.jsonl.gz").write_bytes(gzip.compress(lines.encode(), mtime=0))
     return g
+
+
+@pytest.fixture
+def packed(tmp_path):
+    """The same two runs as the pack keeps them: one file each, ``runs/<id>.json.gz``."""
+    g = tmp_path / "packed"
+    (g / "runs").mkdir(parents=True)
+    shutil.copyfile(PACK / "grid.json", g / "grid.json")
+    for r in RUNS:
+        shutil.copyfile(PACK / "runs" / f"{r}.json.gz", g / "runs" / f"{r}.json.gz")
+    return g
+
+
+def _rewrite_packed(path: Path, change) -> None:
+    obj = json.loads(gzip.decompress(path.read_bytes()))
+    path.write_bytes(gzip.compress(json.dumps(change(obj)).encode(), mtime=0))
+
+
+@pytest.mark.parametrize("damage, names", [
+    ("link", "not a regular file"),
+    ("not gzip", "not a gzip stream"),
+    ("bomb", "decompresses to more than"),
+    ("no records", "no 'records'"),
+    ("ragged", "records: expected one list per field, all of one length"),
+    ("fewer", "episode records, but result.json counts"),
+    ("bad step", "episode 1: step"),
+    ("version", "version 99"),
+])
+def test_a_damaged_packed_run_is_one_line(packed, capsys, damage, names):
+    f = packed / "runs" / f"{RUNS[0]}.json.gz"
+    if damage == "link":
+        f.unlink()
+        f.symlink_to("/dev/zero")
+    elif damage == "not gzip":
+        f.write_bytes(b"\xff\xfe not gzip")
+    elif damage == "bomb":  # 257 MB of spaces, 250 kB on disk
+        c = zlib.compressobj(9, zlib.DEFLATED, 31)
+        with open(f, "wb") as w:
+            for _ in range(257):
+                w.write(c.compress(b" " * 2**20))
+            w.write(c.flush())
+    elif damage == "no records":
+        _rewrite_packed(f, lambda o: {k: v for k, v in o.items() if k != "records"})
+    elif damage == "ragged":
+        _rewrite_packed(f, lambda o: {**o, "records": {**o["records"], "step": o["records"]["step"][:-1]}})
+    elif damage == "fewer":
+        _rewrite_packed(f, lambda o: {**o, "records": {k: v[:-1] for k, v in o["records"].items()}})
+    elif damage == "bad step":
+        _rewrite_packed(f, lambda o: {**o, "records": {**o["records"], "step": ["x"] + o["records"]["step"][1:]}})
+    else:
+        _rewrite_packed(f, lambda o: {**o, "version": 99})
+    err = refused(capsys, ["experiments", "report", str(packed)], packed, names=names)
+    assert str(f) in err
 
 
 # -- text is text -------------------------------------------------------------------------------

@@ -1,5 +1,6 @@
 """One owner per folder, nothing deleted that is not ours, a grid that stops when told."""
 
+import gzip
 import json
 import os
 import signal
@@ -222,35 +223,38 @@ def bad_input_world(tmp_path_factory, learn_dir, tiny_runs):
     # A real packed grid (the tuning grid's ExtOnly runs), and copies of it damaged by hand.
     good = files / "grid_good"
     shutil.copytree(ROOT / "results" / "tune-50k" / "preset4ep", good)
-    run0 = sorted((good / "runs").iterdir())[0].name
+    run0 = sorted((good / "runs").iterdir())[0].name  # runs/<id>.json.gz: a packed run is one file
 
-    def grid_variant(name, rel, edit):
+    def grid_variant(name, edit):
         shutil.copytree(good, files / name)
-        target = files / name / rel.replace("RUN", run0)
-        edit(target)
+        edit(files / name / "runs" / run0)
 
     def edit_json(change):
         def edit(path):
-            obj = json.loads(path.read_text())
-            path.write_text(json.dumps(change(obj)))
+            obj = json.loads(gzip.decompress(path.read_bytes()))
+            path.write_bytes(gzip.compress(json.dumps(change(obj)).encode(), mtime=0))
         return edit
 
-    grid_variant("grid_gj_list", "grid.json", lambda p: p.write_text("[1]"))
-    grid_variant("grid_gj_nospec", "grid.json", edit_json(lambda o: {"digest": o["digest"]}))
-    grid_variant("grid_gj_specstr", "grid.json", edit_json(lambda o: {"digest": o["digest"], "spec": "s"}))
-    grid_variant("grid_gj_latin1", "grid.json", lambda p: p.write_bytes(b'{"spec": "\xe9"}'))
-    grid_variant("grid_res_noauc", "runs/RUN/result.json",
-                 edit_json(lambda o: {k: v for k, v in o.items() if k != "auc"}))
-    grid_variant("grid_res_aucstr", "runs/RUN/result.json", edit_json(lambda o: {**o, "auc": "high"}))
-    grid_variant("grid_res_aucneg", "runs/RUN/result.json", edit_json(lambda o: {**o, "auc": -5}))
-    grid_variant("grid_res_reward", "runs/RUN/result.json",
-                 edit_json(lambda o: {**o, "identity": {**o["identity"], "reward": "bogus"}}))
-    grid_variant("grid_res_identlist", "runs/RUN/result.json", edit_json(lambda o: {**o, "identity": [1]}))
-    grid_variant("grid_res_nan", "runs/RUN/result.json", lambda p: p.write_text(p.read_text().replace(
-        '"auc": ', '"auc": NaN, "was": ', 1)))
-    grid_variant("grid_episodes_bad", "runs/RUN/episodes.jsonl.gz", lambda p: p.write_bytes(
-        __import__("gzip").compress(b'{"step": "x", "success": false}\n')))
-    grid_variant("grid_episodes_bin", "runs/RUN/episodes.jsonl.gz", lambda p: p.write_bytes(b"\xff\xfe not gzip"))
+    def edit_grid_json(change):
+        def edit(path):
+            path = path.parents[1] / "grid.json"
+            path.write_text(json.dumps(change(json.loads(path.read_text()))))
+        return edit
+
+    grid_variant("grid_gj_list", lambda p: (p.parents[1] / "grid.json").write_text("[1]"))
+    grid_variant("grid_gj_nospec", edit_grid_json(lambda o: {"digest": o["digest"]}))
+    grid_variant("grid_gj_specstr", edit_grid_json(lambda o: {"digest": o["digest"], "spec": "s"}))
+    grid_variant("grid_gj_latin1", lambda p: (p.parents[1] / "grid.json").write_bytes(b'{"spec": "\xe9"}'))
+    grid_variant("grid_res_noauc", edit_json(lambda o: {k: v for k, v in o.items() if k != "auc"}))
+    grid_variant("grid_res_aucstr", edit_json(lambda o: {**o, "auc": "high"}))
+    grid_variant("grid_res_aucneg", edit_json(lambda o: {**o, "auc": -5}))
+    grid_variant("grid_res_reward", edit_json(lambda o: {**o, "identity": {**o["identity"], "reward": "bogus"}}))
+    grid_variant("grid_res_identlist", edit_json(lambda o: {**o, "identity": [1]}))
+    grid_variant("grid_res_nan", lambda p: p.write_bytes(gzip.compress(gzip.decompress(p.read_bytes()).replace(
+        b'"auc":', b'"auc": NaN, "was":', 1), mtime=0)))
+    grid_variant("grid_episodes_bad", edit_json(lambda o: {**o, "records": {**o["records"], "step": ["x"] * len(
+        o["records"]["step"])}}))
+    grid_variant("grid_episodes_bin", lambda p: p.write_bytes(b"\xff\xfe not gzip"))
     spec = f'rewards = ["none"]\nseeds = [0]\nsteps = 64\nlearn_dir = "{learn_dir}"\n'
     for name, body in (("learn_dir_num", 'tasks = [4]\nrewards = ["none"]\nseeds = [0]\nsteps = 64\nlearn_dir = 5\n'),
                        ("am_num", f"tasks = [4]\n{spec}[align_models]\nlearn = 5\n"),
@@ -371,7 +375,7 @@ def _corpus(w) -> list[tuple[list[str], str]]:
             ("gj_list", "expected a JSON object"), ("gj_nospec", "no 'spec'"), ("gj_specstr", "spec = 's'"),
             ("gj_latin1", "unreadable"), ("res_noauc", "no 'auc'"), ("res_aucstr", "auc = 'high'"),
             ("res_aucneg", "auc = -5"), ("res_reward", "identity reward 'bogus'"), ("res_identlist", "identity = [1]"),
-            ("res_nan", "auc = nan"), ("episodes_bad", "step = 'x'"), ("episodes_bin", "unreadable episode records"))],
+            ("res_nan", "auc = nan"), ("episodes_bad", "step = 'x'"), ("episodes_bin", "not a gzip stream"))],
         (["experiments", "pack", str(f / "grid_res_noauc"), "--out", str(out / "p2")], "no 'auc'"),
         *[(["experiments", "run", str(f / f"{name}.toml"), "--out", str(out / f"g-{name}")], needle)
           for name, needle in (

@@ -188,11 +188,11 @@ def test_a_pack_shares_runs_with_another_pack_and_reads_them_back(tmp_path):
     pack = results / "tune-forms" / "ratchet"  # its ExtOnly runs are tune-50k/base's
     whole = pack_grid(pack, tmp_path / "whole")  # no sharing: every run copied, the shared ones too
     assert whole["packed"] == 12 and not (tmp_path / "whole" / "shared.json").exists()
-    assert len(list((tmp_path / "whole" / "runs").glob("*/result.json"))) == 12
+    assert len(list((tmp_path / "whole" / "runs").glob("*.json.gz"))) == 12
     lean = pack_grid(tmp_path / "whole", tmp_path / "lean", share=(results / "tune-50k" / "base",))
     shared = json.loads((tmp_path / "lean" / "shared.json").read_text())["runs"]
     assert lean["packed"] == 12 and len(shared) == 6 and all("-none-" in r for r in shared)
-    assert len(list((tmp_path / "lean" / "runs").glob("*/result.json"))) == 6
+    assert len(list((tmp_path / "lean" / "runs").glob("*.json.gz"))) == 6
     assert summarize(tmp_path / "lean") == summarize(tmp_path / "whole") == summarize(pack)
     assert set(run_folders(tmp_path / "lean")) == set(run_folders(pack)) and len(run_folders(pack)) == 12
     (tmp_path / "lean" / "shared.json").write_text(json.dumps({"runs": {next(iter(shared)): "../nowhere"}}))

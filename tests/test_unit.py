@@ -329,9 +329,11 @@ def test_every_committed_run_keeps_its_id(monkeypatch):
     # folder held no model then); a reward model rebuilt at that path on this machine must not change it
     monkeypatch.setattr(extlearn.align.checkpoint, "model_digest", lambda path: None)
 
+    from extlearn.experiments.stats import run_folders
+
     root = Path(__file__).resolve().parents[1] / "results"
-    folders = sorted(p.parent for p in root.glob("*/runs/*/result.json")) + sorted(
-        p.parent for p in root.glob("*/*/runs/*/result.json"))
+    packs = sorted(p.parent for p in [*root.glob("*/grid.json"), *root.glob("*/*/grid.json")])
+    folders = sorted({f for pack in packs for f in run_folders(pack).values() if f.parents[1] == pack})
     assert len(folders) > 100
     for folder in folders:
         stored = read_config(folder)

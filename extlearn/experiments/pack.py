@@ -1,10 +1,12 @@
 """A grid's results in a form to commit: what the report needs and nothing else.
 
-``pack_grid(GRID, OUT)`` writes ``OUT/grid.json`` and, for every finished run,
-``OUT/runs/<id>/{result.json, episodes.jsonl.gz}``: result.json with the run's arguments
-folded in (its config.json's ``args``; one small file costs a whole disk block), no checkpoints,
-no TensorBoard logs; the gzip streams carry no time stamp, so packing twice gives the same
-bytes. Then the report (``summary.json``, figures, ``report.html``) from the packed copy.
+``pack_grid(GRID, OUT)`` writes ``OUT/grid.json`` and, for every finished run, one file
+``OUT/runs/<id>.json.gz``: its result.json with its arguments (config.json's ``args``) and its
+episode records folded in (``extlearn.rl.train.packed_run``; one small file costs a whole disk
+block), no checkpoints, no TensorBoard logs; the gzip streams carry no time stamp, so packing
+twice gives the same bytes. A pack written before 2026-12-17 (``runs/<id>/{result.json,
+episodes.jsonl.gz}``) is read as it is and rewritten in this form when packed again. Then
+the report (``summary.json``, figures, ``report.html``) from the packed copy.
 ``extlearn experiments report OUT`` recomputes every figure from it alone, and a pack is a
 grid folder: copied back (``cp -r OUT GRID``), ``extlearn experiments run SPEC --out GRID``
 runs only what it lacks (its finished runs are done), so a grid can go on in a later session
@@ -13,14 +15,14 @@ on another machine.
 
 from __future__ import annotations
 
-import gzip
 import json
 import os
 import shutil
 from pathlib import Path
 
 from extlearn.common.errors import ExtlearnError
-from extlearn.rl.train import finished_episodes, packed_result
+from extlearn.common.fileio import atomic_path
+from extlearn.rl.train import finished_episodes, is_finished, packed_path, packed_run
 
 
 def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
@@ -45,10 +47,10 @@ def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
     theirs = [run_folders(p) for p in share]
     for run in load_runs(grid_dir)[1]:  # every record checked before anything is written
         finished_episodes(run["folder"], run)
-        packed_result(run["folder"])
+        packed_run(run["folder"])
     (out / "runs").mkdir(parents=True, exist_ok=True)
     shutil.copyfile(grid_dir / "grid.json", out / "grid.json")
-    skipped = sum(1 for run in (grid_dir / "runs").glob("*") if not (run / "result.json").is_file())
+    skipped = sum(1 for run in (grid_dir / "runs").glob("*") if run.is_dir() and not is_finished(run))
     packed, shared = 0, {}
     for name, run in run_folders(grid_dir).items():  # a pack's own shared runs included
         twin = next((f[name] for f in theirs if name in f and _same_run(run, f[name])), None)
@@ -56,17 +58,12 @@ def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
             shared[name] = os.path.relpath(twin.parent.parent.resolve(), out.resolve())
             packed += 1
             continue
+        data = packed_run(run)
         dest = out / "runs" / name
-        dest.mkdir(exist_ok=True)
-        (dest / "config.json").unlink(missing_ok=True)  # a pack written before the two files were one
-        (dest / "result.json").write_text(packed_result(run))
-        episodes = run / "episodes.jsonl"
-        if episodes.is_file():
-            (dest / "episodes.jsonl.gz").write_bytes(gzip.compress(episodes.read_bytes(), compresslevel=9, mtime=0))
-        elif (run / "episodes.jsonl.gz").is_file():  # a run restored from an earlier pack
-            shutil.copyfile(run / "episodes.jsonl.gz", dest / "episodes.jsonl.gz")
-        else:
-            raise ExtlearnError(f"{run}: a finished run without its episode records (episodes.jsonl)")
+        if dest.is_dir():  # this run as a pack of before 2026-12-17 kept it (packed again into the same OUT)
+            shutil.rmtree(dest)
+        with atomic_path(packed_path(dest)) as tmp:
+            tmp.write_bytes(data)
         packed += 1
     if shared:
         (out / SHARED).write_text(json.dumps({"runs": shared}, indent=1, sort_keys=True) + "\n")
@@ -79,8 +76,4 @@ def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
 
 def _same_run(run: Path, twin: Path) -> bool:
     """The same result and episode records (``run`` as a grid holds it, ``twin`` as a pack does)."""
-    if packed_result(run) != packed_result(twin):
-        return False
-    mine = (run / "episodes.jsonl").read_bytes() if (run / "episodes.jsonl").is_file() else \
-        gzip.decompress((run / "episodes.jsonl.gz").read_bytes())
-    return mine == gzip.decompress((twin / "episodes.jsonl.gz").read_bytes())
+    return packed_run(run) == packed_run(twin)

@@ -38,7 +38,7 @@ def rerun(grid_dir: str | Path, run: str, out: str | Path, learn_dir: str | None
           align_model: str | None = None, progress: bool = True) -> dict:
     """Train ``run`` of ``grid_dir`` again into ``out``; returns ``{"differences": [...],
     "episodes": n}`` (an empty list: the same run, figure for figure and episode for episode)."""
-    from extlearn.rl.train import args_from_dict, read_config, read_episodes, read_result, train
+    from extlearn.rl.train import args_from_dict, is_finished, read_config, read_episodes, read_result, train
 
     if not run or run in (".", "..") or "/" in run or "\\" in run or "\0" in run:
         raise ExtlearnError(f"{run!r}: expected a run id (a folder name under {Path(grid_dir) / 'runs'})",
@@ -46,7 +46,7 @@ def rerun(grid_dir: str | Path, run: str, out: str | Path, learn_dir: str | None
     from extlearn.experiments.stats import run_folders
 
     folder = run_folders(grid_dir).get(run, Path(grid_dir) / "runs" / run)
-    if not (folder / "result.json").is_file():
+    if not is_finished(folder):
         raise ExtlearnError(f"{folder}: no finished run there (no result.json); "
                             f"the runs are in {Path(grid_dir) / 'runs'}", setting="run")
     out = Path(out)

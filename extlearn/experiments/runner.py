@@ -5,6 +5,7 @@ Grid folder::
     grid.json              the spec and its hash (another grid's folder is refused)
     runs/<run id>/         one run folder each (extlearn.rl.train); result.json = finished
     runs/<run id>/error.txt  a run that failed, with its error (retried on the next start)
+    runs/<run id>.json.gz  a packed run (a pack copied back, or a run --reuse copied): finished
 
 A killed grid resumes where it was: finished runs are skipped, unfinished ones resume from
 their own checkpoints. A failing run is recorded and does not stop the others.
@@ -28,10 +29,10 @@ from pathlib import Path
 from tqdm import tqdm
 
 from extlearn.common.errors import ExtlearnError, first_line
-from extlearn.common.fileio import atomic_write_text, check_output, claim_folder, exclusive
+from extlearn.common.fileio import atomic_path, atomic_write_text, check_output, claim_folder, exclusive
 from extlearn.experiments.spec import GridSpec, run_id
 from extlearn.rl.args import TrainArgs
-from extlearn.rl.train import args_from_dict
+from extlearn.rl.train import args_from_dict, is_finished
 
 BACKENDS = ("local", "ray")
 
@@ -75,7 +76,7 @@ def prepare_grid(spec: GridSpec, grid_dir: str | Path) -> list[dict]:
     todo = []
     for args in spec.runs():
         out = grid_dir / "runs" / run_id(args)
-        if not (out / "result.json").is_file():
+        if not is_finished(out):
             todo.append(asdict(replace(args, out=str(out))))
     return todo
 
@@ -116,7 +117,7 @@ def _copy_finished(todo: list[dict], others: list[Path]) -> list[dict]:
     """The runs of ``todo`` that no grid in ``others`` has finished; those it has are copied in
     (configs, episode records, result last: a copy cut short is an unfinished run)."""
     from extlearn.experiments.stats import run_folders
-    from extlearn.rl.train import read_result
+    from extlearn.rl.train import packed_path, read_result
 
     left = []
     for args in todo:
@@ -129,6 +130,11 @@ def _copy_finished(todo: list[dict], others: list[Path]) -> list[dict]:
             raise ExtlearnError(f"{src}: its result's identity is not this run's (a damaged or edited record)")
         if out.exists():
             shutil.rmtree(out)  # an unfinished attempt of this grid's own
+        if not (src / "result.json").is_file():  # a packed run: one file, copied whole or not at all
+            out.parent.mkdir(parents=True, exist_ok=True)
+            with atomic_path(packed_path(out)) as tmp:
+                shutil.copyfile(packed_path(src), tmp)
+            continue
         tmp = out.with_name(out.name + ".copy")
         shutil.rmtree(tmp, ignore_errors=True)
         tmp.mkdir(parents=True)

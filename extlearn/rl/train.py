@@ -19,6 +19,7 @@ Run folder::
 
 from __future__ import annotations
 
+import gzip
 import json
 import os
 import time
@@ -57,12 +58,53 @@ def _atomic_json(path: Path, obj) -> None:
     atomic_write_text(path, json.dumps(obj, indent=2))
 
 
+# A packed run (``extlearn experiments pack``) is one file where its folder would be:
+# ``runs/<id>.json.gz``, its result.json with the run's ``args`` and its episode records
+# (``records``: one list per field) folded in. Each small file takes a whole 4 KiB disk block,
+# and the results budget is 5 MiB: two files and a folder per run cost three times one file. Every reader below
+# takes the run's folder path (``runs/<id>``) and reads the packed file where there is no folder.
+PACKED_SUFFIX = ".json.gz"
+
+
+def packed_path(folder: Path) -> Path:
+    folder = Path(folder)
+    return folder.with_name(folder.name + PACKED_SUFFIX)
+
+
+def is_finished(folder: Path) -> bool:
+    """A run folder with its result.json, or a packed run."""
+    folder = Path(folder)
+    return (folder / "result.json").is_file() or packed_path(folder).is_file()
+
+
+def _read_packed(folder: Path) -> dict | None:
+    """The packed run stored for ``folder`` (None where the folder holds a result.json, or no packed
+    file is there)."""
+    path = packed_path(folder)
+    if (Path(folder) / "result.json").is_file() or not (path.exists() or path.is_symlink()):
+        return None
+    run = check_record(read_json(path, "a packed run", cap=MAX_RECORDS_BYTES), path, version="int",
+                       identity="dict", args="dict", records="dict")
+    cols = run["records"]
+    if not all(isinstance(v, list) for v in cols.values()) or len({len(v) for v in cols.values()}) > 1:
+        raise ExtlearnError(f"{path}: records: expected one list per field, all of one length (a damaged file)")
+    return run
+
+
 def read_result(path: Path) -> dict:
-    """A finished run's result.json, every figure a report reads checked (a file changed by hand
-    is one line naming it, not a KeyError in a plot). A packed run's ``args`` are left out: they
-    are its config (``read_config``), not its result."""
-    r = check_record(read_json(path, "a PPO run's result"), path, version="int", identity="dict", steps="int",
-                     episodes="int", successes="int", auc="number")
+    """A finished run's result.json (or a packed run's result, ``runs/<id>/result.json`` naming it),
+    every figure a report reads checked (a file changed by hand is one line naming it, not a
+    KeyError in a plot). A packed run's ``args`` and episodes are left out: they are its config
+    (``read_config``) and records (``read_episodes``), not its result."""
+    path = Path(path)
+    packed = _read_packed(path.parent) if path.name == "result.json" else None
+    if packed is not None:
+        r, path = packed, packed_path(path.parent)
+        r.pop("records")
+    else:
+        r = read_json(path, "a PPO run's result")
+    r = check_record(r, path, version="int", identity="dict", steps="int", episodes="int", successes="int",
+                     auc="number")
     r.pop("args", None)
     if r["version"] != RESULT_VERSION:
         raise ExtlearnError(f"{path}: version {r['version']!r}; this extlearn reads version {RESULT_VERSION} "
@@ -80,12 +122,15 @@ def read_result(path: Path) -> dict:
 
 def read_config(folder: Path) -> dict:
     """A run's stored arguments, ``{"version", "identity", "args"}``: its config.json, or in a pack
-    (one file per run, not two) the ``args`` its result.json carries beside the same identity."""
+    the ``args`` its result carries beside the same identity."""
     folder = Path(folder)
+    packed = _read_packed(folder)
+    if packed is not None:
+        return {"version": packed["version"], "identity": packed["identity"], "args": packed["args"]}
     if (folder / "config.json").is_file() or not (folder / "result.json").is_file():
         path = folder / "config.json"
         return check_record(read_json(path, "a PPO run's config"), path, version="int", identity="dict", args="dict")
-    path = folder / "result.json"
+    path = folder / "result.json"  # a pack of before 2026-12-17: result.json (with args) and episodes.jsonl.gz
     r = check_record(read_json(path, "a PPO run's result"), path, version="int", identity="dict")
     if not isinstance(r.get("args"), dict):
         raise ExtlearnError(f"{path}: no config.json beside it, and no 'args' in it (expected a run folder or a "
@@ -93,36 +138,53 @@ def read_config(folder: Path) -> dict:
     return {"version": r["version"], "identity": r["identity"], "args": r["args"]}
 
 
-def packed_result(folder: Path) -> str:
-    """The one file a pack keeps per run besides its episodes: result.json with the run's ``args``
-    folded in (the identity is the same in both files, so it is stored once)."""
+def packed_run(folder: Path) -> bytes:
+    """A finished run as a pack stores it: gzip of its result with the run's ``args`` (the identity
+    is the same in config and result, so stored once) and its episode records as ``records``,
+    one list per field; no time stamp, so packing twice gives the same bytes."""
     folder = Path(folder)
-    if not (folder / "config.json").is_file():
-        read_config(folder)  # already packed: checked, kept as it is
-        return (folder / "result.json").read_text()
-    config, result = read_config(folder), read_json(folder / "result.json", "a PPO run's result")
-    if (config["version"], config["identity"]) != (result.get("version"), result.get("identity")):
-        raise ExtlearnError(f"{folder}: config.json and result.json name different runs (a damaged or edited record)")
-    return json.dumps({**result, "args": config["args"]}, indent=2)
+    result = read_result(folder / "result.json")  # checked; packed figures come back the same
+    config = read_config(folder)
+    if (config["version"], config["identity"]) != (result["version"], result["identity"]):
+        raise ExtlearnError(f"{folder}: its config and result name different runs (a damaged or edited record)")
+    raw = _read_packed(folder) or read_json(folder / "result.json", "a PPO run's result")
+    eps = finished_episodes(folder, result)
+    fields_ = list(dict.fromkeys(k for e in eps for k in e))
+    if any(set(e) != set(fields_) for e in eps):
+        raise ExtlearnError(f"{folder}: episode records with different fields (a damaged or foreign file)")
+    body = {k: v for k, v in raw.items() if k not in ("args", "records")}
+    body.update(args=config["args"], records={k: [e[k] for e in eps] for k in fields_})
+    return gzip.compress(json.dumps(body, separators=(",", ":")).encode(), compresslevel=9, mtime=0)
 
 
 def finished_episodes(folder: Path, result: dict) -> list[dict]:
     """A finished run's episode records, as many as its result counts (a file cut short, emptied
     or swapped would otherwise give curves of another length without a word)."""
-    eps = read_episodes(Path(folder) / "episodes.jsonl")
+    folder = Path(folder)
+    eps = read_episodes(folder / "episodes.jsonl")
     if len(eps) != result["episodes"]:
-        raise ExtlearnError(f"{Path(folder) / 'episodes.jsonl'}: {len(eps)} episode records, but result.json counts "
+        where = next((p for p in (folder / "episodes.jsonl", folder / "episodes.jsonl.gz") if p.exists()),
+                     packed_path(folder) if _read_packed(folder) is not None else folder / "episodes.jsonl")
+        raise ExtlearnError(f"{where}: {len(eps)} episode records, but result.json counts "
                             f"{result['episodes']} (a damaged or foreign file)")
     return eps
 
 
 def read_episodes(path: Path, limit: int | None = None) -> list[dict]:
-    """A run's episode records; from ``episodes.jsonl.gz`` beside it in a packed grid."""
+    """A run's episode records: ``episodes.jsonl`` (or ``episodes.jsonl.gz`` beside it, an older
+    pack), or a packed run's (``runs/<id>/episodes.jsonl`` naming them)."""
     path = Path(path)
     packed = path.with_name(path.name + ".gz")
     if not path.exists() and not path.is_symlink():
         if not packed.exists() and not packed.is_symlink():
-            return []
+            run = _read_packed(path.parent)
+            if run is None:
+                return []
+            cols, where = run["records"], packed_path(path.parent)
+            out = [dict(zip(cols, row, strict=True)) for row in zip(*cols.values(), strict=True)]
+            for n, rec in enumerate(out, 1):
+                check_record(rec, f"{where}: episode {n}", step="int", success="bool")
+            return out if limit is None else out[:limit]
         path = packed
     try:
         text = read_bounded(path, MAX_RECORDS_BYTES, "episode records").decode("utf-8")
