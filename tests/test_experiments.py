@@ -262,7 +262,7 @@ def test_spec_settings_reach_every_run_and_old_grids_keep_their_hash(tmp_path, t
     old = {k: v for k, v in plain.as_dict().items() if k not in ("learn_dir", "text", "phi_floor", "full_window",
                                                                   "phi_smooth", "shaping", "lam_fade",
                                                                   "milestone_threshold", "milestone_hold",
-                                                                  "normalize_advantage")}
+                                                                  "milestone_fpr", "normalize_advantage")}
     old["align_models"] = {"learn": model_digest(tiny_runs["learn"])}
     assert old["align_models"]["learn"].startswith("sha256:")
     assert plain.digest() == hashlib.sha256(json.dumps(old, sort_keys=True).encode()).hexdigest()[:16]

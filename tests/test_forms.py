@@ -142,6 +142,9 @@ def test_kept_form_is_the_old_zero_at_termination_false():
     ({"reward": "random", "shaping": "milestone", "milestone_threshold": 1.5}, r"expected a number in \(0, 1\]"),
     ({"reward": "oracle-progress", "align_model": "runs/x"}, "reads no alignment run"),
     ({"reward": "oracle-milestones", "text": "go left"}, "reads no instruction"),
+    ({"reward": "random", "milestone_fpr": 0.05}, "for the milestone form only"),
+    ({"reward": "random", "shaping": "milestone", "milestone_fpr": 0.05, "milestone_threshold": 0.9}, "not both"),
+    ({"reward": "random", "shaping": "milestone", "milestone_fpr": 1.0}, r"milestone_fpr"),
 ])
 def test_bad_form_settings_are_one_line(bad, match):
     from extlearn.rl.args import TrainArgs, check_text
@@ -174,6 +177,34 @@ def test_episode_records_count_lethal_touches(learn_dir, tmp_path):
     recs = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
     assert recs and all(isinstance(r["lethal_touches"], int) and r["lethal_touches"] >= 0 for r in recs)
     assert all(r["language_return"] >= 0 for r in recs)  # the ratchet never charges
+
+
+def test_a_play_calibrated_milestone_threshold(learn_dir, tmp_path):
+    """milestone_fpr sets the threshold on random play from the task's start: a quantile of the
+    run's own potential there, the same on every call, higher for a smaller false-positive rate;
+    the run records it, and it is part of the run's identity."""
+    from extlearn.game.tasks import learn_files
+    from extlearn.rl.args import TrainArgs
+    from extlearn.rl.presets import get_ppo_preset
+    from extlearn.rl.train import train
+    from extlearn.shaping.diagnose import play_threshold
+
+    ckpt_dir, _ = learn_files(learn_dir)
+    preset = get_ppo_preset("fast").env_preset
+
+    def threshold(kind, fpr):
+        pot = load_potential(kind, None, "", task=4, ckpt_dir=ckpt_dir, seed=0)
+        return play_threshold(make_env(4, ckpt_dir, preset), pot, fpr, steps=300, seed=0)
+
+    loose, strict = threshold("random", 0.5), threshold("random", 0.02)
+    assert 0.4 < loose < 0.6 and 0.9 < strict <= 1.0 and threshold("random", 0.02) == strict
+    assert threshold("oracle-progress", 0.05) < 0.5  # random play stays near the start of the path
+    args = dict(task=4, reward="random", shaping="milestone", milestone_hold=2, lam=0.5, steps=64, eval_steps=0,
+                preset="fast", learn_dir=str(learn_dir))
+    a = TrainArgs(out=str(tmp_path / "run"), milestone_fpr=0.05, **args)
+    assert a.identity()["milestone_fpr"] == 0.05 and "milestone_fpr" not in TrainArgs(out="", **args).identity()
+    result = train(a, progress=False)
+    assert 0.8 < result["milestone_threshold_from_play"] <= 1.0
 
 
 def test_diagnose_tells_a_phi_that_reads_the_game_from_one_that_does_not(learn_dir):

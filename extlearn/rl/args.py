@@ -59,6 +59,10 @@ class TrainArgs:
                                         range=Range(0, 1, low_open=True))
     milestone_hold: int = option(1, "... for this many consecutive steps pays the bonus, once per episode",
                                  range=Range(1, 1000, "a whole number of steps"))
+    milestone_fpr: float = option(0.0, "milestone form: set the threshold on the agent's kind of play instead, "
+                                       "phi's (1 - F) quantile over random-action play from the task's start "
+                                       "(no goal knowledge; 0: --milestone-threshold)",
+                                  range=Range(0, 1, high_open=True))
     normalize_advantage: bool = option(True, "PPO's per-minibatch advantage normalisation")
     learn_dir: str = option("", "LEARN's data folder (game_state_ckpts/, test_lang_data.pkl)", flag=False)
     eval_steps: int = option(10_000, "final-policy evaluation length (0: none)", range=Range(0, MAX_STEPS))
@@ -79,9 +83,13 @@ class TrainArgs:
                                 setting="align_model")
         if kind is not None and not kind.shapes and self.shaping != DEFAULT_SHAPING:
             raise ExtlearnError(f"{self.shaping}: reward {self.reward} adds no shaping term", setting="shaping")
-        if self.shaping != "milestone" and (self.milestone_threshold, self.milestone_hold) != (0.5, 1):
-            raise ExtlearnError("set for the milestone form only (shaping = milestone)",
-                                setting="milestone_threshold" if self.milestone_threshold != 0.5 else "milestone_hold")
+        changed = [n for n in ("milestone_threshold", "milestone_hold", "milestone_fpr")
+                   if getattr(self, n) != _DEFAULTS[n]]
+        if self.shaping != "milestone" and changed:
+            raise ExtlearnError("set for the milestone form only (shaping = milestone)", setting=changed[0])
+        if self.milestone_fpr and self.milestone_threshold != _DEFAULTS["milestone_threshold"]:
+            raise ExtlearnError("a threshold is set by milestone_threshold or by milestone_fpr, not both",
+                                setting="milestone_fpr")
         return self
 
     def identity(self) -> dict:
@@ -121,7 +129,7 @@ class TrainArgs:
 # Unread settings written as null rather than left out: ids from before `reads` keep their hash.
 _NONE_WHEN_UNREAD = ("align_model", "instruction", "lam", "form")
 _OMITTED_AT_DEFAULT = ("text", "phi_floor", "full_window", "phi_smooth", "normalize_advantage", "lam_fade", "shaping",
-                       "milestone_threshold", "milestone_hold")
+                       "milestone_threshold", "milestone_hold", "milestone_fpr")
 _DEFAULTS = {f.name: f.default for f in fields(TrainArgs)}
 # Settings a grid spec gives for all its runs (the rest are the grid's axes or where it writes).
 GRID_SETTINGS = tuple(f.name for f in fields(TrainArgs)

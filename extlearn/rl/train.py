@@ -216,8 +216,8 @@ class Prepared:
             if int(getattr(args, name)) < (1 if name != "eval_steps" else 0):
                 raise ExtlearnError(f"{name} must be a positive integer, not {getattr(args, name)!r}")
         self.ppo = get_ppo_preset(args.preset)
-        self.shaping = ShapingConfig(lam=args.lam, gamma=self.ppo.gamma, shaping=args.shaping, fade=args.lam_fade,
-                                     milestone_threshold=args.milestone_threshold, milestone_hold=args.milestone_hold)
+        ShapingConfig(lam=args.lam, gamma=self.ppo.gamma, shaping=args.shaping, fade=args.lam_fade,
+                      milestone_threshold=args.milestone_threshold, milestone_hold=args.milestone_hold)  # checked early
         learn_dir = Path(args.learn_dir) if args.learn_dir else None
         if learn_dir is None or not learn_dir.is_dir():
             raise ExtlearnError(f"learn_dir {args.learn_dir or '(not given)'}: expected LEARN's data folder "
@@ -231,10 +231,22 @@ class Prepared:
             self.instruction = args.text.strip()
         elif kind.language:
             self.instruction = task_instruction(instructions, self.task, args.instruction)
-        self.potential = load_potential(args.reward, args.align_model, self.instruction or "",
-                                        n_envs or self.ppo.n_envs, args.form,
-                                        floor=args.phi_floor, full_window=args.full_window, seed=args.seed,
-                                        smooth=args.phi_smooth, task=self.task.id, ckpt_dir=self.ckpt_dir)
+        def potential(n):
+            return load_potential(args.reward, args.align_model, self.instruction or "", n, args.form,
+                                  floor=args.phi_floor, full_window=args.full_window, seed=args.seed,
+                                  smooth=args.phi_smooth, task=self.task.id, ckpt_dir=self.ckpt_dir)
+
+        self.potential = potential(n_envs or self.ppo.n_envs)
+        # a play-calibrated milestone: the threshold from random play with this run's own potential
+        # (deterministic for the run's seed, so a resumed or re-run run gets the same one)
+        self.milestone_threshold = args.milestone_threshold
+        if args.shaping == "milestone" and args.milestone_fpr and kind.shapes:
+            from extlearn.shaping.diagnose import play_threshold
+
+            self.milestone_threshold = play_threshold(make_env(self.task.id, self.ckpt_dir, self.ppo.env_preset),
+                                                      potential(1), args.milestone_fpr, seed=args.seed)
+        self.shaping = ShapingConfig(lam=args.lam, gamma=self.ppo.gamma, shaping=args.shaping, fade=args.lam_fade,
+                                     milestone_threshold=self.milestone_threshold, milestone_hold=args.milestone_hold)
 
     def make_venv(self, seed: int):
         from stable_baselines3.common.vec_env import DummyVecEnv
@@ -424,6 +436,8 @@ def _train(args: TrainArgs, prepared: Prepared, out: Path, identity: dict, progr
         "image_encodings": int(getattr(prepared.potential, "encoded", 0)),
         "sps": round((model.num_timesteps - start_steps) / wall, 1) if wall > 0 and remaining else None,
     }
+    if args.milestone_fpr:  # the threshold the run set on play (older runs' results keep their keys)
+        result["milestone_threshold_from_play"] = prepared.milestone_threshold
     _atomic_json(out / "result.json", result)
     return result
 

@@ -94,6 +94,32 @@ def rollouts(task: Task, ckpt_dir, potential, settings: Settings = Settings()) -
     return out
 
 
+CALIBRATION_STEPS = 2000  # steps of random play behind a play-calibrated milestone threshold
+
+
+def play_threshold(env, potential, fpr: float, steps: int = CALIBRATION_STEPS, seed: int = 0,
+                   max_steps: int = 300) -> float:
+    """A milestone threshold set on the agent's kind of play, with no goal knowledge: phi's
+    (1 - fpr) quantile over ``steps`` steps of uniformly random play from the task's start in
+    ``env`` (the training env; episodes of at most ``max_steps``), so that random play spends
+    about ``fpr`` of its steps at or above it. Kept in (0, 1]."""
+    from extlearn.shaping.shaping import LanguageShaping, ShapingConfig
+
+    shaped = LanguageShaping(env, potential, ShapingConfig(lam=1.0, shaping="kept"))  # phi as the potential gives it
+    rng = np.random.default_rng([seed, 0xCA11B])
+    phi, episode = [], 0
+    while len(phi) < steps:
+        shaped.reset(seed=seed + episode)
+        episode += 1
+        for _ in range(max_steps):
+            *_, terminated, truncated, info = shaped.step(int(rng.integers(0, shaped.action_space.n)))
+            phi.append(info["phi"])
+            if terminated or truncated or len(phi) >= steps:
+                break
+    shaped.close()
+    return float(np.clip(np.quantile(np.asarray(phi, dtype=np.float64), 1 - fpr), 1e-6, 1.0))
+
+
 def measures(phi: np.ndarray, prog: np.ndarray) -> dict:
     from scipy.stats import spearmanr
 
