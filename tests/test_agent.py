@@ -37,6 +37,18 @@ def test_locator_agrees_with_ram(ckpt_dir, task, action):
     assert (err <= 3).mean() > 0.95, np.percentile(err, [50, 90, 99])
 
 
+def test_batched_centroids_are_each_screens_own(ckpt_dir):
+    """The locator finds every screen's centroid in one pass over the batch; each row must be
+    the very float the per-screen mean of the head pixels gives (a run's phi depends on it)."""
+    screens, _ = _walk(ckpt_dir, 6, 4, 120)
+    where = locate(screens)
+    for i, screen in enumerate(screens):
+        ys, xs = np.nonzero(np.all(screen[PLAY_TOP:] == HEAD, axis=2))
+        want = [xs.mean(), ys.mean() + PLAY_TOP, 1.0] if len(xs) >= 2 else [0.0, 0.0, 0.0]
+        assert where[i].tolist() == np.array(want, dtype=np.float32).tolist(), i
+        assert locate(screen).tolist() == where[i].tolist()
+
+
 def test_not_visible_and_fallback(ckpt_dir):
     screens, rams = _walk(ckpt_dir, 6, 4, 60)
     black = np.zeros_like(screens[:1])

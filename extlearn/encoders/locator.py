@@ -39,10 +39,15 @@ def locate(screens: np.ndarray, later: np.ndarray | None = None) -> np.ndarray:
         later = None if later is None else np.asarray(later)[None]
     mask = _head_mask(screens)
     out = np.zeros((len(screens), 3), dtype=np.float32)
+    # centroids of every screen at once: sums of pixel indices are whole numbers, so the mean is
+    # the same float as averaging each screen's nonzero() coordinates
     counts = mask.sum((1, 2))
-    for i in np.nonzero(counts >= MIN_HEAD_PIXELS)[0]:
-        ys, xs = np.nonzero(mask[i])
-        out[i] = (xs.mean(), ys.mean() + PLAY_TOP, 1.0)
+    found = counts >= MIN_HEAD_PIXELS
+    if found.any():
+        m, n = mask[found], counts[found]
+        out[found, 0] = (m.sum(1) @ np.arange(m.shape[2])) / n
+        out[found, 1] = (m.sum(2) @ np.arange(m.shape[1])) / n + PLAY_TOP
+        out[found, 2] = 1.0
     if later is not None:
         for i in np.nonzero(counts < MIN_HEAD_PIXELS)[0]:
             out[i] = _moving_blob(screens[i], later[i])
