@@ -48,6 +48,7 @@ from extlearn.rl.args import TrainArgs, check_text, legacy_settings
 from extlearn.rl.metrics import auc
 from extlearn.rl.presets import get_ppo_preset
 from extlearn.shaping.capture import CaptureClipScreens
+from extlearn.shaping.diagnose import play_threshold
 from extlearn.shaping.potentials import load_potential
 from extlearn.shaping.shaping import ShapingConfig, VecLanguageShaping
 
@@ -241,8 +242,6 @@ class Prepared:
         # (deterministic for the run's seed, so a resumed or re-run run gets the same one)
         self.milestone_threshold = args.milestone_threshold
         if args.shaping == "milestone" and args.milestone_fpr and kind.shapes:
-            from extlearn.shaping.diagnose import play_threshold
-
             self.milestone_threshold = play_threshold(make_env(self.task.id, self.ckpt_dir, self.ppo.env_preset),
                                                       potential(1), args.milestone_fpr, seed=args.seed)
         self.shaping = ShapingConfig(lam=args.lam, gamma=self.ppo.gamma, shaping=args.shaping, fade=args.lam_fade,
