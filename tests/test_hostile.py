@@ -78,6 +78,15 @@ def _rewrite_packed(path: Path, change) -> None:
     path.write_bytes(gzip.compress(json.dumps(change(obj)).encode(), mtime=0))
 
 
+
+def _write_gzip_bomb(f):
+    """257 MB of spaces, 250 kB on disk."""
+    c = zlib.compressobj(9, zlib.DEFLATED, 31)
+    with open(f, "wb") as w:
+        for _ in range(257):
+            w.write(c.compress(b" " * 2**20))
+        w.write(c.flush())
+
 @pytest.mark.parametrize("damage, names", [
     ("link", "not a regular file"),
     ("not gzip", "not a gzip stream"),
@@ -95,12 +104,8 @@ def test_a_damaged_packed_run_is_one_line(packed, capsys, damage, names):
         f.symlink_to("/dev/zero")
     elif damage == "not gzip":
         f.write_bytes(b"\xff\xfe not gzip")
-    elif damage == "bomb":  # 257 MB of spaces, 250 kB on disk
-        c = zlib.compressobj(9, zlib.DEFLATED, 31)
-        with open(f, "wb") as w:
-            for _ in range(257):
-                w.write(c.compress(b" " * 2**20))
-            w.write(c.flush())
+    elif damage == "bomb":
+        _write_gzip_bomb(f)
     elif damage == "no records":
         _rewrite_packed(f, lambda o: {k: v for k, v in o.items() if k != "records"})
     elif damage == "ragged":
@@ -178,12 +183,8 @@ def test_episode_records_are_checked_against_the_result(grid, capsys, damage, na
     f = grid / "runs" / RUNS[1] / "episodes.jsonl.gz"
     if damage == "empty":
         f.write_bytes(gzip.compress(b"", mtime=0))
-    elif damage == "blanks":  # 257 MB of spaces, 250 kB on disk
-        c = zlib.compressobj(9, zlib.DEFLATED, 31)
-        with open(f, "wb") as w:
-            for _ in range(257):
-                w.write(c.compress(b" " * 2**20))
-            w.write(c.flush())
+    elif damage == "blanks":
+        _write_gzip_bomb(f)
     else:
         f.write_bytes(f.read_bytes()[:200])
     refused(capsys, ["experiments", "report", str(grid)], grid, names=names)
