@@ -359,3 +359,36 @@ def test_a_misspelt_text_encoder_is_one_line_at_once():
     with pytest.raises(ExtlearnError, match=f"cannot load it.*{DOWNLOAD_ENV}=1") as e:
         make_text_encoder("bert-bsae-uncased")
     assert "\n" not in str(e.value)
+
+
+def test_progress_pairs_reach_the_loss_and_runs_from_before_them_resume(tiny, tmp_path, monkeypatch):
+    """With ``progress_pairs`` a share of each epoch's pairs carries soft targets into the BCE
+    term (seen at the loss, not assumed); a run whose config predates the setting resumes."""
+    import extlearn.align.train as train_mod
+
+    root, ds, inp = tiny
+    seen = []
+    real = train_mod.F.binary_cross_entropy_with_logits
+
+    def spy(logits, target, *a, **k):
+        seen.append(target.detach().clone())
+        return real(logits, target, *a, **k)
+
+    monkeypatch.setattr(train_mod.F, "binary_cross_entropy_with_logits", spy)
+    train(ds.path, tmp_path / "progress", quick_cfg(epochs=1, progress_pairs=0.5), TINY, log=lambda m: None)
+    targets = torch.cat(seen)
+    soft = ((targets > 0) & (targets < 1)).float().mean()
+    assert len(targets) == 512 and 0.05 < soft <= 0.5, soft  # progress pairs: half, most part-done
+    assert json.loads((tmp_path / "progress" / "config.json").read_text())["train_config"]["progress_pairs"] == 0.5
+    monkeypatch.setattr(train_mod.F, "binary_cross_entropy_with_logits", real)
+
+    train(ds.path, tmp_path / "old", quick_cfg(epochs=1), TINY, log=lambda m: None)
+    cfg_path = tmp_path / "old" / "config.json"
+    cfg = json.loads(cfg_path.read_text())
+    del cfg["train_config"]["progress_pairs"]  # as written before the setting existed
+    cfg_path.write_text(json.dumps(cfg))
+    said = []
+    state = train(ds.path, tmp_path / "old", quick_cfg(epochs=1), TINY, log=said.append)  # known as the same run
+    assert state["epoch"] == 1 and any("already finished" in m for m in said)
+    with pytest.raises(ExtlearnError, match="different run"):
+        train(ds.path, tmp_path / "old", quick_cfg(epochs=1, progress_pairs=0.5), TINY, log=lambda m: None)

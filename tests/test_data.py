@@ -314,3 +314,41 @@ def test_narrator_sees_the_spider_and_the_laser_gates():
     assert "laser" in text or "force field" in text
     still = kinds(narrator.events(rams[8300:8451], demo.actions[8300:8450]))  # no gate in room 4
     assert all(k[0] != "laser" for k in still)
+
+
+def test_progress_pairs_target_the_share_of_the_descriptions_events_done(small_ds):
+    """A progress pair is a description with an earlier window of its own clip's trajectory that
+    overlaps the clip; its target is the share of the described events (read from the clip's RAM
+    by the narrator) done by that window's last frame, each by the share of its frames, counted
+    here by hand."""
+    import dataclasses
+
+    from extlearn.data.progress import completed
+
+    ds = small_ds
+    sampler = PairSampler(ds, "train", "same-room")  # its exploration rollouts are cut with stride 50
+    p = sampler.sample_progress(400, seed=1)
+    anchor = ds.desc_clip[p.desc]
+    start, traj = ds.clips["start_frame"], ds.clips["trajectory"]
+    assert p.progress.all() and (traj[anchor] == traj[p.clip]).all() and (ds.split[p.clip] == "train").all()
+    gap = start[anchor] - start[p.clip]
+    assert (gap > 0).all() and (gap < 150).all()  # earlier, overlapping
+    for i in range(0, 400, 37):
+        evs = narrator.described(narrator.events(ds.ram_trace[anchor[i]], ds.actions[anchor[i]]))
+        done = sum(min(max((150 - gap[i] - e.start) / max(e.end - e.start, 1), 0), 1) for e in evs)
+        assert evs[0].kind != "idle" and p.target[i] == pytest.approx(done / len(evs))
+    assert 0.05 < p.target.mean() < 0.95 and ((p.target > 0) & (p.target < 1)).any()
+    assert (p.label == (p.target == 1)).all()
+    spans = np.array([[0, 100], [100, 101], [110, 150]])  # a walk, a pick-up, a climb
+    assert completed(spans, 150) == 1.0 and completed(spans, 50) == pytest.approx(0.5 / 3)
+    assert completed(spans, 101) == pytest.approx(2 / 3) and completed(spans, 0) == 0.0
+    # the match pairs beside them are unchanged: their target is their label
+    m = sampler.sample(100, seed=1)
+    assert not m.progress.any() and (m.target == m.label).all()
+    # a data set narrated by another narrator version, or cut without overlapping windows, is refused
+    old = dataclasses.replace(ds, card={**ds.card, "narrator_version": narrator.NARRATOR_VERSION - 1})
+    with pytest.raises(ExtlearnError, match="narrator version"):
+        PairSampler(old, "train", "same-room").sample_progress(10)
+    human = np.nonzero(ds.clips["source"] == "human")[0]  # stride 150 here: no overlapping windows
+    with pytest.raises(ExtlearnError, match="earlier overlapping window"):
+        PairSampler(ds, "train", "same-room", only=human).sample_progress(10)

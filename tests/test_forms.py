@@ -218,6 +218,8 @@ def test_diagnose_tells_a_phi_that_reads_the_game_from_one_that_does_not(learn_d
     rand = on_play("random", None, learn_dir, [4], settings)[0]
     assert oracle["auroc_near_far"] > 0.95 and oracle["spearman"] > 0.5  # progress along the path, not straight
     assert abs(rand["spearman"]) < 0.2 and abs(rand["auroc_near_far"] - 0.5) < 0.2
+    # along the stored solution (epsilon 0) the oracle rises; the random control does not
+    assert oracle["spearman_solution"] > 0.8 and abs(rand["spearman_solution"]) < 0.3
     assert set(oracle["per_epsilon"]) == {"0", "1"} and oracle["per_epsilon"]["0"]["steps"] < oracle["steps"]
     assert 0.3 < rand["mean_phi"] < 0.7 and 0.3 < rand["fires"] < 0.7
     # a milestone threshold set on far steps at 5% false positives: the oracle's near steps clear it, random's not

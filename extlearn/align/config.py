@@ -34,6 +34,10 @@ class TrainConfig:
                                     range=Range(2, 10**9, says="at least 2 clips"))
     loss: str | None = option(None, "bce (the paper's) or bce+nce (beside it, in-batch InfoNCE with hard negatives); "
                                     "default: the model's (ext-learn bce+nce, learn bce)", choices=LOSSES)
+    progress_pairs: float = option(0.0, "share of each epoch's training pairs that are progress pairs: a description "
+                                         "with an earlier overlapping window of its clip's trajectory, the target the "
+                                         "share of its events that window completes (a soft BCE target on the same "
+                                         "logit); 0: match pairs only", range=Range(0, 1, "a share", high_open=True))
     nce_pairs: int = option(64, "descriptions per contrastive term (each against about twice as many clips)",
                             range=POSITIVE)
     seed: int = option(0, "seed of the model and the pair draws", range=Range(0, 2**32 - 1))

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import time
+from dataclasses import asdict
 from dataclasses import fields as dc_fields
 from pathlib import Path
 
@@ -29,7 +30,7 @@ from extlearn.common.fileio import (
     read_json,
 )
 from extlearn.data.pairs import SCHEMES as PAIR_SCHEMES
-from extlearn.data.pairs import PairSampler
+from extlearn.data.pairs import Pairs, PairSampler
 from extlearn.data.store import load_dataset
 from extlearn.models import MODELS, FramesAndTokens
 
@@ -118,6 +119,13 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, model_overrides: 
         return _train(ds, inp, out, cfg, config, log)
 
 
+def _same_settings(old: dict, config: dict) -> bool:
+    """The same training and model settings; a setting added since ``old`` was written counts at
+    its default (so a run from before it still resumes)."""
+    return (asdict(TrainConfig(**old["train_config"])) == config["train_config"]
+            and old["model_config"] == config["model_config"])
+
+
 def _resume(out: Path, model, opt, config: dict, log) -> dict:
     """The run's state: read back with its weights and optimiser (a run of the same settings
     and data only), or a fresh one with the config written."""
@@ -127,8 +135,7 @@ def _resume(out: Path, model, opt, config: dict, log) -> dict:
         old = read_config(out)
         same_data = (old["data"].get("created") == config["data"]["created"]
                      and Path(old["data"].get("path", "")).resolve() == Path(config["data"]["path"]))
-        if (old["train_config"] != config["train_config"] or old["model_config"] != config["model_config"]
-                or not same_data):
+        if not _same_settings(old, config) or not same_data:
             raise ExtlearnError(f"{out}: holds a different run (other settings or data); choose another folder")
         state = read_json(state_path, "an alignment run's state")
         from safetensors.torch import load_file
@@ -144,7 +151,7 @@ def _resume(out: Path, model, opt, config: dict, log) -> dict:
     else:
         if (out / "config.json").is_file():  # a run killed before its first epoch: ours only if the same run
             old = read_config(out)
-            if old["train_config"] != config["train_config"] or old["model_config"] != config["model_config"]:
+            if not _same_settings(old, config):
                 raise ExtlearnError(f"{out}: holds a different run (other settings or data); choose another folder")
         atomic_write_text(out / "config.json", json.dumps(config, indent=2) + "\n")
     return state
@@ -160,10 +167,12 @@ def _epoch(model, opt, inp: Inputs, ds, pairs, cfg: TrainConfig, rng: np.random.
         for s in bar:
             idx = order[s : s + cfg.batch]
             logits = model(*batch_inputs(cfg.model, inp, pairs, idx, rng, cfg.shuffle_frames))
-            loss = F.binary_cross_entropy_with_logits(logits, torch.from_numpy(pairs.label[idx]).float())
-            if cfg.loss == "bce+nce":
-                loss = loss + contrastive_loss(model, inp, pairs, idx[: cfg.nce_pairs], ds.desc_clip, rng,
-                                               cfg.shuffle_frames)
+            loss = F.binary_cross_entropy_with_logits(logits, torch.from_numpy(pairs.target[idx]))
+            if cfg.loss == "bce+nce":  # match pairs only: a progress pair's window is part its description's own
+                match = idx[~pairs.progress[idx]]
+                if len(match):
+                    loss = loss + contrastive_loss(model, inp, pairs, match[: cfg.nce_pairs], ds.desc_clip, rng,
+                                                   cfg.shuffle_frames)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
@@ -195,7 +204,10 @@ def _train(ds, inp: Inputs, out: Path, cfg: TrainConfig, config: dict, log) -> d
     for epoch in range(state["epoch"] + 1, cfg.epochs + 1):
         t0 = time.monotonic()
         rng = np.random.default_rng(cfg.seed * 1000 + epoch)
-        pairs = train_sampler.sample(cfg.pairs_per_epoch, seed=cfg.seed * 1000 + epoch)
+        n_progress = round(cfg.pairs_per_epoch * cfg.progress_pairs)
+        pairs = train_sampler.sample(cfg.pairs_per_epoch - n_progress, seed=cfg.seed * 1000 + epoch)
+        if n_progress:
+            pairs = Pairs.join(pairs, train_sampler.sample_progress(n_progress, seed=cfg.seed * 1000 + epoch))
         total, n = _epoch(model, opt, inp, ds, pairs, cfg, rng, epoch)
         train_seconds = time.monotonic() - t0
         sel = judge(model, cfg.model, inp, select_draws, shuffle_frames=cfg.shuffle_frames)

@@ -98,9 +98,10 @@ def cmd_shaping_diagnose(args) -> int:
     def show(row):
         if not args.json:
             f = {k: "-" if row[k] is None else f"{row[k]:.3f}"
-                 for k in ("mean_phi", "fires", "spearman", "auroc_near_far")}
+                 for k in ("mean_phi", "fires", "spearman", "auroc_near_far", "spearman_solution")}
             print(f"task {row['task']:>2}: mean phi {f['mean_phi']}, fires {f['fires']}, Spearman(phi, progress) "
-                  f"{f['spearman']}, AUROC near/far {f['auroc_near_far']} ({row['steps']} steps)")
+                  f"{f['spearman']}, AUROC near/far {f['auroc_near_far']}, Spearman(phi, solution step) "
+                  f"{f['spearman_solution']} ({row['steps']} steps)")
 
     summary = summarize(on_play(kind, args.align_model, learn_dir, tasks, settings, args.instruction, text, show))
     summary.update(reward=kind, settings={"epsilons": list(settings.epsilons), "rollouts": settings.rollouts,
@@ -109,7 +110,8 @@ def cmd_shaping_diagnose(args) -> int:
         print(json.dumps(summary))
     elif len(tasks) > 1:
         print(f"median over {len(tasks)} tasks: AUROC near/far {summary['median_auroc_near_far']}, "
-              f"Spearman {summary['median_spearman']}")
+              f"Spearman {summary['median_spearman']}, along the solution {summary['median_spearman_solution']} "
+              f"(at least 0.5 on {summary['tasks_spearman_solution_at_least_half']} tasks)")
     return 0
 
 

@@ -376,9 +376,14 @@ def _misspell(word: str, rng: random.Random) -> str:
     return word[:i] + word[i] + word[i:]  # double one
 
 
+def described(evs: list[Event]) -> list[Event]:
+    """The events a description of ``evs`` words, in order (every description of a clip words the same)."""
+    return _merge(_select(evs))
+
+
 def describe(evs: list[Event], rng: random.Random) -> str:
     """One instruction for a list of events; the same ``rng`` state gives the same text."""
-    evs = _merge(_select(evs))
+    evs = described(evs)
     clauses: list[str] = []
     i = 0
     while i < len(evs):

@@ -19,6 +19,10 @@ Which clips may be partners (the negative scheme):
   demo most such sections are in another room.
 - ``learn`` (LEARN's scheme): any other clip of the split, or (flag ``random_actions``) the
   anchor's own clip with a random action-frequency vector standing in for its actions.
+
+**Progress pairs** (:meth:`PairSampler.sample_progress`) ask another question: an anchor's
+description with an earlier window of its own trajectory that overlaps it, the target being the
+share of the description's events that window has completed (:mod:`extlearn.data.progress`).
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ from scipy import sparse
 
 from extlearn.common.errors import ExtlearnError
 from extlearn.data.clip import CLIP_FRAMES
+from extlearn.data.progress import completed, earlier_windows, event_spans
 from extlearn.data.splits import SPLITS
 from extlearn.data.store import Dataset
 
@@ -42,9 +47,15 @@ class Pairs:
     desc: np.ndarray  # (n,) description index
     label: np.ndarray  # (n,) 1 = the description matches the clip
     random_actions: np.ndarray  # (n,) LEARN scheme: replace the clip's actions by a random vector
+    target: np.ndarray  # (n,) float32 training target: the label, or a progress pair's share of events completed
+    progress: np.ndarray  # (n,) a progress pair (its label is 1 where the target is, else 0)
 
     def __len__(self) -> int:
         return len(self.label)
+
+    @classmethod
+    def join(cls, *parts: Pairs) -> Pairs:
+        return cls(*(np.concatenate([getattr(p, f) for p in parts]) for f in cls.__dataclass_fields__))
 
 
 def _candidates(ds: Dataset, clips: np.ndarray, scheme: str) -> sparse.csr_matrix:
@@ -110,6 +121,7 @@ class PairSampler:
         self._first = np.searchsorted(clip_sorted, np.arange(len(ds)), "left")
         self._count = np.searchsorted(clip_sorted, np.arange(len(ds)), "right") - self._first
         clips = clips[self._count[clips] > 0]
+        self._pool = clips  # the split's clips with descriptions (progress pairs draw from these)
         if scheme == "learn":  # any other clip of the split, uniformly: balanced as it is
             self.clips, self._w = clips, None
         else:
@@ -120,6 +132,7 @@ class PairSampler:
             self._w, self._cum, self._row_sum = w, np.cumsum(w.data), np.asarray(w.sum(1)).ravel()
         if len(self.clips) < 2:
             raise ExtlearnError(f"{ds.path}: fewer than two {split} clips with a {scheme} negative")
+        self._ds, self._split, self._progress = ds, split, None
 
     def _partners(self, anchors: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         if self._w is None:
@@ -155,4 +168,39 @@ class PairSampler:
             random_actions[neg[own]] = True  # LEARN: the anchor's clip, its actions replaced
             neg = neg[~own]
         clip[neg] = self._partners(anchors[neg], rng)
-        return Pairs(clip, desc, label, random_actions)
+        return Pairs(clip, desc, label, random_actions, label.astype(np.float32), np.zeros(n, dtype=bool))
+
+    def _progress_table(self):
+        """Anchors that have described events and an earlier overlapping window, each with its
+        windows and their targets (computed once: the narrator reads every clip's RAM)."""
+        if self._progress is None:
+            ds, clips = self._ds, self._pool
+            spans, earlier = event_spans(ds, clips), earlier_windows(ds, clips)
+            start = ds.clips["start_frame"].astype(np.int64)
+            table = []
+            for c in clips:
+                if len(spans[int(c)]) and len(earlier[int(c)]):
+                    w = earlier[int(c)]
+                    table.append((int(c), w, np.array([completed(spans[int(c)], start[p] + CLIP_FRAMES - start[c])
+                                                       for p in w], dtype=np.float32)))
+            if not table:
+                raise ExtlearnError(f"{ds.path}: no {self._split} clip has an earlier overlapping window of its "
+                                    "trajectory with narrated events: progress pairs need clips cut with a stride "
+                                    f"below {CLIP_FRAMES} frames")
+            self._progress = table
+        return self._progress
+
+    def sample_progress(self, n: int, seed: int = 0) -> Pairs:
+        """``n`` progress pairs: an anchor drawn uniformly, one of its descriptions, and one of
+        its earlier overlapping windows drawn uniformly, with the share of the description's
+        events that window completes as the target."""
+        table = self._progress_table()
+        rng = np.random.default_rng([seed, 0x9A06])
+        rows = rng.integers(0, len(table), n)
+        clip, desc, target = np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.float32)
+        for i, r in enumerate(rows):
+            anchor, windows, targets = table[r]
+            k = rng.integers(0, len(windows))
+            clip[i], target[i] = windows[k], targets[k]
+            desc[i] = self._desc_sorted[self._first[anchor] + rng.integers(0, self._count[anchor])]
+        return Pairs(clip, desc, (target == 1).astype(np.int8), np.zeros(n, dtype=bool), target, np.ones(n, bool))

@@ -10,6 +10,9 @@ read from RAM: 1 - dist(player, goal) / dist(start, goal) in the goal room (clip
 
 * ``mean_phi`` and ``fires`` (the share of steps with phi >= FIRE);
 * ``spearman``: Spearman's rank correlation of phi with progress (null where either is constant);
+* ``spearman_solution`` (per task): Spearman of phi with the step along the stored solution at
+  epsilon = 0 (the solution played as stored): a potential that tracks the instruction rises
+  along it and does not fall back;
 * ``auroc_near_far``: the AUROC of phi for near-goal steps (progress >= NEAR) against far ones
   (progress < FAR); null when one side is empty. 0.5: phi does not tell them apart;
 * ``far_threshold``: phi's (1 - MILESTONE_FPR) quantile over the far steps, a milestone threshold
@@ -121,14 +124,10 @@ def play_threshold(env, potential, fpr: float, steps: int = CALIBRATION_STEPS, s
 
 
 def measures(phi: np.ndarray, prog: np.ndarray) -> dict:
-    from scipy.stats import spearmanr
-
     from extlearn.align.metrics import auroc  # loads torch
 
     near, far = prog >= NEAR, prog < FAR
-    rho = None
-    if len(phi) > 2 and np.ptp(phi) > 0 and np.ptp(prog) > 0:
-        rho = float(spearmanr(phi, prog).statistic)
+    rho = _rank_correlation(phi, prog)
     a = None
     if near.any() and far.any():
         a = auroc(np.concatenate([phi[near], phi[far]]), np.r_[np.ones(near.sum()), np.zeros(far.sum())])
@@ -139,11 +138,21 @@ def measures(phi: np.ndarray, prog: np.ndarray) -> dict:
             "far_threshold": threshold, "near_hits": hits, "near_steps": int(near.sum()), "far_steps": int(far.sum())}
 
 
+def _rank_correlation(a: np.ndarray, b: np.ndarray) -> float | None:
+    from scipy.stats import spearmanr
+
+    if len(a) > 2 and np.ptp(a) > 0 and np.ptp(b) > 0:
+        return float(spearmanr(a, b).statistic)
+    return None
+
+
 def diagnose(task: Task, ckpt_dir, potential, settings: Settings = Settings()) -> dict:
     """Per epsilon and pooled measures of ``potential`` (built for one env) on ``task``."""
     rolls = rollouts(task, ckpt_dir, potential, settings)
     pooled = measures(np.concatenate([r["phi"] for r in rolls.values()]),
                       np.concatenate([r["progress"] for r in rolls.values()]))
+    solution = rolls[0.0]["phi"] if 0.0 in rolls else None  # epsilon 0: one rollout, the solution as stored
+    pooled["spearman_solution"] = None if solution is None else _rank_correlation(solution, np.arange(len(solution)))
     return {"task": task.id, **pooled,
             "per_epsilon": {f"{eps:g}": measures(r["phi"], r["progress"]) for eps, r in rolls.items()}}
 
@@ -151,11 +160,13 @@ def diagnose(task: Task, ckpt_dir, potential, settings: Settings = Settings()) -
 def summarize(per_task: list[dict]) -> dict:
     """Medians over tasks (the nulls left out), and the per-task rows."""
     def median(key):
-        xs = [t[key] for t in per_task if t[key] is not None]
+        xs = [t[key] for t in per_task if t.get(key) is not None]
         return float(np.median(xs)) if xs else None
 
     return {"tasks": [t["task"] for t in per_task], "median_auroc_near_far": median("auroc_near_far"),
-            "median_spearman": median("spearman"), "median_mean_phi": median("mean_phi"),
+            "median_spearman": median("spearman"), "median_spearman_solution": median("spearman_solution"),
+            "tasks_spearman_solution_at_least_half": sum((t.get("spearman_solution") or -1) >= 0.5 for t in per_task),
+            "median_mean_phi": median("mean_phi"),
             "median_fires": median("fires"), "per_task": per_task}
 
 
