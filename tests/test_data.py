@@ -283,22 +283,28 @@ def test_version_1_data_sets_are_refused_with_the_command_that_rebuilds(small_ds
         load_dataset(d)
 
 
-def test_training_room_exploration_adds_training_clips_only(small_ds, tmp_path):
-    """`--explore-train N`: N more clips, each wholly in the training rooms, appended after the
-    build without them, whose clips (and so held-out pairs) stay as they were."""
+def test_training_and_select_room_exploration_add_clips_there_only(small_ds, tmp_path):
+    """`--explore-train N` / `--explore-select M`: N more clips, each wholly in the training
+    rooms, then M wholly in the select rooms, appended after the build without them, whose clips
+    (and so the test rooms' pairs) stay as they were; the test rooms get none."""
     from dataclasses import replace
 
-    out = build(DEMO, tmp_path / "more", replace(SMALL, explore_train=40))
+    out = build(DEMO, tmp_path / "more", replace(SMALL, explore_train=40, explore_select=30))
     more = load_dataset(tmp_path / "more")
     n = len(small_ds)
-    assert len(more) == n + 40 and out["build"]["explore_train"] == 40
+    assert len(more) == n + 70 and out["build"]["explore_train"] == 40 and out["build"]["explore_select"] == 30
     for k in ("trajectory", "split", "start_frame", "room"):
         assert np.array_equal(more.clips[k][:n], small_ds.clips[k]), k
     assert more.desc_text[: len(small_ds.desc_text)] == small_ds.desc_text
-    extra = slice(n, None)
-    assert set(more.split[extra]) == {"train"}
-    assert all(set(r[:, R.ROOM]) <= set(TRAIN_ROOMS) for r in more.ram_trace[extra])
-    assert not set(more.clips["trajectory"][extra]) & set(small_ds.clips["trajectory"])
+    added = ((slice(n, n + 40), "train", TRAIN_ROOMS), (slice(n + 40, None), "select", SELECT_ROOMS))
+    for extra, split, rooms in added:
+        assert set(more.split[extra]) == {split}
+        assert all(set(r[:, R.ROOM]) <= set(rooms) for r in more.ram_trace[extra])
+        assert not set(more.clips["trajectory"][extra]) & set(small_ds.clips["trajectory"])
+    assert more.card["counts"]["select_clips"] == small_ds.card["counts"]["select_clips"] + 30
+    assert more.card["counts"]["test_clips"] == small_ds.card["counts"]["test_clips"]
+    with pytest.raises(ExtlearnError, match="explore_select"):
+        build(DEMO, tmp_path / "bad", replace(SMALL, explore_select=-1))
 
 
 def test_narrator_sees_the_spider_and_the_laser_gates():

@@ -14,7 +14,8 @@ from extlearn.game.render import save_png
 
 def cmd_data_build(args) -> int:
     given = {"human_descriptions": args.human_descriptions, "explore_descriptions": args.explore_descriptions}
-    cfg = BuildConfig(explore=args.explore, explore_train=args.explore_train, seed=args.seed,
+    cfg = BuildConfig(explore=args.explore, explore_train=args.explore_train, explore_select=args.explore_select,
+                      seed=args.seed,
                       demo_frames=args.demo_frames, **{k: v for k, v in given.items() if v is not None})
     card = build(args.demo, args.out, cfg, force=args.force, log=lambda m: print(m, file=sys.stderr))
     c = card["counts"]
@@ -86,6 +87,9 @@ def add_commands(sub) -> None:
     q.add_argument("--explore-train", type=int, default=BuildConfig.explore_train,
                    help="more exploration clips, wholly in the training rooms "
                         "(default %(default)s; 0 for the small build)")
+    q.add_argument("--explore-select", type=int, default=BuildConfig.explore_select,
+                   help="more exploration clips, wholly in the select rooms, for firmer choices (default "
+                        "%(default)s); the test rooms never get any")
     q.add_argument("--human-descriptions", type=int, help="descriptions per human clip (default 8)")
     q.add_argument("--explore-descriptions", type=int, help="descriptions per exploration clip (default 2)")
     q.add_argument("--demo-frames", type=int, help="use only the demo's first N frames (quick builds)")

@@ -31,6 +31,10 @@ class BuildConfig:
     # 30,000 (ten times the default build's training clips) was chosen on the select rooms:
     # same-room accuracy 0.694 against 0.648 with none (docs/alignment.md, "Data scale"; results/align-scale).
     explore_train: int = 30_000
+    # The same for the select rooms (every choice is made there: 274 clips make figures that wobble
+    # by 0.02-0.03 from epoch to epoch). Off by default so that the default build, and with it the
+    # shipped model's rebuild, stays as it is. The test rooms never get any: they stay human-demo only.
+    explore_select: int = 0
     # per human clip: 6,880 on the full demo (860 clips after the split), the paper had 6,870
     human_descriptions: int = 8
     explore_descriptions: int = 2  # per exploration clip
@@ -41,8 +45,8 @@ class BuildConfig:
 
 def check_config(cfg: BuildConfig) -> BuildConfig:
     """Ranges of a build's sizes; a one-line error naming the first that is wrong."""
-    for name, low in (("explore", 0), ("explore_train", 0), ("human_descriptions", 1), ("explore_descriptions", 1),
-                      ("seed", 0), ("stride", 1)):
+    for name, low in (("explore", 0), ("explore_train", 0), ("explore_select", 0), ("human_descriptions", 1),
+                      ("explore_descriptions", 1), ("seed", 0), ("stride", 1)):
         value = getattr(cfg, name)
         if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= 10**7:
             raise ExtlearnError(f"{value!r}: expected an integer in {low}..10,000,000", setting=name)
@@ -72,18 +76,22 @@ def _concat(a: ClipBatch, b: ClipBatch) -> ClipBatch:
                      np.concatenate([a.actions, b.actions]), np.concatenate([a.rams, b.rams]))
 
 
-def training_room_exploration(demo_rams: np.ndarray, n: int, seed: int) -> ClipBatch:
-    """``n`` exploration clips that lie wholly in the training rooms, from rollouts started
-    there. Rollouts that wander out lose those clips, so rounds go on until ``n`` are kept;
-    each round has its own random stream and trajectory names."""
+_ROOM_EXPLORATION = {"train": (TRAIN_ROOMS, 1), "select": (SELECT_ROOMS, 2)}  # rooms, random stream
+
+
+def room_exploration(demo_rams: np.ndarray, n: int, seed: int, split: str = "train") -> ClipBatch:
+    """``n`` exploration clips that lie wholly in ``split``'s rooms (train or select), from
+    rollouts started there. Rollouts that wander out lose those clips, so rounds go on until
+    ``n`` are kept; each round has its own random stream and trajectory names."""
+    rooms, stream = _ROOM_EXPLORATION[split]
     out = ClipBatch([], [], np.zeros(0, np.int64), np.zeros((0, CLIP_FRAMES), np.uint8),
                     np.zeros((0, CLIP_FRAMES + 1, 128), np.uint8))
-    with tqdm(total=n, desc="explore training rooms", unit="clip", disable=None) as bar:
+    with tqdm(total=n, desc=f"explore {split} rooms", unit="clip", disable=None) as bar:
         for rnd in range(20):
             want = n - len(out)
-            batch = exploration_clips(demo_rams, int(want * 1.15) + 16, [seed, 1, rnd], rooms=TRAIN_ROOMS,
-                                      name=f"explore-train{rnd}")
-            keep = np.array([i for i, sp in enumerate(clip_splits(batch.rams)) if sp == "train"][:want], dtype=np.int64)
+            batch = exploration_clips(demo_rams, int(want * 1.15) + 16, [seed, stream, rnd], rooms=rooms,
+                                      name=f"explore-{split}{rnd}")
+            keep = np.array([i for i, sp in enumerate(clip_splits(batch.rams)) if sp == split][:want], dtype=np.int64)
             out = _concat(out, _take(batch, keep))
             bar.update(len(keep))
             if len(out) >= n:
@@ -115,7 +123,9 @@ def _build(demo_path: str | Path, out: Path, cfg: BuildConfig, force: bool, log)
         with tqdm(total=cfg.explore, desc="explore", unit="clip", disable=None) as bar:
             clips = _concat(clips, exploration_clips(replay.rams, cfg.explore, cfg.seed, progress=bar.update))
     if cfg.explore_train:
-        clips = _concat(clips, training_room_exploration(replay.rams, cfg.explore_train, cfg.seed))
+        clips = _concat(clips, room_exploration(replay.rams, cfg.explore_train, cfg.seed, "train"))
+    if cfg.explore_select:  # after the training rooms': a build with both keeps the other's clips as they were
+        clips = _concat(clips, room_exploration(replay.rams, cfg.explore_select, cfg.seed, "select"))
     # A clip that walks from a training room into a held-out one would show the model frames of
     # the rooms it is judged on: it is dropped (every frame's room counts, not the first).
     splits = clip_splits(clips.rams)
@@ -162,7 +172,7 @@ def _build(demo_path: str | Path, out: Path, cfg: BuildConfig, force: bool, log)
         "narrator_version": narrator.NARRATOR_VERSION,
         "split": {"by": "room of every frame", "train_rooms": list(TRAIN_ROOMS), "select_rooms": list(SELECT_ROOMS),
                   "test_rooms": list(TEST_ROOMS), "val_rooms": list(VAL_ROOMS), "dropped_crossing": dropped},
-        "build": {"explore": cfg.explore, "explore_train": cfg.explore_train,
+        "build": {"explore": cfg.explore, "explore_train": cfg.explore_train, "explore_select": cfg.explore_select,
                   "human_descriptions": cfg.human_descriptions, "explore_descriptions": cfg.explore_descriptions,
                   "seed": cfg.seed, "demo_frames": demo.frames},
         "demo_check": {"segments": replay.segments, "exact": replay.exact_segments, "mismatches": replay.mismatches},
