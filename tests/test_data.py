@@ -336,7 +336,7 @@ def test_progress_pairs_target_the_share_of_the_descriptions_events_done(small_d
     p = sampler.sample_progress(400, seed=1)
     anchor = ds.desc_clip[p.desc]
     start, traj = ds.clips["start_frame"], ds.clips["trajectory"]
-    assert p.progress.all() and (traj[anchor] == traj[p.clip]).all() and (ds.split[p.clip] == "train").all()
+    assert not p.match.any() and (traj[anchor] == traj[p.clip]).all() and (ds.split[p.clip] == "train").all()
     gap = start[anchor] - start[p.clip]
     assert (gap > 0).all() and (gap < 150).all()  # earlier, overlapping
     for i in range(0, 400, 37):
@@ -350,7 +350,7 @@ def test_progress_pairs_target_the_share_of_the_descriptions_events_done(small_d
     assert completed(spans, 101) == pytest.approx(2 / 3) and completed(spans, 0) == 0.0
     # the match pairs beside them are unchanged: their target is their label
     m = sampler.sample(100, seed=1)
-    assert not m.progress.any() and (m.target == m.label).all()
+    assert m.match.all() and (m.target == m.label).all()
     # a data set narrated by another narrator version, or cut without overlapping windows, is refused
     old = dataclasses.replace(ds, card={**ds.card, "narrator_version": narrator.NARRATOR_VERSION - 1})
     with pytest.raises(ExtlearnError, match="narrator version"):
@@ -358,3 +358,48 @@ def test_progress_pairs_target_the_share_of_the_descriptions_events_done(small_d
     human = np.nonzero(ds.clips["source"] == "human")[0]  # stride 150 here: no overlapping windows
     with pytest.raises(ExtlearnError, match="earlier overlapping window"):
         PairSampler(ds, "train", "same-room", only=human).sample_progress(10)
+
+
+@pytest.mark.unit
+def test_reordering_changes_the_order_of_what_is_described_and_keeps_a_death_last():
+    import random
+
+    from extlearn.data.narrator import Event, reordered
+
+    climb, walk, jump = Event("climb", 0, 40, "down", "ladder"), Event("walk", 41, 80, "left"), Event("jump", 81, 95)
+    die = Event("die", 100, 101)
+    keys = [e.key() for e in (climb, walk, jump)]
+    for seed in range(20):
+        order = reordered([climb, walk, jump], random.Random(seed))
+        assert sorted(map(str, (e.key() for e in order))) == sorted(map(str, keys)) and [e.key() for e in order] != keys
+        with_death = reordered([climb, walk, die], random.Random(seed))
+        assert with_death[-1].kind == "die" and [e.kind for e in with_death] == ["walk", "climb", "die"]
+    assert reordered([climb], random.Random(0)) is None  # one event: no other order
+    assert reordered([walk, die], random.Random(0)) is None  # the death stays last: no other order either
+
+
+def test_reordered_negatives_are_the_anchors_own_clip_with_its_events_in_another_order(small_ds):
+    from extlearn.data.reordered import reordered_descriptions
+
+    ds = small_ds
+    sampler = PairSampler(ds, "train", "same-room")
+    clips, texts = reordered_descriptions(ds, sampler.clips)
+    again = reordered_descriptions(ds, sampler.clips)
+    assert np.array_equal(clips, again[0]) and texts == again[1]  # the same texts each time
+    assert 0.3 < len(clips) / len(sampler.clips) < 1.0  # a clip of one event has no other order
+    for c, t in zip(clips, texts, strict=True):
+        assert t not in ds.descriptions_of(c)
+    D = len(ds.desc_text)
+    rows = {int(c): D + j for j, c in enumerate(clips)}
+    pairs = sampler.sample(4000, seed=3)
+    same = sampler.reorder_negatives(pairs, 0.0, rows, seed=3)
+    assert all(np.array_equal(getattr(same, f), getattr(pairs, f)) for f in type(pairs).__dataclass_fields__)
+    hard = sampler.reorder_negatives(pairs, 0.25, rows, seed=3)
+    swapped = hard.desc >= D
+    anchor = ds.desc_clip[pairs.desc]
+    has = np.isin(anchor, clips)
+    assert np.array_equal(hard.label, pairs.label) and (hard.label[swapped] == 0).all()
+    assert (hard.clip[swapped] == anchor[swapped]).all() and not hard.match[swapped].any()
+    assert abs(swapped.sum() / ((pairs.label == 0) & has).sum() - 0.5) < 0.06  # half the negatives that can be
+    keep = ~swapped
+    assert (hard.clip[keep] == pairs.clip[keep]).all() and (hard.desc[keep] == pairs.desc[keep]).all()

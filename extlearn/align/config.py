@@ -38,6 +38,11 @@ class TrainConfig:
                                          "with an earlier overlapping window of its clip's trajectory, the target the "
                                          "share of its events that window completes (a soft BCE target on the same "
                                          "logit); 0: match pairs only", range=Range(0, 1, "a share", high_open=True))
+    reordered_negatives: float = option(0.0, "share of each epoch's training pairs whose negative is instead the "
+                                              "anchor's own clip with its events described in another order "
+                                              "(order-aware hard negatives; at most 0.5, the negatives' share); "
+                                              "0: none",
+                                        range=Range(0, 0.5, "a share"))
     nce_pairs: int = option(64, "descriptions per contrastive term (each against about twice as many clips)",
                             range=POSITIVE)
     seed: int = option(0, "seed of the model and the pair draws", range=Range(0, 2**32 - 1))

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
@@ -38,6 +38,15 @@ class Inputs:
         return cls(frames, torch.from_numpy(np.array(tok)), torch.from_numpy(mask),
                    torch.from_numpy(np.ascontiguousarray(pooled)),
                    torch.from_numpy(action_frequencies(np.asarray(ds.actions))), image_name, text_name)
+
+
+    def with_texts(self, tokens, mask, pooled) -> tuple[Inputs, int]:
+        """These inputs with more texts' features after the descriptions', and the index of the
+        first of them (pairs name a text by its row)."""
+        more = replace(self, tokens=torch.cat([self.tokens, torch.from_numpy(np.array(tokens))]),
+                       mask=torch.cat([self.mask, torch.from_numpy(np.asarray(mask))]),
+                       pooled=torch.cat([self.pooled, torch.from_numpy(np.ascontiguousarray(pooled))]))
+        return more, len(self.tokens)
 
 
 def batch_inputs(model_name: str, inp: Inputs, pairs: Pairs, idx: np.ndarray, rng: np.random.Generator,

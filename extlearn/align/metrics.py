@@ -9,6 +9,11 @@ Every model is judged on the same pairs: each split and negative scheme has one 
 - ``accuracy`` / ``auroc``: the paper's negatives, any other section of the same trajectory.
 - ``ece`` / ``ece_same_room``: expected calibration error of P(match) over 10 equal-width bins
   (:func:`calibration`); 0 when, in every bin, the share of true pairs equals the mean P(match).
+- ``order_accuracy``: on each clip of the split whose events have another order, the share of
+  clips where the model scores the clip's own first description above a description of the same
+  events in another order (:mod:`extlearn.data.reordered`; ties half). 0.5: the model reads a bag
+  of events, not their order. ``order_accuracy_shuffled_frames``: the same with the clip's frames
+  in random order, the control (a model that reads the frames' order falls towards 0.5 there).
 - ``text_prior_accuracy``: a control that never sees a clip. It learns, from a draw of
   training pairs, the label rate of each description string and of each event signature
   (what the narrator read from the description's clip), and predicts a judged pair from the
@@ -18,13 +23,17 @@ Every model is judged on the same pairs: each split and negative scheme has one 
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import torch
 
 from extlearn.align.features import Inputs, batch_inputs
 from extlearn.data import narrator
 from extlearn.data.pairs import Pairs, PairSampler
+from extlearn.data.reordered import reordered_descriptions
 from extlearn.data.store import Dataset
+from extlearn.encoders.cache import more_text_features
 
 JUDGED = {"same-room": "_same_room", "trajectory": ""}  # scheme -> metric suffix
 DRAW_SEED = {"same-room": 20_001, "trajectory": 20_002}
@@ -167,3 +176,30 @@ def rise(phi: np.ndarray, terminal: bool = True) -> float:
     x = np.asarray(phi[:-1] if terminal and len(phi) > 3 else phi, dtype=np.float64)
     k = max(1, len(x) // 3)
     return float(x[-k:].mean() - x[:k].mean())
+
+
+def order_accuracy(model, model_name: str, inp: Inputs, ds: Dataset, split: str, text_encoder: str,
+                   shuffle_frames: bool = False) -> dict:
+    """``order_accuracy`` (and with the frames shuffled, the control) on ``split``'s clips that
+    have a reordering: own first description against the same events in another order, paired."""
+    described, first_desc = np.unique(ds.desc_clip, return_index=True)
+    clips = described[ds.split[described] == split]
+    have, texts = reordered_descriptions(ds, clips)
+    if not len(have):
+        return {"order_accuracy": None, "order_accuracy_shuffled_frames": None, "order_clips": 0}
+    more, first = inp.with_texts(*more_text_features(ds, texts, f"reordered-{split}", text_encoder))
+    own = first_desc[np.searchsorted(described, have)]
+    n = len(have)
+    # Only these clips' frames, so that the control can shuffle each clip once for both of its pairs.
+    frames = more.frames[torch.from_numpy(have)]
+    perm = torch.from_numpy(np.argsort(np.random.default_rng(0).random((n, frames.shape[1])), axis=1))
+    shuffled = frames[torch.arange(n)[:, None], perm]
+    rows = np.r_[np.arange(n), np.arange(n)]
+    pairs = Pairs(rows, np.r_[own, first + np.arange(n)], np.r_[np.ones(n), np.zeros(n)].astype(np.int8),
+                  np.zeros(2 * n, bool), np.r_[np.ones(n), np.zeros(n)].astype(np.float32), np.zeros(2 * n, bool))
+    out = {"order_clips": n}
+    for key, f in (("order_accuracy", frames), ("order_accuracy_shuffled_frames", shuffled)):
+        sub = replace(more, frames=f, action_freq=more.action_freq[torch.from_numpy(have)])
+        p = score_pairs(model, model_name, sub, pairs, shuffle_frames=shuffle_frames and key == "order_accuracy")
+        out[key] = float(np.mean((p[:n] > p[n:]) + 0.5 * (p[:n] == p[n:])))
+    return out

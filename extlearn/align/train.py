@@ -31,7 +31,9 @@ from extlearn.common.fileio import (
 )
 from extlearn.data.pairs import SCHEMES as PAIR_SCHEMES
 from extlearn.data.pairs import Pairs, PairSampler
+from extlearn.data.reordered import reordered_descriptions
 from extlearn.data.store import load_dataset
+from extlearn.encoders.cache import more_text_features
 from extlearn.models import MODELS, FramesAndTokens
 
 assert set(SCHEMES) == set(PAIR_SCHEMES) and {loss for k in MODELS.values() for loss in k.losses} == set(LOSSES)
@@ -169,7 +171,7 @@ def _epoch(model, opt, inp: Inputs, ds, pairs, cfg: TrainConfig, rng: np.random.
             logits = model(*batch_inputs(cfg.model, inp, pairs, idx, rng, cfg.shuffle_frames))
             loss = F.binary_cross_entropy_with_logits(logits, torch.from_numpy(pairs.target[idx]))
             if cfg.loss == "bce+nce":  # match pairs only: a progress pair's window is part its description's own
-                match = idx[~pairs.progress[idx]]
+                match = idx[pairs.match[idx]]
                 if len(match):
                     loss = loss + contrastive_loss(model, inp, pairs, match[: cfg.nce_pairs], ds.desc_clip, rng,
                                                    cfg.shuffle_frames)
@@ -200,14 +202,23 @@ def _train(ds, inp: Inputs, out: Path, cfg: TrainConfig, config: dict, log) -> d
     train_sampler = PairSampler(ds, "train", cfg.scheme, only)
     if only is not None:
         log(f"training on {len(train_sampler.clips)} of {int((ds.split == 'train').sum())} training clips")
+    reordered = {}  # anchor clip -> row of its reordered description in inp's texts
+    if cfg.reordered_negatives:
+        clips, texts = reordered_descriptions(ds, train_sampler.clips)
+        inp, first = inp.with_texts(*more_text_features(ds, texts, "reordered", cfg.text_encoder))
+        reordered = {int(c): first + j for j, c in enumerate(clips)}
+        log(f"reordered negatives: {len(clips)} of {len(train_sampler.clips)} training anchors have a reordering")
     select_draws = judged_draws(ds, "select", cfg.eval_pairs)
     for epoch in range(state["epoch"] + 1, cfg.epochs + 1):
         t0 = time.monotonic()
         rng = np.random.default_rng(cfg.seed * 1000 + epoch)
         n_progress = round(cfg.pairs_per_epoch * cfg.progress_pairs)
-        pairs = train_sampler.sample(cfg.pairs_per_epoch - n_progress, seed=cfg.seed * 1000 + epoch)
+        draw = cfg.seed * 1000 + epoch
+        pairs = train_sampler.sample(cfg.pairs_per_epoch - n_progress, seed=draw)
+        if reordered:
+            pairs = train_sampler.reorder_negatives(pairs, cfg.reordered_negatives, reordered, seed=draw)
         if n_progress:
-            pairs = Pairs.join(pairs, train_sampler.sample_progress(n_progress, seed=cfg.seed * 1000 + epoch))
+            pairs = Pairs.join(pairs, train_sampler.sample_progress(n_progress, seed=draw))
         total, n = _epoch(model, opt, inp, ds, pairs, cfg, rng, epoch)
         train_seconds = time.monotonic() - t0
         sel = judge(model, cfg.model, inp, select_draws, shuffle_frames=cfg.shuffle_frames)

@@ -381,6 +381,21 @@ def described(evs: list[Event]) -> list[Event]:
     return _merge(_select(evs))
 
 
+def reordered(evs: list[Event], rng: random.Random, tries: int = 12) -> list[Event] | None:
+    """The described events of ``evs`` in another order, as a description would word them (a
+    death stays last: nothing after it is the player's doing, so a description never says
+    otherwise and a text-only reader could spot one that did); None where no order differs (fewer
+    than two distinct events)."""
+    evs = described(evs)
+    last = [evs.pop()] if evs and evs[-1].kind == "die" else []
+    keys = [e.key() for e in evs + last]
+    for _ in range(tries):
+        order = rng.sample(evs, len(evs)) + last
+        if [e.key() for e in _merge(order)] != keys:
+            return order
+    return None
+
+
 def describe(evs: list[Event], rng: random.Random) -> str:
     """One instruction for a list of events; the same ``rng`` state gives the same text."""
     evs = described(evs)

@@ -23,6 +23,8 @@ Which clips may be partners (the negative scheme):
 **Progress pairs** (:meth:`PairSampler.sample_progress`) ask another question: an anchor's
 description with an earlier window of its own trajectory that overlaps it, the target being the
 share of the description's events that window has completed (:mod:`extlearn.data.progress`).
+**Reordered negatives** (:meth:`PairSampler.reorder_negatives`) replace some negatives by the
+anchor's own clip with its events described in another order (:mod:`extlearn.data.reordered`).
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ class Pairs:
     label: np.ndarray  # (n,) 1 = the description matches the clip
     random_actions: np.ndarray  # (n,) LEARN scheme: replace the clip's actions by a random vector
     target: np.ndarray  # (n,) float32 training target: the label, or a progress pair's share of events completed
-    progress: np.ndarray  # (n,) a progress pair (its label is 1 where the target is, else 0)
+    match: np.ndarray  # (n,) a match pair (the contrastive term reads these only); not: a progress or reordered pair
 
     def __len__(self) -> int:
         return len(self.label)
@@ -168,7 +170,23 @@ class PairSampler:
             random_actions[neg[own]] = True  # LEARN: the anchor's clip, its actions replaced
             neg = neg[~own]
         clip[neg] = self._partners(anchors[neg], rng)
-        return Pairs(clip, desc, label, random_actions, label.astype(np.float32), np.zeros(n, dtype=bool))
+        return Pairs(clip, desc, label, random_actions, label.astype(np.float32), np.ones(n, dtype=bool))
+
+    def reorder_negatives(self, pairs: Pairs, share: float, texts: dict[int, int], seed: int = 0) -> Pairs:
+        """``pairs`` with about ``share`` of all pairs (so twice that of the negatives) made
+        order-aware hard negatives: the anchor's own clip with a description of its events in
+        another order (``texts``: clip -> row of that text), where the anchor has one. Labels and
+        the other pairs are unchanged; a share of 0 changes nothing."""
+        anchor = self._ds.desc_clip[pairs.desc]
+        rng = np.random.default_rng([seed, 0x0DE2])
+        has = np.array([int(a) in texts for a in anchor], dtype=bool)
+        pick = np.nonzero((pairs.label == 0) & has & (rng.random(len(pairs)) < 2 * share))[0]
+        out = Pairs(*(getattr(pairs, f).copy() for f in Pairs.__dataclass_fields__))
+        out.clip[pick] = anchor[pick]
+        out.desc[pick] = [texts[int(a)] for a in anchor[pick]]
+        out.random_actions[pick] = False
+        out.match[pick] = False
+        return out
 
     def _progress_table(self):
         """Anchors that have described events and an earlier overlapping window, each with its
@@ -203,4 +221,4 @@ class PairSampler:
             k = rng.integers(0, len(windows))
             clip[i], target[i] = windows[k], targets[k]
             desc[i] = self._desc_sorted[self._first[anchor] + rng.integers(0, self._count[anchor])]
-        return Pairs(clip, desc, (target == 1).astype(np.int8), np.zeros(n, dtype=bool), target, np.ones(n, bool))
+        return Pairs(clip, desc, (target == 1).astype(np.int8), np.zeros(n, dtype=bool), target, np.zeros(n, bool))

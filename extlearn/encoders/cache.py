@@ -13,6 +13,7 @@ and marks the cache complete.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import multiprocessing as mp
 import os
@@ -55,8 +56,9 @@ def _complete(folder: Path, ds: Dataset, arrays: dict[str, int]) -> bool:
     return True
 
 
-def _write_meta(folder: Path, ds: Dataset, encoder_name: str, rows: int) -> None:
-    meta = {"encoder": encoder_name, "dataset_created": ds.card.get("created"), "rows": rows}
+def _write_meta(folder: Path, ds: Dataset, encoder_name: str, rows: int, texts: str | None = None) -> None:
+    meta = {"encoder": encoder_name, "dataset_created": ds.card.get("created"), "rows": rows,
+            **({"texts": texts} if texts else {})}
     (folder / "meta.json").write_text(json.dumps(meta) + "\n")
 
 
@@ -145,16 +147,31 @@ def text_features(ds: Dataset, text_name: str = "minilm", max_tokens: int = 32, 
     """(tokens, mask, pooled) for every description, memory-mapped, and the encoder's full
     name; cached on first use."""
     encoder = make_text_encoder(text_name, max_tokens)
-    folder = _folder(ds, encoder.name)
-    rows = len(ds.desc_text)
-    if not _complete(folder, ds, {"tokens.npy": rows, "mask.npy": rows, "pooled.npy": rows}):
+    return _text_cache(ds, encoder, _folder(ds, encoder.name), ds.desc_text, build, max_tokens), encoder.name
+
+
+def more_text_features(ds: Dataset, texts: list[str], kind: str, text_name: str = "minilm", max_tokens: int = 32):
+    """(tokens, mask, pooled) for ``texts`` that are not the data set's descriptions (``kind``
+    names them: the reordered negatives), cached under ``features/<encoder>/<kind>/`` and keyed by
+    the texts' digest, so other texts are encoded again rather than read wrongly."""
+    encoder = make_text_encoder(text_name, max_tokens)
+    digest = hashlib.sha256(b"".join(t.encode("utf-8") + b"\0" for t in texts)).hexdigest()[:16]
+    return _text_cache(ds, encoder, _folder(ds, encoder.name) / kind, texts, True, max_tokens, digest)
+
+
+def _text_cache(ds: Dataset, encoder, folder: Path, texts: list[str], build: bool, max_tokens: int,
+                digest: str | None = None):
+    rows = len(texts)
+    complete = _complete(folder, ds, {"tokens.npy": rows, "mask.npy": rows, "pooled.npy": rows})
+    if complete and digest is not None:
+        complete = json.loads((folder / "meta.json").read_text()).get("texts") == digest
+    if not complete:
         if not build:
             raise ExtlearnError(f"{ds.path}: no text features for {encoder.name}, or damaged ones (run `extlearn align "
                                 f"features --data {ds.path}`: it builds them again)")
         if folder.exists():
             shutil.rmtree(folder)
         folder.mkdir(parents=True)
-        texts = ds.desc_text
         tok = np.lib.format.open_memmap(folder / "tokens.npy", mode="w+", dtype=np.float16,
                                         shape=(len(texts), max_tokens, encoder.dim))
         mask = np.zeros((len(texts), max_tokens), dtype=bool)
@@ -167,6 +184,6 @@ def text_features(ds: Dataset, text_name: str = "minilm", max_tokens: int = 32, 
         del tok
         np.save(folder / "mask.npy", mask)
         np.save(folder / "pooled.npy", pooled)
-        _write_meta(folder, ds, encoder.name, len(texts))
-    return ((np.load(folder / "tokens.npy", mmap_mode="r"), np.load(folder / "mask.npy"),
-             np.load(folder / "pooled.npy")), encoder.name)
+        _write_meta(folder, ds, encoder.name, len(texts), digest)
+    return (np.load(folder / "tokens.npy", mmap_mode="r"), np.load(folder / "mask.npy"),
+            np.load(folder / "pooled.npy"))
