@@ -197,7 +197,7 @@ def test_eval_and_score_commands(tiny, learn_dir, tmp_path, capsys):
     assert len(probs) == 2 and all(0 <= p <= 1 for p in probs)
 
 
-def test_eval_finds_the_data_from_any_directory(tiny, tmp_path, monkeypatch):
+def test_eval_finds_the_data_from_any_directory(tiny, tmp_path, monkeypatch, capsys):
     """A run trained on a relative data path is evaluated from another working directory."""
     root, ds, _ = tiny
     monkeypatch.chdir(root)
@@ -215,6 +215,17 @@ def test_eval_finds_the_data_from_any_directory(tiny, tmp_path, monkeypatch):
     assert plot_reliability(result, tmp_path / "rel.png").stat().st_size > 5000
     state = train(root / "ds", tmp_path / "run", quick_cfg(epochs=1), TINY, log=lambda m: None)  # the same run
     assert state["done"] and state["epoch"] == 1
+    # for choices: the select rooms only, and phi on the tuning tasks' play only
+    assert main(["align", "eval", str(tmp_path / "run"), "--select-only", "--learn-dir", str(SHARED / "learn"),
+                 "--phi-on-play", "--epsilon", "0", "--max-steps", "20", "--json"]) == 0
+    chosen = json.loads(capsys.readouterr().out)
+    assert "select" in chosen and "test" not in chosen and "task_retrieval_top1" not in chosen
+    assert chosen["select"] == result["select"]  # the same fixed draws
+    play = chosen["phi_on_play"]
+    assert set(play) == {"tuning", "all", "settings"} and play["all"]["tasks"] == [4, 8]
+    run = str(tmp_path / "run")
+    assert main(["align", "eval", run, "--select-only", "--reliability", str(tmp_path / "r.png")]) == 2
+    assert "not with --select-only" in capsys.readouterr().err and not (tmp_path / "r.png").exists()
 
 
 def test_calibration_error_by_hand():

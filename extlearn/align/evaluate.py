@@ -148,7 +148,7 @@ def task_measures(run: AlignmentRun, learn_dir: str | Path, random_episodes: int
 
 
 def evaluate(run_dir: str | Path, learn_dir: str | Path | None = None, data: str | Path | None = None,
-             which: str = "best") -> dict:
+             which: str = "best", splits: tuple[str, ...] = ("test", "select")) -> dict:
     run = AlignmentRun.load(run_dir, which)
     model, cfg, tc = run.model, run.cfg, run.train_config
     ds = load_dataset(run.data_path(data))
@@ -160,7 +160,7 @@ def evaluate(run_dir: str | Path, learn_dir: str | Path | None = None, data: str
     result = {"model": cfg["model"], "train_scheme": tc.scheme,
               "split": {"train_rooms": list(TRAIN_ROOMS), "select_rooms": list(SELECT_ROOMS),
                         "test_rooms": list(TEST_ROOMS)}}
-    for split in ("test", "select"):
+    for split in splits:
         draws = judged_draws(ds, split, tc.eval_pairs)
         m = judge(model, cfg["model"], inp, draws, shuffle_frames=tc.shuffle_frames, reliability=True)
         m["text_prior_accuracy"] = prior.accuracy(draws["trajectory"])

@@ -67,11 +67,15 @@ def cmd_align_eval(args) -> int:
             raise ExtlearnError(f"--reliability {args.reliability}: expected a .png file name")
         check_output(args.reliability, "reliability")  # before the evaluation is computed
     learn_dir = args.learn_dir or os.environ.get(LEARN_DIR_ENV)
-    result = evaluate(args.run, learn_dir, args.data)
+    if args.select_only and args.reliability:
+        raise ExtlearnError("--reliability draws the test rooms too: not with --select-only")
+    splits = ("select",) if args.select_only else ("test", "select")
+    # --select-only reads no test room, report task or human instruction of another task: for choices
+    result = evaluate(args.run, None if args.select_only else learn_dir, args.data, splits=splits)
     if args.reliability:
         plot_reliability(result, args.reliability)
     if args.phi_on_play:
-        result["phi_on_play"] = phi_on_play(args, learn_dir)
+        result["phi_on_play"] = phi_on_play(args, learn_dir, TUNING_TASKS if args.select_only else TASKS)
     if args.json:
         print(json.dumps(result))
     else:
@@ -79,25 +83,25 @@ def cmd_align_eval(args) -> int:
             if isinstance(v, dict):  # a split: its calibration bins are in --json and the --reliability figure
                 v = {name: x for name, x in v.items() if name != "reliability_same_room"}
             print(f"{k:>26}: {v}")
-        if learn_dir is None:
+        if learn_dir is None and not args.select_only:
             print(f"(pass --learn-dir or set {LEARN_DIR_ENV} for task retrieval on the 45 human instructions)")
     return 0
 
 
-def phi_on_play(args, learn_dir) -> dict:
-    """`shaping diagnose` of the run over every task, by the RL task split: the tuning tasks
-    are for choices, the report tasks are read once."""
+def phi_on_play(args, learn_dir, tasks=TASKS) -> dict:
+    """`shaping diagnose` of the run over ``tasks`` (default every task), by the RL task split:
+    the tuning tasks are for choices, the report tasks are read once."""
     from extlearn.align.checkpoint import read_config
 
     if learn_dir is None:
         raise ExtlearnError(f"--phi-on-play needs --learn-dir (or {LEARN_DIR_ENV}): it plays LEARN's tasks")
     settings = diagnose_settings(args)
-    rows = on_play(read_config(args.run)["model"], args.run, learn_dir, list(TASKS), settings)
+    rows = on_play(read_config(args.run)["model"], args.run, learn_dir, list(tasks), settings)
     by_task = {r["task"]: r for r in rows}
     groups = {"tuning": TUNING_TASKS, "report": REPORT_TASKS,
               "other": tuple(t for t in TASKS if t not in TUNING_TASKS + REPORT_TASKS)}
-    out = {name: {k: v for k, v in summarize([by_task[t] for t in tasks]).items() if k != "per_task"}
-           for name, tasks in groups.items()}
+    out = {name: {k: v for k, v in summarize([by_task[t] for t in group]).items() if k != "per_task"}
+           for name, group in groups.items() if all(t in by_task for t in group)}
     out["all"] = summarize(rows)
     out["settings"] = {"epsilons": list(settings.epsilons), "rollouts": settings.rollouts,
                        "max_steps": settings.max_steps, "seed": settings.seed, "instruction": 1}
@@ -138,6 +142,9 @@ def add_commands(sub) -> None:
     q.add_argument("--phi-on-play", action="store_true",
                    help="also `shaping diagnose` over all 15 tasks (instruction 1), by tuning / report task")
     q.add_argument("--reliability", metavar="PNG", help="also draw the reliability diagram of the same-room pairs")
+    q.add_argument("--select-only", action="store_true",
+                   help="for choices: the select rooms only, no task retrieval or phi rise (they read all 45 human "
+                        "instructions), and --phi-on-play on the tuning tasks only")
 
     add_diagnose_options(q)  # with --seed: of the phi-on-play rollouts
     q.add_argument("--json", action="store_true")
