@@ -15,10 +15,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from extlearn.common.errors import ExtlearnError
 from extlearn.game import ram as R
 from extlearn.game.ram import RamState
 
 NARRATOR_VERSION = 2  # 2: the spider, the laser gates
+
+def check_version(ds, what: str) -> None:
+    """``ds`` (a data set) was narrated by this narrator: else ``what`` (texts narrated afresh from
+    its RAM, events read for targets) would word other events than its descriptions."""
+    if ds.card["narrator_version"] != NARRATOR_VERSION:
+        raise ExtlearnError(f"{ds.path}: narrated by narrator version {ds.card['narrator_version']}, this one is "
+                            f"{NARRATOR_VERSION}: {what} would word other events than its own descriptions; rebuild "
+                            "the data set (extlearn data build)")
+
 
 CLIMB_POSES = frozenset({16, 20, 24, 28, 32, 36, 40, 44})  # RAM[52] while on a ladder or rope
 FIRE_ACTIONS = frozenset({1, 10, 11, 12, 13, 14, 15, 16, 17})

@@ -17,7 +17,6 @@ from __future__ import annotations
 import numpy as np
 from tqdm import tqdm
 
-from extlearn.common.errors import ExtlearnError
 from extlearn.data import narrator
 from extlearn.data.clip import CLIP_FRAMES
 from extlearn.data.store import Dataset
@@ -26,10 +25,7 @@ from extlearn.data.store import Dataset
 def event_spans(ds: Dataset, clips: np.ndarray) -> dict[int, np.ndarray]:
     """For each clip of ``clips``: (k, 2) first and last frames (RAM rows, 0 to 150, from the
     clip's start) of the k events its descriptions word; none for a clip narrated as standing still."""
-    if ds.card["narrator_version"] != narrator.NARRATOR_VERSION:
-        raise ExtlearnError(f"{ds.path}: narrated by narrator version {ds.card['narrator_version']}, this one is "
-                            f"{narrator.NARRATOR_VERSION}: its descriptions may word other events than progress "
-                            "targets would read; rebuild the data set (extlearn data build)")
+    narrator.check_version(ds, "progress targets")
     out = {}
     for c in tqdm(clips, desc="events", unit="clip", disable=None, leave=False):
         evs = narrator.described(narrator.events(ds.ram_trace[c], ds.actions[c]))

@@ -14,7 +14,6 @@ import random
 import numpy as np
 from tqdm import tqdm
 
-from extlearn.common.errors import ExtlearnError
 from extlearn.data import narrator
 from extlearn.data.store import Dataset
 
@@ -24,10 +23,7 @@ SEED = 0x0DE2  # the reordered texts' own random stream, apart from the build's 
 def reordered_descriptions(ds: Dataset, clips: np.ndarray) -> tuple[np.ndarray, list[str]]:
     """One description per clip of ``clips`` of its events in another order, where one exists:
     (the clips that have one, their texts). The same data set and clips give the same texts."""
-    if ds.card["narrator_version"] != narrator.NARRATOR_VERSION:
-        raise ExtlearnError(f"{ds.path}: narrated by narrator version {ds.card['narrator_version']}, this one is "
-                            f"{narrator.NARRATOR_VERSION}: reordered descriptions would word other events than its "
-                            "own; rebuild the data set (extlearn data build)")
+    narrator.check_version(ds, "reordered descriptions")
     have, texts = [], []
     for c in tqdm(clips, desc="reorder", unit="clip", disable=None, leave=False):
         rng = random.Random(SEED * 1_000_003 + int(c))
