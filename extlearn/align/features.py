@@ -39,7 +39,6 @@ class Inputs:
                    torch.from_numpy(np.ascontiguousarray(pooled)),
                    torch.from_numpy(action_frequencies(np.asarray(ds.actions))), image_name, text_name)
 
-
     def with_texts(self, tokens, mask, pooled) -> tuple[Inputs, int]:
         """These inputs with more texts' features after the descriptions', and the index of the
         first of them (pairs name a text by its row)."""

@@ -21,6 +21,7 @@ from extlearn.game.ram import RamState
 
 NARRATOR_VERSION = 2  # 2: the spider, the laser gates
 
+
 def check_version(ds, what: str) -> None:
     """``ds`` (a data set) was narrated by this narrator: else ``what`` (texts narrated afresh from
     its RAM, events read for targets) would word other events than its descriptions."""

@@ -57,6 +57,7 @@ class Pairs:
 
     @classmethod
     def join(cls, *parts: Pairs) -> Pairs:
+        """The pairs of ``parts`` one after another (new arrays, also for one part)."""
         return cls(*(np.concatenate([getattr(p, f) for p in parts]) for f in cls.__dataclass_fields__))
 
 
@@ -181,7 +182,7 @@ class PairSampler:
         rng = np.random.default_rng([seed, 0x0DE2])
         has = np.array([int(a) in texts for a in anchor], dtype=bool)
         pick = np.nonzero((pairs.label == 0) & has & (rng.random(len(pairs)) < 2 * share))[0]
-        out = Pairs(*(getattr(pairs, f).copy() for f in Pairs.__dataclass_fields__))
+        out = Pairs.join(pairs)  # a copy
         out.clip[pick] = anchor[pick]
         out.desc[pick] = [texts[int(a)] for a in anchor[pick]]
         out.random_actions[pick] = False
