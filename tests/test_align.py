@@ -241,6 +241,57 @@ def test_calibration_error_by_hand():
     assert calibration(np.full(1000, 0.9), np.zeros(1000))[0] == pytest.approx(0.9)  # confident and wrong
 
 
+def test_fit_temperature_finds_the_temperature_labels_were_drawn_at():
+    from extlearn.align.calibrate import _nll, fit_temperature
+
+    rng = np.random.default_rng(0)
+    z = rng.normal(0.0, 4.0, 40_000)  # an over-confident model: the truth is sigmoid(z / 3)
+    y = (rng.random(len(z)) < 1 / (1 + np.exp(-z / 3))).astype(float)
+    t = fit_temperature(z, y)
+    assert t == pytest.approx(3.0, rel=0.05)
+    assert _nll(z, y, t) < _nll(z, y, 1.0) and _nll(z, y, t) <= min(_nll(z, y, t * 1.1), _nll(z, y, t / 1.1))
+    assert fit_temperature(z / 3, y) == pytest.approx(1.0, rel=0.05)  # calibrated already: left alone
+
+
+def test_calibrate_writes_a_temperature_every_reader_applies(tiny, tmp_path, capsys):
+    from extlearn.align.checkpoint import model_digest
+    from extlearn.align.metrics import pair_logits
+
+    _, ds, inp = tiny
+    run = tmp_path / "run"
+    train(ds.path, run, quick_cfg(epochs=1), TINY, log=lambda m: None)
+    before, raw_digest = evaluate(run), model_digest(run)
+    assert before["temperature"] == 1.0 and before["digest"] == raw_digest
+    assert main(["align", "calibrate", str(run)]) == 0
+    cal = json.loads(capsys.readouterr().out)
+    t = cal["temperature"]
+    assert json.loads((run / "calibration.json").read_text())["temperature"] == t and 0.05 <= t <= 20
+    assert cal["fit_to"] == raw_digest == model_digest(run, calibrated=False)
+    assert cal["digest"] == model_digest(run) != raw_digest  # runs that name it get a new identity
+    assert cal["select_log_loss"]["after"] <= cal["select_log_loss"]["before"]
+    assert cal["fit_on"] == {"split": "select", "schemes": ["same-room", "trajectory"], "seeds": [20_101, 20_102],
+                             "pairs": 2 * 256}
+    pairs = PairSampler(ds, "test", "same-room").sample(64, seed=5)
+    z_raw = pair_logits(load_model(run, calibrated=False)[0], "ext-learn", inp, pairs)
+    z_cal = pair_logits(load_model(run)[0], "ext-learn", inp, pairs)
+    np.testing.assert_allclose(z_cal, z_raw / t, rtol=1e-4, atol=1e-5)
+    after = evaluate(run)
+    assert after["temperature"] == t and after["digest"] == cal["digest"]
+    for split in ("test", "select"):  # a temperature keeps every ranking
+        assert after[split]["auroc_same_room"] == pytest.approx(before[split]["auroc_same_room"], abs=1e-6)
+    # weights that change under it: the stale temperature is refused in one line, never applied
+    state = load_file(str(run / "best.safetensors"))
+    save_file({k: v + 0.01 if v.is_floating_point() else v for k, v in state.items()}, str(run / "best.safetensors"))
+    with pytest.raises(ExtlearnError, match="calibration.json: fit to model .*align calibrate"):
+        load_model(run)
+    (run / "calibration.json").unlink()
+    assert model_digest(run) == model_digest(run, calibrated=False)
+    st = json.loads((run / "state.json").read_text())
+    (run / "state.json").write_text(json.dumps({**st, "done": False}))
+    assert main(["align", "calibrate", str(run)]) == 2
+    assert "not a finished run" in capsys.readouterr().err and not (run / "calibration.json").exists()
+
+
 # ------------------------------------------------------------------ bad input
 def test_checkpoint_with_a_missing_tensor(tiny, tmp_path):
     _, ds, _ = tiny

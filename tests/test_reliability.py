@@ -220,6 +220,10 @@ def bad_input_world(tmp_path_factory, learn_dir, tiny_runs):
     run_variant("run_dropout_big", "learn", lambda c: c["model_config"].update(dropout=5.0))
     run_variant("run_heads3", "ext-learn", lambda c: c["model_config"].update(heads=3))
     run_variant("run_nan", "learn", weights=lambda w: {k: torch.full_like(v, float("nan")) for k, v in w.items()})
+    for name, cal in (("run_temp_neg", {"temperature": -1.0, "fit_to": "sha256:0"}),
+                      ("run_temp_stale", {"temperature": 2.0, "fit_to": "sha256:0123456789abcdef"})):
+        run_variant(name, "learn")
+        (files / name / "calibration.json").write_text(json.dumps(cal))
     # A real packed grid (the tuning grid's ExtOnly runs), and copies of it damaged by hand.
     good = files / "grid_good"
     shutil.copytree(ROOT / "results" / "tune-50k" / "preset4ep", good)
@@ -388,7 +392,10 @@ def _corpus(w) -> list[tuple[list[str], str]]:
             ("run_no_enc", "no 'encoders'"), ("run_enc_list", "encoders = ['none']"),
             ("run_model_list", "unknown model"),
             ("run_tc_extra", "bogus"), ("run_width_neg", "width = -4"), ("run_dropout_big", "dropout = 5.0"),
-            ("run_nan", "NaN or infinite weights"))],
+            ("run_nan", "NaN or infinite weights"), ("run_temp_neg", "temperature -1.0: expected a positive"),
+            ("run_temp_stale", "fit to model sha256:0123456789abcdef, not this run's weights"))],
+        (["align", "calibrate", str(f / "nowhere")], "not a run folder"),
+        (["align", "calibrate", str(w["lrn"]), "--pairs", "5"], "--pairs 5"),
         (["align", "score", str(f / "run_heads3"), "--demo", str(DEMO), "--pairs", str(f / "pairs_range.jsonl")],
          "does not build the ext-learn model"),
         (rl + ["--out", str(out / "r15"), "--reward", "learn", "--align-model", str(f / "run_nan")], "NaN"),

@@ -57,10 +57,12 @@ def read_config(run_dir: str | Path) -> dict:
     return cfg
 
 
-def model_digest(run_dir: str | Path, which: str = "best") -> str | None:
+def model_digest(run_dir: str | Path, which: str = "best", calibrated: bool = True) -> str | None:
     """What a trained model is, not where it lies: a hash of its architecture, its encoders and
-    its weights' bytes (``sha256:`` + 16 hex digits). A rebuilt model with other weights gets
-    another digest, the same model copied elsewhere the same one. None where no model is."""
+    its weights' bytes (``sha256:`` + 16 hex digits), and of its temperature where the run is
+    calibrated (:func:`temperature`; ``calibrated=False``: the weights alone). A rebuilt model
+    with other weights gets another digest, the same model copied elsewhere the same one. None
+    where no model is."""
     run_dir = Path(run_dir)
     weights = run_dir / f"{which}.safetensors"
     if not (run_dir / "config.json").is_file() or not weights.is_file():
@@ -68,7 +70,45 @@ def model_digest(run_dir: str | Path, which: str = "best") -> str | None:
     cfg = read_config(run_dir)
     h = hashlib.sha256(json.dumps({k: cfg[k] for k in ("model", "model_config", "encoders")}, sort_keys=True).encode())
     h.update(weights.read_bytes())
+    t = temperature(run_dir) if calibrated and which == "best" else None
+    if t is not None:  # an uncalibrated run's digest stays what it was before calibration existed
+        h.update(json.dumps({"temperature": t}).encode())
     return "sha256:" + h.hexdigest()[:16]
+
+
+CALIBRATION_FILE = "calibration.json"  # written by `extlearn align calibrate` (extlearn.align.calibrate)
+
+
+def temperature(run_dir: str | Path) -> float | None:
+    """The temperature ``align calibrate`` fit to the run's best weights (P(match) =
+    sigmoid(logit / T)), or None where the run is not calibrated. Refused where the file was fit
+    to other weights (the run trained again since), so a stale temperature never applies."""
+    path = Path(run_dir) / CALIBRATION_FILE
+    if not path.is_file():
+        return None
+    cal = read_json(path, "a run's calibration")
+    check_record(cal, path, temperature="number", fit_to="str")
+    t = cal["temperature"]
+    if t <= 0:
+        raise ExtlearnError(f"{path}: temperature {t!r}: expected a positive number")
+    if cal["fit_to"] != model_digest(run_dir, calibrated=False):
+        raise ExtlearnError(f"{path}: fit to model {cal['fit_to']}, not this run's weights "
+                            f"({model_digest(run_dir, calibrated=False)}); run `extlearn align calibrate` again "
+                            "or delete it")
+    return float(t)
+
+
+def apply_temperature(model: torch.nn.Module, t: float) -> torch.nn.Module:
+    """Divides the model's logit by ``t`` where it is made, in the last layer of its head (each
+    model ends in one ``Linear(·, 1)``), so every caller that reads the model reads P(match)
+    calibrated, with no call site of its own."""
+    last = model.head[-1]
+    if not isinstance(last, torch.nn.Linear) or last.out_features != 1:
+        raise ExtlearnError(f"{type(model).__name__}: its head does not end in one logit; cannot calibrate it")
+    with torch.no_grad():
+        last.weight.div_(t)
+        last.bias.div_(t)
+    return model
 
 
 def build_model(cfg: dict) -> torch.nn.Module:
@@ -93,9 +133,10 @@ def build_model(cfg: dict) -> torch.nn.Module:
 
 
 def load_model(run_dir: str | Path, which: str = "best", image_encoder: str | None = None,
-               text_encoder: str | None = None):
+               text_encoder: str | None = None, calibrated: bool = True):
     """Model and config of a run; ``image_encoder``/``text_encoder``, if given, must be the
-    encoders it was trained on."""
+    encoders it was trained on. The best weights of a calibrated run come with its temperature
+    applied (``calibrated=False``: as trained)."""
     cfg = read_config(run_dir)
     for kind, given in (("image", image_encoder), ("text", text_encoder)):
         want = cfg["encoders"][kind]
@@ -127,4 +168,7 @@ def load_model(run_dir: str | Path, which: str = "best", image_encoder: str | No
     if bad:  # a diverged or damaged run: its probabilities would be NaN, and so every reward
         raise ExtlearnError(f"{path}: tensor {bad[0]!r} holds NaN or infinite weights")
     model.load_state_dict(state)
+    t = temperature(run_dir) if calibrated and which == "best" else None
+    if t is not None:
+        apply_temperature(model, t)
     return model.eval(), cfg

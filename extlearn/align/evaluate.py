@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from extlearn.align.checkpoint import model_digest, temperature
 from extlearn.align.features import Inputs
 from extlearn.align.metrics import judge, judged_draws, order_accuracy, rise, text_prior
 from extlearn.align.run import AlignmentRun
@@ -157,7 +158,9 @@ def evaluate(run_dir: str | Path, learn_dir: str | Path | None = None, data: str
     inp = Inputs.load(ds, tc.image_encoder, tc.text_encoder, need_frames="image" in run.kind.features, build=False)
     run.check_features(inp)  # the features read are the ones it was trained on, before any number
     prior = text_prior(ds, tc.scheme, seed=tc.seed)
-    result = {"model": cfg["model"], "train_scheme": tc.scheme,
+    t = temperature(run_dir) if which == "best" else None  # align calibrate's, applied by the loader
+    result = {"model": cfg["model"], "digest": model_digest(run_dir, which), "temperature": t or 1.0,
+              "train_scheme": tc.scheme,
               "split": {"train_rooms": list(TRAIN_ROOMS), "select_rooms": list(SELECT_ROOMS),
                         "test_rooms": list(TEST_ROOMS)}}
     for split in splits:

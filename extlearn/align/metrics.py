@@ -53,15 +53,22 @@ def auroc(scores: np.ndarray, labels: np.ndarray) -> float:
 
 
 @torch.no_grad()
-def score_pairs(model, model_name: str, inp: Inputs, pairs: Pairs, batch: int = 1024, shuffle_frames: bool = False,
+def pair_logits(model, model_name: str, inp: Inputs, pairs: Pairs, batch: int = 1024, shuffle_frames: bool = False,
                 seed: int = 0) -> np.ndarray:
     model.eval()
     rng = np.random.default_rng(seed)
     out = np.zeros(len(pairs), dtype=np.float32)
     for s in range(0, len(pairs), batch):
         idx = np.arange(s, min(s + batch, len(pairs)))
-        out[idx] = torch.sigmoid(model(*batch_inputs(model_name, inp, pairs, idx, rng, shuffle_frames))).numpy()
+        out[idx] = model(*batch_inputs(model_name, inp, pairs, idx, rng, shuffle_frames)).numpy()
     return out
+
+
+def score_pairs(model, model_name: str, inp: Inputs, pairs: Pairs, batch: int = 1024, shuffle_frames: bool = False,
+                seed: int = 0) -> np.ndarray:
+    """P(match) of each pair."""
+    logits = pair_logits(model, model_name, inp, pairs, batch, shuffle_frames, seed)
+    return torch.sigmoid(torch.from_numpy(logits)).numpy()
 
 
 CALIBRATION_BINS = 10

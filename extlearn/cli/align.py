@@ -108,6 +108,16 @@ def phi_on_play(args, learn_dir, tasks=TASKS) -> dict:
     return out
 
 
+def cmd_align_calibrate(args) -> int:
+    from extlearn.align.calibrate import calibrate
+
+    one_thread()
+    if args.pairs is not None and args.pairs < 100:
+        raise ExtlearnError(f"--pairs {args.pairs}: expected at least 100 pairs per negative scheme")
+    print(json.dumps(calibrate(args.run, args.data, args.pairs)))
+    return 0
+
+
 def cmd_align_score(args) -> int:
     from extlearn.align.score import score_demo_pairs
 
@@ -149,6 +159,12 @@ def add_commands(sub) -> None:
     add_diagnose_options(q)  # with --seed: of the phi-on-play rollouts
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_align_eval)
+    q = asub.add_parser("calibrate", help="fit a temperature for P(match) on the select rooms (writes "
+                                          "calibration.json in the run: its readers and digest change with it)")
+    q.add_argument("run")
+    q.add_argument("--data", help="the data set (default: the one the run was trained on)")
+    q.add_argument("--pairs", type=int, help="select-room pairs per negative scheme (default: the run's eval_pairs)")
+    q.set_defaults(func=cmd_align_calibrate)
     q = asub.add_parser("score", help="match probabilities of your own (demo clip, instruction) pairs")
     q.add_argument("run")
     q.add_argument("--demo", required=True)
