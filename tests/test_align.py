@@ -16,8 +16,8 @@ from extlearn.align.train import TrainConfig, train
 from extlearn.cli import main
 from extlearn.common.errors import ExtlearnError
 from extlearn.data.build import BuildConfig, build
+from extlearn.data.counterfactual import counterfactual_descriptions
 from extlearn.data.pairs import PairSampler
-from extlearn.data.reordered import reordered_descriptions
 from extlearn.data.store import load_dataset
 from extlearn.models.ext_learn import ExtLearn, ExtLearnConfig
 
@@ -172,9 +172,10 @@ def test_eval_and_score_commands(tiny, learn_dir, tmp_path, capsys):
         assert result[split]["pairs"] == 256
         assert 0 < result[split]["milestone_threshold"] <= 1 and result[split]["milestone_fpr"] == 0.05
         clips = np.unique(ds.desc_clip[ds.split[ds.desc_clip] == split])
-        assert result[split]["order_clips"] == len(reordered_descriptions(ds, clips)[0])
-        if result[split]["order_clips"]:
-            assert all(0 <= result[split][k] <= 1 for k in ("order_accuracy", "order_accuracy_shuffled_frames"))
+        for change, name in (("reordered", "order"), ("altered", "altered")):
+            assert result[split][f"{name}_clips"] == len(counterfactual_descriptions(ds, clips, change)[0])
+            if result[split][f"{name}_clips"]:
+                assert all(0 <= result[split][k] <= 1 for k in (f"{name}_accuracy", f"{name}_accuracy_shuffled_frames"))
     for key in ("task_retrieval_top1", "task_retrieval_top3"):
         assert 0 <= result[key] <= 1
     assert result["instructions"] == 45
@@ -461,7 +462,8 @@ def test_progress_pairs_reach_the_loss_and_runs_from_before_them_resume(tiny, tm
         train(ds.path, tmp_path / "old", quick_cfg(epochs=1, progress_pairs=0.5), TINY, log=lambda m: None)
 
 
-def test_reordered_negatives_reach_the_model_with_their_own_text_features(tiny, tmp_path, monkeypatch):
+@pytest.mark.parametrize("change", ["reordered", "altered"])
+def test_counterfactual_negatives_reach_the_model_with_their_own_text_features(tiny, tmp_path, monkeypatch, change):
     import extlearn.align.train as train_mod
 
     root, ds, inp = tiny
@@ -474,31 +476,33 @@ def test_reordered_negatives_reach_the_model_with_their_own_text_features(tiny, 
 
     monkeypatch.setattr(train_mod, "batch_inputs", spy)
     said = []
-    train(ds.path, tmp_path / "run", quick_cfg(epochs=1, reordered_negatives=0.25), TINY, log=said.append)
+    train(ds.path, tmp_path / "run", quick_cfg(epochs=1, **{f"{change}_negatives": 0.25}), TINY, log=said.append)
     rows = seen[0][0]
     desc = np.concatenate([d for _, d, _ in seen])
     label = np.concatenate([lab for _, _, lab in seen])
     D = len(ds.desc_text)
     assert rows > D and (desc < rows).all() and 0.1 < (desc >= D).mean() < 0.3 and (label[desc >= D] == 0).all()
-    assert any("reordered negatives" in m for m in said)
-    cache = [p for p in (ds.path / "features").glob("*/reordered/meta.json")]
+    assert any(f"{change} negatives" in m for m in said)
+    cache = [p for p in (ds.path / "features").glob(f"*/{change}/meta.json")]
     assert len(cache) == 1 and json.loads(cache[0].read_text())["rows"] == rows - D
 
 
-def test_order_accuracy_pairs_each_clip_with_its_own_events_reordered(tiny):
-    """``order_accuracy`` compares, clip by clip, the own description with the same events in
-    another order: a model that reads no text ties every pair (exactly 0.5), and one that reads
-    the frames as a bag (no temporal encoding) scores the same with its frames shuffled."""
-    from extlearn.align.metrics import order_accuracy
+@pytest.mark.parametrize("change,name", [("reordered", "order"), ("altered", "altered")])
+def test_counterfactual_accuracy_pairs_each_clip_with_its_own_description_changed(tiny, change, name):
+    """``order_accuracy`` / ``altered_accuracy`` compare, clip by clip, the own description with
+    the same events in another order / with one word changed: a model that reads no text ties
+    every pair (exactly 0.5), and one that reads the frames as a bag (no temporal encoding)
+    scores the same with its frames shuffled."""
+    from extlearn.align.metrics import counterfactual_accuracy
 
     _, ds, inp = tiny
     torch.manual_seed(0)
+    acc = f"{name}_accuracy"
     blind = ExtLearn(ExtLearnConfig(**TINY, use_text=False)).eval()
-    m = order_accuracy(blind, "ext-learn", inp, ds, "test", "minilm")
-    assert m["order_clips"] > 10 and m["order_accuracy"] == 0.5 and m["order_accuracy_shuffled_frames"] == 0.5
+    m = counterfactual_accuracy(blind, "ext-learn", inp, ds, "test", "minilm", change=change)
+    assert m[f"{name}_clips"] > 10 and m[acc] == 0.5 and m[f"{acc}_shuffled_frames"] == 0.5
     bag = ExtLearn(ExtLearnConfig(**TINY, temporal=False)).eval()
-    m = order_accuracy(bag, "ext-learn", inp, ds, "test", "minilm")
-    assert m["order_accuracy"] != 0.5 and m["order_accuracy"] == pytest.approx(m["order_accuracy_shuffled_frames"],
-                                                                                abs=0.02)
+    m = counterfactual_accuracy(bag, "ext-learn", inp, ds, "test", "minilm", change=change)
+    assert m[acc] != 0.5 and m[acc] == pytest.approx(m[f"{acc}_shuffled_frames"], abs=0.02)
     ordered = ExtLearn(ExtLearnConfig(**TINY)).eval()
-    assert 0 <= order_accuracy(ordered, "ext-learn", inp, ds, "test", "minilm")["order_accuracy"] <= 1
+    assert 0 <= counterfactual_accuracy(ordered, "ext-learn", inp, ds, "test", "minilm", change=change)[acc] <= 1

@@ -378,23 +378,57 @@ def test_reordering_changes_the_order_of_what_is_described_and_keeps_a_death_las
     assert reordered([walk, die], random.Random(0)) is None  # the death stays last: no other order either
 
 
-def test_reordered_negatives_are_the_anchors_own_clip_with_its_events_in_another_order(small_ds):
-    from extlearn.data.reordered import reordered_descriptions
+@pytest.mark.unit
+def test_altering_changes_one_word_of_what_is_described_and_nothing_else():
+    import random
+
+    from extlearn.data.narrator import Event, altered, describe
+
+    climb, walk, key = Event("climb", 0, 40, "down", "ladder"), Event("walk", 41, 80, "left"), Event("pickup", 81, 82,
+                                                                                                      obj="key")
+    skull, die = Event("jump", 85, 95, obj="skull"), Event("die", 100, 101)
+    evs = [climb, walk, key, skull]
+    seen = set()
+    for seed in range(40):
+        out = altered(evs, random.Random(seed))
+        diff = [i for i, (a, b) in enumerate(zip(evs, out, strict=True)) if a.key() != b.key()]
+        assert len(out) == len(evs) and len(diff) == 1  # one event changed, in place; the order stays
+        i = diff[0]
+        seen.add(i)
+        a, b = evs[i], out[i]
+        assert a.kind == b.kind and (a.start, a.end) == (b.start, b.end)
+        if a.kind in ("climb", "walk"):
+            assert (a.direction, b.direction) in (("down", "up"), ("left", "right")) and a.obj == b.obj
+        else:
+            assert b.obj != a.obj and b.obj is not None
+        assert describe(out, random.Random(0)) != describe(evs, random.Random(0))
+    assert seen == {0, 1, 2, 3}  # each alterable event gets its turn
+    assert altered([walk, die], random.Random(0))[-1] == die  # a death is never the changed one
+    jump, fall, idle = Event("jump", 0, 10, "left"), Event("fall", 11, 30), Event("idle", 31, 90)
+    assert altered([jump, fall, idle, die], random.Random(0)) is None  # nothing said in a word that can change
+
+
+def test_counterfactual_negatives_are_the_anchors_own_clip_with_its_description_changed(small_ds):
+    from extlearn.data.counterfactual import counterfactual_descriptions
 
     ds = small_ds
     sampler = PairSampler(ds, "train", "same-room")
-    clips, texts = reordered_descriptions(ds, sampler.clips)
-    again = reordered_descriptions(ds, sampler.clips)
-    assert np.array_equal(clips, again[0]) and texts == again[1]  # the same texts each time
-    assert 0.3 < len(clips) / len(sampler.clips) < 1.0  # a clip of one event has no other order
-    for c, t in zip(clips, texts, strict=True):
-        assert t not in ds.descriptions_of(c)
+    made = {}
+    for change, lo in (("reordered", 0.3), ("altered", 0.5)):
+        clips, texts = counterfactual_descriptions(ds, sampler.clips, change)
+        again = counterfactual_descriptions(ds, sampler.clips, change)
+        assert np.array_equal(clips, again[0]) and texts == again[1]  # the same texts each time
+        assert lo < len(clips) / len(sampler.clips) < 1.0  # a clip of one event has no other order
+        for c, t in zip(clips, texts, strict=True):
+            assert t not in ds.descriptions_of(c)
+        made[change] = clips, texts
+    clips = made["reordered"][0]
     D = len(ds.desc_text)
     rows = {int(c): D + j for j, c in enumerate(clips)}
     pairs = sampler.sample(4000, seed=3)
-    same = sampler.reorder_negatives(pairs, 0.0, rows, seed=3)
+    same = sampler.counterfactual_negatives(pairs, 0.0, rows, seed=3)
     assert all(np.array_equal(getattr(same, f), getattr(pairs, f)) for f in type(pairs).__dataclass_fields__)
-    hard = sampler.reorder_negatives(pairs, 0.25, rows, seed=3)
+    hard = sampler.counterfactual_negatives(pairs, 0.25, rows, seed=3)
     swapped = hard.desc >= D
     anchor = ds.desc_clip[pairs.desc]
     has = np.isin(anchor, clips)
@@ -403,3 +437,10 @@ def test_reordered_negatives_are_the_anchors_own_clip_with_its_events_in_another
     assert abs(swapped.sum() / ((pairs.label == 0) & has).sum() - 0.5) < 0.06  # half the negatives that can be
     keep = ~swapped
     assert (hard.clip[keep] == pairs.clip[keep]).all() and (hard.desc[keep] == pairs.desc[keep]).all()
+    # a second change takes other negatives only: the first's stay as they were
+    alt = made["altered"][0]
+    E = D + len(clips)
+    both = sampler.counterfactual_negatives(hard, 0.2, {int(c): E + j for j, c in enumerate(alt)}, seed=3,
+                                            change="altered")
+    assert np.array_equal(both.desc[swapped], hard.desc[swapped]) and ((both.desc >= E) & ~swapped).sum() > 100
+    assert (both.label[both.desc >= E] == 0).all() and (both.clip[both.desc >= E] == anchor[both.desc >= E]).all()

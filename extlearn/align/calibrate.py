@@ -26,11 +26,14 @@ import json
 from pathlib import Path
 
 import numpy as np
+from scipy.optimize import minimize_scalar
+from scipy.special import expit
 
 from extlearn.align.checkpoint import CALIBRATION_FILE, load_model, model_digest, read_config
 from extlearn.align.config import TrainConfig
 from extlearn.align.features import Inputs
 from extlearn.align.metrics import calibration, pair_logits
+from extlearn.align.run import AlignmentRun
 from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import atomic_write_text, read_json
 from extlearn.data.pairs import PairSampler
@@ -48,8 +51,6 @@ def _nll(logits: np.ndarray, labels: np.ndarray, t: float) -> float:
 
 def fit_temperature(logits: np.ndarray, labels: np.ndarray) -> float:
     """The T in [0.05, 20] minimising the mean log loss of sigmoid(logits / T) (convex in 1/T)."""
-    from scipy.optimize import minimize_scalar
-
     logits, labels = np.asarray(logits, dtype=np.float64), np.asarray(labels, dtype=np.float64)
     res = minimize_scalar(lambda u: _nll(logits, labels, float(np.exp(u))), bounds=LOG_T_BOUNDS, method="bounded",
                           options={"xatol": 1e-5})
@@ -58,10 +59,6 @@ def fit_temperature(logits: np.ndarray, labels: np.ndarray) -> float:
 
 def calibrate(run_dir: str | Path, data: str | Path | None = None, pairs: int | None = None) -> dict:
     """Fits and writes the run's temperature; returns what ``calibration.json`` holds."""
-    from scipy.special import expit
-
-    from extlearn.align.run import AlignmentRun
-
     run_dir = Path(run_dir)
     cfg = read_config(run_dir)
     state_path = run_dir / "state.json"

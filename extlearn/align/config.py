@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields, replace
 
 from extlearn.common.config import Range, check_value, option
+from extlearn.common.errors import ExtlearnError
 from extlearn.encoders.registry import DEFAULT_IMAGE_FEATURES
 from extlearn.models import MODELS
 
@@ -43,6 +44,11 @@ class TrainConfig:
                                               "(order-aware hard negatives; at most 0.5, the negatives' share); "
                                               "0: none",
                                         range=Range(0, 0.5, "a share"))
+    altered_negatives: float = option(0.0, "share of each epoch's training pairs whose negative is instead the "
+                                           "anchor's own clip with one of its events changed in one word (left for "
+                                           "right, down for up, another item or enemy: token-level hard negatives; "
+                                           "with --reordered-negatives at most 0.5 together); 0: none",
+                                      range=Range(0, 0.5, "a share"))
     nce_pairs: int = option(64, "descriptions per contrastive term (each against about twice as many clips)",
                             range=POSITIVE)
     seed: int = option(0, "seed of the model and the pair draws", range=Range(0, 2**32 - 1))
@@ -53,6 +59,9 @@ class TrainConfig:
         """Every field's type and range; a one-line error naming the first that is wrong."""
         for f in fields(self):
             check_value(TrainConfig, f.name, getattr(self, f.name), "alignment settings")
+        if self.reordered_negatives + self.altered_negatives > 0.5:  # they share the negatives, half the pairs
+            raise ExtlearnError(f"{self.altered_negatives} with reordered_negatives {self.reordered_negatives}: "
+                                "expected at most 0.5 together (the negatives' share)", setting="altered_negatives")
         return self
 
     def resolved(self) -> TrainConfig:

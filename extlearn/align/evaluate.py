@@ -30,7 +30,7 @@ import torch
 
 from extlearn.align.checkpoint import model_digest, temperature
 from extlearn.align.features import Inputs
-from extlearn.align.metrics import judge, judged_draws, order_accuracy, rise, text_prior
+from extlearn.align.metrics import PREFIX, counterfactual_accuracy, judge, judged_draws, rise, text_prior
 from extlearn.align.run import AlignmentRun
 from extlearn.common.errors import ExtlearnError
 from extlearn.data.clip import MODEL_FRAMES, SAMPLE_EVERY, ClipPlayer
@@ -169,7 +169,9 @@ def evaluate(run_dir: str | Path, learn_dir: str | Path | None = None, data: str
         m["text_prior_accuracy"] = prior.accuracy(draws["trajectory"])
         m["text_prior_accuracy_same_room"] = prior.accuracy(draws["same-room"])
         if "image" in run.kind.features:  # action frequencies carry no order
-            m.update(order_accuracy(model, cfg["model"], inp, ds, split, tc.text_encoder, tc.shuffle_frames))
+            for change in PREFIX:
+                m.update(counterfactual_accuracy(model, cfg["model"], inp, ds, split, tc.text_encoder,
+                                                 tc.shuffle_frames, change))
         result[split] = m
     if learn_dir is not None and "oracle-track" not in tc.image_encoder:  # the RAM oracle cannot read screens
         result.update(task_measures(run, learn_dir))

@@ -11,9 +11,11 @@ Every model is judged on the same pairs: each split and negative scheme has one 
   (:func:`calibration`); 0 when, in every bin, the share of true pairs equals the mean P(match).
 - ``order_accuracy``: on each clip of the split whose events have another order, the share of
   clips where the model scores the clip's own first description above a description of the same
-  events in another order (:mod:`extlearn.data.reordered`; ties half). 0.5: the model reads a bag
-  of events, not their order. ``order_accuracy_shuffled_frames``: the same with the clip's frames
-  in random order, the control (a model that reads the frames' order falls towards 0.5 there).
+  events in another order (:mod:`extlearn.data.counterfactual`; ties half). 0.5: the model reads a
+  bag of events, not their order. ``order_accuracy_shuffled_frames``: the same with the clip's
+  frames in random order, the control (a model that reads the frames' order falls towards 0.5
+  there). ``altered_accuracy`` (and its shuffled control): the same against a description with
+  one event changed in one word (left for right, another item): the token-level question.
 - ``text_prior_accuracy``: a control that never sees a clip. It learns, from a draw of
   training pairs, the label rate of each description string and of each event signature
   (what the narrator read from the description's clip), and predicts a judged pair from the
@@ -30,8 +32,8 @@ import torch
 
 from extlearn.align.features import Inputs, batch_inputs
 from extlearn.data import narrator
+from extlearn.data.counterfactual import counterfactual_descriptions
 from extlearn.data.pairs import Pairs, PairSampler
-from extlearn.data.reordered import reordered_descriptions
 from extlearn.data.store import Dataset
 from extlearn.encoders.cache import more_text_features
 
@@ -185,16 +187,24 @@ def rise(phi: np.ndarray, terminal: bool = True) -> float:
     return float(x[-k:].mean() - x[:k].mean())
 
 
-def order_accuracy(model, model_name: str, inp: Inputs, ds: Dataset, split: str, text_encoder: str,
-                   shuffle_frames: bool = False) -> dict:
-    """``order_accuracy`` (and with the frames shuffled, the control) on ``split``'s clips that
-    have a reordering: own first description against the same events in another order, paired."""
+PREFIX = {"reordered": "order", "altered": "altered"}  # counterfactual change -> metric name
+TIE = 1e-6  # P(match) this close for one clip's two descriptions: a tie (float rounding, not a judgement)
+
+
+def counterfactual_accuracy(model, model_name: str, inp: Inputs, ds: Dataset, split: str, text_encoder: str,
+                            shuffle_frames: bool = False, change: str = "reordered") -> dict:
+    """On ``split``'s clips that have a ``change`` of their description
+    (:mod:`extlearn.data.counterfactual`), own first description against the changed one, paired
+    by clip (ties half): ``order_accuracy`` for ``reordered``, ``altered_accuracy`` for
+    ``altered``; the same with each clip's frames shuffled (``…_shuffled_frames``, the control)
+    and the clips counted (``order_clips`` / ``altered_clips``)."""
+    name = PREFIX[change]
     described, first_desc = np.unique(ds.desc_clip, return_index=True)
     clips = described[ds.split[described] == split]
-    have, texts = reordered_descriptions(ds, clips)
+    have, texts = counterfactual_descriptions(ds, clips, change)
     if not len(have):
-        return {"order_accuracy": None, "order_accuracy_shuffled_frames": None, "order_clips": 0}
-    more, first = inp.with_texts(*more_text_features(ds, texts, f"reordered-{split}", text_encoder))
+        return {f"{name}_accuracy": None, f"{name}_accuracy_shuffled_frames": None, f"{name}_clips": 0}
+    more, first = inp.with_texts(*more_text_features(ds, texts, f"{change}-{split}", text_encoder))
     own = first_desc[np.searchsorted(described, have)]
     n = len(have)
     # Only these clips' frames, so that the control can shuffle each clip once for both of its pairs.
@@ -204,9 +214,11 @@ def order_accuracy(model, model_name: str, inp: Inputs, ds: Dataset, split: str,
     rows = np.r_[np.arange(n), np.arange(n)]
     pairs = Pairs(rows, np.r_[own, first + np.arange(n)], np.r_[np.ones(n), np.zeros(n)].astype(np.int8),
                   np.zeros(2 * n, bool), np.r_[np.ones(n), np.zeros(n)].astype(np.float32), np.zeros(2 * n, bool))
-    out = {"order_clips": n}
-    for key, f in (("order_accuracy", frames), ("order_accuracy_shuffled_frames", shuffled)):
+    out = {f"{name}_clips": n}
+    for key, f in ((f"{name}_accuracy", frames), (f"{name}_accuracy_shuffled_frames", shuffled)):
         sub = replace(more, frames=f, action_freq=more.action_freq[torch.from_numpy(have)])
-        p = score_pairs(model, model_name, sub, pairs, shuffle_frames=shuffle_frames and key == "order_accuracy")
-        out[key] = float(np.mean((p[:n] > p[n:]) + 0.5 * (p[:n] == p[n:])))
+        p = score_pairs(model, model_name, sub, pairs, shuffle_frames=shuffle_frames and key == f"{name}_accuracy")
+        # a tie within float rounding (the two rows of one clip sit at other places in the batch) is a tie
+        tie = np.abs(p[:n] - p[n:]) <= TIE
+        out[key] = float(np.mean((p[:n] > p[n:]) & ~tie) + 0.5 * np.mean(tie))
     return out

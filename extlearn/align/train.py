@@ -29,9 +29,9 @@ from extlearn.common.fileio import (
     exclusive,
     read_json,
 )
+from extlearn.data.counterfactual import counterfactual_descriptions
 from extlearn.data.pairs import SCHEMES as PAIR_SCHEMES
 from extlearn.data.pairs import Pairs, PairSampler
-from extlearn.data.reordered import reordered_descriptions
 from extlearn.data.store import load_dataset
 from extlearn.encoders.cache import more_text_features
 from extlearn.models import MODELS, FramesAndTokens
@@ -202,12 +202,13 @@ def _train(ds, inp: Inputs, out: Path, cfg: TrainConfig, config: dict, log) -> d
     train_sampler = PairSampler(ds, "train", cfg.scheme, only)
     if only is not None:
         log(f"training on {len(train_sampler.clips)} of {int((ds.split == 'train').sum())} training clips")
-    reordered = {}  # anchor clip -> row of its reordered description in inp's texts
-    if cfg.reordered_negatives:
-        clips, texts = reordered_descriptions(ds, train_sampler.clips)
-        inp, first = inp.with_texts(*more_text_features(ds, texts, "reordered", cfg.text_encoder))
-        reordered = {int(c): first + j for j, c in enumerate(clips)}
-        log(f"reordered negatives: {len(clips)} of {len(train_sampler.clips)} training anchors have a reordering")
+    changed = {}  # change -> (share, anchor clip -> row of its changed description in inp's texts)
+    for change, share in (("reordered", cfg.reordered_negatives), ("altered", cfg.altered_negatives)):
+        if share:
+            clips, texts = counterfactual_descriptions(ds, train_sampler.clips, change)
+            inp, first = inp.with_texts(*more_text_features(ds, texts, change, cfg.text_encoder))
+            changed[change] = (share, {int(c): first + j for j, c in enumerate(clips)})
+            log(f"{change} negatives: {len(clips)} of {len(train_sampler.clips)} training anchors have one")
     select_draws = judged_draws(ds, "select", cfg.eval_pairs)
     for epoch in range(state["epoch"] + 1, cfg.epochs + 1):
         t0 = time.monotonic()
@@ -215,8 +216,8 @@ def _train(ds, inp: Inputs, out: Path, cfg: TrainConfig, config: dict, log) -> d
         n_progress = round(cfg.pairs_per_epoch * cfg.progress_pairs)
         draw = cfg.seed * 1000 + epoch
         pairs = train_sampler.sample(cfg.pairs_per_epoch - n_progress, seed=draw)
-        if reordered:
-            pairs = train_sampler.reorder_negatives(pairs, cfg.reordered_negatives, reordered, seed=draw)
+        for change, (share, rows) in changed.items():
+            pairs = train_sampler.counterfactual_negatives(pairs, share, rows, seed=draw, change=change)
         if n_progress:
             pairs = Pairs.join(pairs, train_sampler.sample_progress(n_progress, seed=draw))
         total, n = _epoch(model, opt, inp, ds, pairs, cfg, rng, epoch)

@@ -11,7 +11,7 @@ are tables measured on the human demo.
 from __future__ import annotations
 
 import random
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -404,6 +404,33 @@ def reordered(evs: list[Event], rng: random.Random, tries: int = 12) -> list[Eve
         order = rng.sample(evs, len(evs)) + last
         if [e.key() for e in _merge(order)] != keys:
             return order
+    return None
+
+
+_OPPOSITE = {"left": "right", "right": "left", "up": "down", "down": "up"}
+ENEMIES = ("skull", "snake", "spider")  # what _enemy_near names
+
+
+def altered(evs: list[Event], rng: random.Random, tries: int = 12) -> list[Event] | None:
+    """The described events of ``evs`` with one of them changed in a word its clause always says:
+    a walk, climb or room change the other way, another item picked up, another enemy jumped
+    over (a jump's or laser's own direction is worded only at times, so it is not changed). The
+    rest and the order stay; None where no event can be changed so that the wording differs."""
+    evs = described(evs)
+    keys = [e.key() for e in evs]
+    can = [i for i, e in enumerate(evs) if e.kind in ("walk", "climb", "room") and e.direction in _OPPOSITE
+           or e.kind == "pickup" and e.obj in _PICKUP or e.kind == "jump" and e.obj in ENEMIES]
+    for _ in range(tries if can else 0):
+        i = rng.choice(can)
+        e = evs[i]
+        if e.kind in ("walk", "climb", "room"):
+            new = replace(e, direction=_OPPOSITE[e.direction])
+        else:
+            pool = _PICKUP if e.kind == "pickup" else ENEMIES
+            new = replace(e, obj=rng.choice([o for o in pool if o != e.obj]))
+        out = evs[:i] + [new] + evs[i + 1 :]
+        if [x.key() for x in _merge(out)] != keys:
+            return out
     return None
 
 

@@ -23,8 +23,9 @@ Which clips may be partners (the negative scheme):
 **Progress pairs** (:meth:`PairSampler.sample_progress`) ask another question: an anchor's
 description with an earlier window of its own trajectory that overlaps it, the target being the
 share of the description's events that window has completed (:mod:`extlearn.data.progress`).
-**Reordered negatives** (:meth:`PairSampler.reorder_negatives`) replace some negatives by the
-anchor's own clip with its events described in another order (:mod:`extlearn.data.reordered`).
+**Counterfactual negatives** (:meth:`PairSampler.counterfactual_negatives`) replace some
+negatives by the anchor's own clip with its events described in another order, or with one
+event changed in one word (:mod:`extlearn.data.counterfactual`).
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from scipy import sparse
 
 from extlearn.common.errors import ExtlearnError
 from extlearn.data.clip import CLIP_FRAMES
+from extlearn.data.counterfactual import CHANGES
 from extlearn.data.progress import completed, earlier_windows, event_spans
 from extlearn.data.splits import SPLITS
 from extlearn.data.store import Dataset
@@ -50,7 +52,7 @@ class Pairs:
     label: np.ndarray  # (n,) 1 = the description matches the clip
     random_actions: np.ndarray  # (n,) LEARN scheme: replace the clip's actions by a random vector
     target: np.ndarray  # (n,) float32 training target: the label, or a progress pair's share of events completed
-    match: np.ndarray  # (n,) a match pair (the contrastive term reads these only); not: a progress or reordered pair
+    match: np.ndarray  # (n,) a match pair (the contrastive term reads these only), not a progress or changed one
 
     def __len__(self) -> int:
         return len(self.label)
@@ -173,15 +175,19 @@ class PairSampler:
         clip[neg] = self._partners(anchors[neg], rng)
         return Pairs(clip, desc, label, random_actions, label.astype(np.float32), np.ones(n, dtype=bool))
 
-    def reorder_negatives(self, pairs: Pairs, share: float, texts: dict[int, int], seed: int = 0) -> Pairs:
-        """``pairs`` with about ``share`` of all pairs (so twice that of the negatives) made
-        order-aware hard negatives: the anchor's own clip with a description of its events in
-        another order (``texts``: clip -> row of that text), where the anchor has one. Labels and
-        the other pairs are unchanged; a share of 0 changes nothing."""
-        anchor = self._ds.desc_clip[pairs.desc]
-        rng = np.random.default_rng([seed, 0x0DE2])
+    def counterfactual_negatives(self, pairs: Pairs, share: float, texts: dict[int, int], seed: int = 0,
+                                 change: str = "reordered") -> Pairs:
+        """``pairs`` with about ``share`` of all pairs (so twice that of the negatives) made hard
+        negatives: the anchor's own clip with its description changed (``texts``: clip -> row
+        of that text, :mod:`extlearn.data.counterfactual`), where the anchor has one. Only
+        negatives not yet changed are taken (a second change leaves the first's alone); labels
+        and the other pairs are unchanged; a share of 0 changes nothing."""
+        stored = pairs.desc < len(self._ds.desc_clip)  # the others are changed already: their clip is the anchor
+        anchor = pairs.clip.copy()
+        anchor[stored] = self._ds.desc_clip[pairs.desc[stored]]
+        rng = np.random.default_rng([seed, CHANGES[change][1]])
         has = np.array([int(a) in texts for a in anchor], dtype=bool)
-        pick = np.nonzero((pairs.label == 0) & has & (rng.random(len(pairs)) < 2 * share))[0]
+        pick = np.nonzero((pairs.label == 0) & pairs.match & has & (rng.random(len(pairs)) < 2 * share))[0]
         out = Pairs.join(pairs)  # a copy
         out.clip[pick] = anchor[pick]
         out.desc[pick] = [texts[int(a)] for a in anchor[pick]]
