@@ -1,8 +1,12 @@
 """PPO steps/s with no language reward, with LEARN's and with Ext-LEARN's (its crop memo off
-and on), on the same task and seed, in one run; and image encodings per agent step.
+and on, and its model through onnxruntime: ``model_runtime = onnx``), on the same task and seed,
+in one run; and image encodings per agent step.
 
     python bench/shaping_speed.py --learn-dir ../shared/data/learn \\
-        --ext-learn-run RUN_DIR --learn-run RUN_DIR [--task 4] [--steps 4096] [--preset default]
+        [--ext-learn-run RUN_DIR] [--learn-run RUN_DIR] [--task 4] [--steps 4096] [--preset default]
+
+``--ext-learn-run`` defaults to the model that ships; without ``--learn-run`` the LEARN row is
+left out (LEARN's model does not ship).
 
 Steps/s are training steps over training wall time (model loading and the final evaluation
 excluded). The last line is one JSON object.
@@ -20,6 +24,7 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from extlearn.align.shipped import default_run  # noqa: E402
 from extlearn.encoders import agent  # noqa: E402
 from extlearn.rl.train import TrainArgs, train  # noqa: E402
 
@@ -27,8 +32,8 @@ from extlearn.rl.train import TrainArgs, train  # noqa: E402
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--learn-dir", required=True)
-    ap.add_argument("--ext-learn-run", required=True)
-    ap.add_argument("--learn-run", required=True)
+    ap.add_argument("--ext-learn-run", default=default_run("ext-learn"))
+    ap.add_argument("--learn-run")
     ap.add_argument("--task", type=int, default=4)
     ap.add_argument("--steps", type=int, default=4096)
     ap.add_argument("--preset", default="default",
@@ -39,13 +44,17 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         # ext-learn twice: the crop memo off (as before it existed) and on (the default); the
         # two runs' records are the same (the memo changes no bit), only their speed differs
-        for label, reward, run, crop_memo in (("none", "none", None, memo), ("learn", "learn", a.learn_run, memo),
-                                              ("ext-learn-nomemo", "ext-learn", a.ext_learn_run, 0),
-                                              ("ext-learn", "ext-learn", a.ext_learn_run, memo)):
+        for label, reward, run, crop_memo, runtime in (
+                ("none", "none", None, memo, "torch"), ("learn", "learn", a.learn_run, memo, "torch"),
+                ("ext-learn-nomemo", "ext-learn", a.ext_learn_run, 0, "torch"),
+                ("ext-learn", "ext-learn", a.ext_learn_run, memo, "torch"),
+                ("ext-learn-onnx", "ext-learn", a.ext_learn_run, memo, "onnx")):
+            if reward == "learn" and run is None:
+                continue
             agent.CROP_MEMO = crop_memo
             r = train(TrainArgs(task=a.task, out=f"{tmp}/{label}", reward=reward, align_model=run, steps=a.steps,
                                 seed=a.seed, preset=a.preset, learn_dir=a.learn_dir, eval_steps=0,
-                                checkpoint_every=10**9), progress=False)
+                                checkpoint_every=10**9, model_runtime=runtime), progress=False)
             results[label] = r
             print(f"{label:<16}  {r['steps']:>6} steps in {r['train_wall_s']:>6.1f} s = {r['sps']:>6.1f} steps/s"
                   f"  image encodings {r['image_encodings']}", flush=True)
@@ -54,12 +63,14 @@ def main() -> None:
         k: v for k, v in results["ext-learn-nomemo"].items() if k not in ("train_wall_s", "sps")}
     out = {
         "sps_none": results["none"]["sps"],
-        "sps_learn": results["learn"]["sps"],
+        "sps_learn": results["learn"]["sps"] if "learn" in results else None,
         "sps_ext_learn": ext["sps"],
         "sps_ext_learn_nomemo": results["ext-learn-nomemo"]["sps"],
-        "ratio_learn": round(results["learn"]["sps"] / results["none"]["sps"], 3),
+        "ratio_learn": round(results["learn"]["sps"] / results["none"]["sps"], 3) if "learn" in results else None,
         "ratio_ext_learn": round(ext["sps"] / results["none"]["sps"], 3),
         "ratio_ext_learn_nomemo": round(results["ext-learn-nomemo"]["sps"] / results["none"]["sps"], 3),
+        "sps_ext_learn_onnx": results["ext-learn-onnx"]["sps"],
+        "ratio_ext_learn_onnx": round(results["ext-learn-onnx"]["sps"] / results["none"]["sps"], 3),
         "memo_runs_identical": same,
         # frames encoded per agent step (each by every encoder of the run's feature set)
         "encodings_per_step": round(ext["image_encodings"] / ext["steps"], 4),

@@ -19,7 +19,10 @@ from extlearn.common.errors import ExtlearnError
 SHAPING_SETTINGS = ("lam", "form", "phi_floor", "full_window", "lam_fade", "shaping", "milestone_threshold",
                     "milestone_hold", "milestone_fpr")
 LANGUAGE_SETTINGS = ("instruction", "text")
-KIND_SETTINGS = ("align_model", *LANGUAGE_SETTINGS, *SHAPING_SETTINGS, "phi_smooth")
+KIND_SETTINGS = ("align_model", *LANGUAGE_SETTINGS, *SHAPING_SETTINGS, "phi_smooth", "model_runtime")
+# How Ext-LEARN's potential runs its model (extlearn.shaping.runtime): PyTorch, or onnxruntime
+# (faster on small batches; P(match) about 1e-6 apart, so another run).
+MODEL_RUNTIMES = ("torch", "onnx")
 
 
 @dataclass(frozen=True)
@@ -53,7 +56,7 @@ KINDS = {k.name: k for k in (
                reads=("align_model", *LANGUAGE_SETTINGS, *SHAPING_SETTINGS)),
     # phi_smooth: the mean of its last windows' P(match), read by its sliding window alone
     RewardKind("ext-learn", "Ext-LEARN", "tab:red", model="ext-learn",
-               reads=("align_model", *LANGUAGE_SETTINGS, *SHAPING_SETTINGS, "phi_smooth")),
+               reads=("align_model", *LANGUAGE_SETTINGS, *SHAPING_SETTINGS, "phi_smooth", "model_runtime")),
     # Controls, never product rewards: phi from RAM, the player's progress along the task's
     # stored solution (extlearn/game/solutions/), continuous or cut into milestones.
     RewardKind("oracle-progress", "oracle progress (RAM)", "tab:green", oracle=True),

@@ -275,3 +275,28 @@ def test_the_shipped_ext_learn_model_is_the_default(ckpt_dir):
     pot = load_potential("ext-learn", None, TEXT)
     phi = phi_along(pot, ckpt_dir, [0] * 40, "learn")
     assert len(phi) == 40 and all(0.0 <= p <= 1.0 for p in phi) and len(set(phi)) > 1
+
+
+def test_onnx_runtime_scores_as_torch_does_and_makes_another_run(tiny_runs, ckpt_dir):
+    """model_runtime = onnx: the same network through onnxruntime gives the same phi to float
+    rounding (checked on a tiny run and on the shipped model, one env and two batched), and a
+    run that uses it is another run; torch, the default, leaves every run id as it was."""
+    from extlearn.rl.args import TrainArgs
+
+    rng = np.random.default_rng(5)
+    acts = rng.integers(0, 18, size=60)
+    for run in (tiny_runs["ext-learn"], None):
+        p = _play_single(load_potential("ext-learn", run, TEXT), ckpt_dir, acts)
+        q = _play_single(load_potential("ext-learn", run, TEXT, runtime="onnx"), ckpt_dir, acts)
+        assert len(set(p)) > 5
+        np.testing.assert_allclose(q, p, rtol=0, atol=2e-6)
+    pot = load_potential("ext-learn", None, TEXT, n_envs=2, runtime="onnx")
+    windows = np.random.default_rng(0).normal(size=(3, 15, pot.rows.shape[2])).astype(np.float32)
+    torch_pot = load_potential("ext-learn", None, TEXT)
+    np.testing.assert_allclose(pot.score(windows), torch_pot.score(windows), rtol=0, atol=2e-6)
+    base = TrainArgs(task=4, out="r", reward="ext-learn").identity()
+    onnx = TrainArgs(task=4, out="r", reward="ext-learn", model_runtime="onnx").identity()
+    assert "model_runtime" not in base and onnx == {**base, "model_runtime": "onnx"}
+    assert "model_runtime" not in TrainArgs(task=4, out="r", reward="learn", model_runtime="onnx").identity()
+    with pytest.raises(ExtlearnError, match="model runtime 'tf'"):
+        load_potential("ext-learn", tiny_runs["ext-learn"], TEXT, runtime="tf")

@@ -14,6 +14,7 @@ from extlearn.kinds import (
     KIND_SETTINGS,
     KINDS,
     MAX_SMOOTH,
+    MODEL_RUNTIMES,
     REWARD_KINDS,
     SHAPINGS,
 )
@@ -51,6 +52,9 @@ class TrainArgs:
     phi_smooth: int = option(1, "Ext-LEARN: P(match) as the mean of the episode's last N windows (1: the latest "
                                 "alone); neighbouring windows differ by noise as much as by progress",
                             range=Range(1, MAX_SMOOTH, "a whole number of windows"))
+    model_runtime: str = option("torch", "Ext-LEARN: how its model scores the windows: torch (PyTorch, as trained) "
+                                         "or onnx (onnxruntime, faster; P(match) about 1e-6 apart, so another run)",
+                                choices=MODEL_RUNTIMES)
     shaping: str = option(DEFAULT_SHAPING, "shaping form: potential (lambda (gamma phi' - phi), phi = 0 at "
                                            "termination), kept (the same, phi kept at termination: LEARN's), ratchet "
                                            "(lambda x each new episode high of phi) or milestone (a one-off bonus "
@@ -129,7 +133,7 @@ class TrainArgs:
 # Unread settings written as null rather than left out: ids from before `reads` keep their hash.
 _NONE_WHEN_UNREAD = ("align_model", "instruction", "lam", "form")
 _OMITTED_AT_DEFAULT = ("text", "phi_floor", "full_window", "phi_smooth", "normalize_advantage", "lam_fade", "shaping",
-                       "milestone_threshold", "milestone_hold", "milestone_fpr")
+                       "milestone_threshold", "milestone_hold", "milestone_fpr", "model_runtime")
 _DEFAULTS = {f.name: f.default for f in fields(TrainArgs)}
 # Settings a grid spec gives for all its runs (the rest are the grid's axes or where it writes).
 GRID_SETTINGS = tuple(f.name for f in fields(TrainArgs)

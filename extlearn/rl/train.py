@@ -235,7 +235,8 @@ class Prepared:
         def potential(n):
             return load_potential(args.reward, args.align_model, self.instruction or "", n, args.form,
                                   floor=args.phi_floor, full_window=args.full_window, seed=args.seed,
-                                  smooth=args.phi_smooth, task=self.task.id, ckpt_dir=self.ckpt_dir)
+                                  smooth=args.phi_smooth, task=self.task.id, ckpt_dir=self.ckpt_dir,
+                                  runtime=args.model_runtime)
 
         self.potential = potential(n_envs or self.ppo.n_envs)
         # a play-calibrated milestone: the threshold from random play with this run's own potential

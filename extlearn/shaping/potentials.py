@@ -32,7 +32,8 @@ from extlearn.common.errors import ExtlearnError
 from extlearn.game import ram as R
 from extlearn.game.solutions import load_solution, replay_solution
 from extlearn.game.tasks import get_task
-from extlearn.kinds import DEFAULT_FORM, FORMS, MAX_SMOOTH, REWARD_KINDS, reward_kind
+from extlearn.kinds import DEFAULT_FORM, FORMS, MAX_SMOOTH, MODEL_RUNTIMES, REWARD_KINDS, reward_kind
+from extlearn.shaping.runtime import window_scorer
 
 
 def _to_phi(p: np.ndarray, form: str, floor: float = 0.0) -> np.ndarray:
@@ -75,10 +76,13 @@ class PotentialConfig:
     seed: int = 0
     task: int | None = None
     ckpt_dir: str | Path | None = None
+    runtime: str = "torch"
 
     def check(self) -> PotentialConfig:
         _check_floor(self.floor, _check_form(self.form))
         _check_smooth(self.smooth)
+        if self.runtime not in MODEL_RUNTIMES:
+            raise ExtlearnError(f"model runtime {self.runtime!r}: expected one of {', '.join(MODEL_RUNTIMES)}")
         return self
 
 
@@ -116,10 +120,11 @@ class ExtLearnPotential:
 
     @classmethod
     def create(cls, run, instruction: str, n_envs: int, cfg: PotentialConfig):
-        return cls(run, instruction, n_envs, cfg.form, floor=cfg.floor, full_window=cfg.full_window, smooth=cfg.smooth)
+        return cls(run, instruction, n_envs, cfg.form, floor=cfg.floor, full_window=cfg.full_window, smooth=cfg.smooth,
+                   runtime=cfg.runtime)
 
     def __init__(self, run, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM, floor: float = 0.0,
-                 full_window: bool = False, smooth: int = 1, threads: int = 1):
+                 full_window: bool = False, smooth: int = 1, threads: int = 1, runtime: str = "torch"):
         self.model, self.form, self.n_envs = run.model, _check_form(form), n_envs
         self.floor, self.full_window = _check_floor(floor, form), bool(full_window)
         self.recent = np.zeros((n_envs, _check_smooth(smooth)), dtype=np.float32)  # the last windows' P(match)
@@ -129,6 +134,7 @@ class ExtLearnPotential:
         cfg = run.cfg
         with torch.no_grad():
             self.text = self.model.encode_text(torch.from_numpy(tokens), torch.from_numpy(mask))  # (1, width): once
+        self.score = window_scorer(runtime, self.model, self.text, threads)
         self.window = int(cfg["model_config"]["n_frames"])
         self.rows = np.zeros((n_envs, self.window, int(cfg["model_config"]["frame_dim"])), dtype=np.float32)
         self.count = np.zeros(n_envs, dtype=np.int64)
@@ -184,8 +190,7 @@ class ExtLearnPotential:
             if n < self.window:
                 windows[k, : self.window - n] = windows[k, self.window - n]
         self.model_calls += 1
-        v = self.model.encode_frames(torch.from_numpy(windows))
-        return torch.sigmoid(self.model.logit(v, self.text)).numpy()
+        return self.score(windows)
 
 
 class OracleProgressPotential:
@@ -308,13 +313,14 @@ assert tuple(POTENTIALS) == REWARD_KINDS
 
 def load_potential(kind: str, run_dir: str | Path | None, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM,
                    which: str = "best", floor: float = 0.0, full_window: bool = False, seed: int = 0,
-                   smooth: int = 1, task: int | None = None, ckpt_dir: str | Path | None = None):
+                   smooth: int = 1, task: int | None = None, ckpt_dir: str | Path | None = None,
+                   runtime: str = "torch"):
     """The potential of reward kind ``kind`` (extlearn.kinds.KINDS); a kind with a model reads
     an alignment run of that model. The other settings are :class:`PotentialConfig`'s."""
     from extlearn.align.run import AlignmentRun
 
     spec = reward_kind(kind)
-    cfg = PotentialConfig(form, floor, full_window, smooth, seed, task, ckpt_dir).check()
+    cfg = PotentialConfig(form, floor, full_window, smooth, seed, task, ckpt_dir, runtime).check()
     run = None
     if spec.model:
         run_dir = run_dir if run_dir is not None else default_run(kind)

@@ -1,0 +1,76 @@
+"""How the Ext-LEARN potential runs its alignment model on the windows of play.
+
+- ``torch`` (the default): PyTorch eager, the model as trained.
+- ``onnx``: the same network, with the instruction's encoding fixed into it, exported once to
+  ONNX (in memory, when the potential is made) and run by onnxruntime on one thread. Shaping
+  calls the model on a handful of windows at a time, where PyTorch's per-operation overhead is
+  most of the cost (``bench/shaping_speed.py`` measures both side by side).
+
+The two agree on P(match) to about 1e-6, not bit for bit, and PPO amplifies any difference in
+its rewards, so a run's identity names its runtime when it is not ``torch`` (runs from before
+the setting keep their ids and their records).
+"""
+
+from __future__ import annotations
+
+import io
+import warnings
+
+import numpy as np
+import torch
+
+from extlearn.common.errors import ExtlearnError
+from extlearn.kinds import MODEL_RUNTIMES
+
+
+class _Windows(torch.nn.Module):
+    """Frames windows (B, 15, frame_dim) -> P(match) (B,) for one fixed encoded instruction."""
+
+    def __init__(self, model: torch.nn.Module, text: torch.Tensor):
+        super().__init__()
+        self.model = model
+        self.register_buffer("text", text)
+
+    def forward(self, windows: torch.Tensor) -> torch.Tensor:
+        return torch.sigmoid(self.model.logit(self.model.encode_frames(windows), self.text))
+
+
+class TorchWindows:
+    def __init__(self, model: torch.nn.Module, text: torch.Tensor, threads: int = 1):
+        self.net = _Windows(model, text).eval()
+
+    @torch.no_grad()
+    def __call__(self, windows: np.ndarray) -> np.ndarray:
+        return self.net(torch.from_numpy(windows)).numpy()
+
+
+class OnnxWindows:
+    def __init__(self, model: torch.nn.Module, text: torch.Tensor, threads: int = 1):
+        import onnxruntime as ort
+
+        net = _Windows(model, text).eval()
+        buf = io.BytesIO()
+        dummy = torch.zeros((2, model.cfg.n_frames, model.cfg.frame_dim), dtype=torch.float32)
+        fast = torch.backends.mha.get_fastpath_enabled()
+        torch.backends.mha.set_fastpath_enabled(False)  # its fused layer has no ONNX form: trace the plain ops
+        try:
+            with warnings.catch_warnings():  # the exporter's notes are not the user's business
+                warnings.simplefilter("ignore")
+                torch.onnx.export(net, (dummy,), buf, input_names=["windows"], output_names=["p"],
+                                  dynamic_axes={"windows": {0: "n"}, "p": {0: "n"}}, opset_version=17, dynamo=False)
+        finally:
+            torch.backends.mha.set_fastpath_enabled(fast)
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = threads
+        opts.inter_op_num_threads = 1
+        self.session = ort.InferenceSession(buf.getvalue(), opts, providers=["CPUExecutionProvider"])
+
+    def __call__(self, windows: np.ndarray) -> np.ndarray:
+        return self.session.run(None, {"windows": np.ascontiguousarray(windows, dtype=np.float32)})[0]
+
+
+def window_scorer(runtime: str, model: torch.nn.Module, text: torch.Tensor, threads: int = 1):
+    """A callable: windows (B, 15, frame_dim) float32 -> P(match) (B,) float32."""
+    if runtime not in MODEL_RUNTIMES:
+        raise ExtlearnError(f"model runtime {runtime!r}: expected one of {', '.join(MODEL_RUNTIMES)}")
+    return {"torch": TorchWindows, "onnx": OnnxWindows}[runtime](model, text, threads)
