@@ -254,6 +254,20 @@ def test_fit_temperature_finds_the_temperature_labels_were_drawn_at():
     assert fit_temperature(z / 3, y) == pytest.approx(1.0, rel=0.05)  # calibrated already: left alone
 
 
+def test_a_temperature_divides_each_models_logit():
+    from extlearn.align.checkpoint import apply_temperature
+    from extlearn.models.learn import Learn, LearnConfig
+
+    torch.manual_seed(0)
+    for model, args in ((Learn(LearnConfig(width=16)), (torch.rand(5, 18), torch.randn(5, 384))),
+                        (ExtLearn(ExtLearnConfig(**TINY, frame_dim=8, token_dim=12, max_tokens=6)),
+                         (torch.randn(5, 15, 8), torch.randn(5, 6, 12), torch.ones(5, 6, dtype=torch.bool)))):
+        model.eval()
+        with torch.no_grad():
+            raw = model(*args)
+            torch.testing.assert_close(apply_temperature(model, 2.5)(*args), raw / 2.5, rtol=1e-5, atol=1e-6)
+
+
 def test_calibrate_writes_a_temperature_every_reader_applies(tiny, tmp_path, capsys):
     from extlearn.align.checkpoint import model_digest
     from extlearn.align.metrics import pair_logits
