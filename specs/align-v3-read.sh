@@ -15,7 +15,7 @@
 # 3. What every candidate left, packed without weights: config.json, state.json (per-epoch select
 #    figures), calibration.json where there is one, and the select-only evaluations.
 #
-# What ships, fixed here before any candidate finished (2026-12-20, 14:40): if align-v3.sh's rule
+# What ships, fixed here before any candidate finished (2026-12-20, 14:20 UTC): if align-v3.sh's rule
 # chooses a candidate other than base, that run (uncalibrated, as its rule judged it) becomes the
 # default Ext-LEARN model: its weights stored as float16 in extlearn/align/shipped/ext-learn/, its
 # digest pinned, specs/reward-models.sh rebuilding its recipe. If it chooses base, the shipped
