@@ -520,3 +520,32 @@ def test_counterfactual_accuracy_pairs_each_clip_with_its_own_description_change
     assert m[acc] != 0.5 and m[acc] == pytest.approx(m[f"{acc}_shuffled_frames"], abs=0.02)
     ordered = ExtLearn(ExtLearnConfig(**TINY)).eval()
     assert 0 <= counterfactual_accuracy(ordered, "ext-learn", inp, ds, "test", "minilm", change=change)[acc] <= 1
+
+
+def test_span_pairs_reach_the_model_as_frames_gathered_over_consecutive_clips(tiny, tmp_path, monkeypatch):
+    import extlearn.align.train as train_mod
+
+    _, ds, inp = tiny
+    seen = []
+    real = train_mod.batch_inputs
+
+    def spy(model_name, inputs, pairs, idx, *a, **k):
+        if pairs.frames_at is not None:
+            seen.append((pairs.clip[idx], pairs.frames_at[idx]))
+        return real(model_name, inputs, pairs, idx, *a, **k)
+
+    monkeypatch.setattr(train_mod, "batch_inputs", spy)
+    state = train(ds.path, tmp_path / "run", quick_cfg(epochs=1, span_pairs=0.25, max_span=3), TINY, log=lambda m: None)
+    assert state["done"]
+    clip = np.concatenate([c for c, _ in seen])
+    rows = np.concatenate([r for _, r in seen])
+    own = (rows == clip[:, None] * 15 + np.arange(15)).all(1)
+    assert len(clip) == 512 and 0 < (~own).sum() < 128  # a quarter are span pairs, some longer than a clip
+    x, _, _ = batch_inputs("ext-learn", inp, PairSampler(ds, "train", "same-room").sample_spans(8, seed=1, most=3),
+                           np.arange(8), np.random.default_rng(0))
+    spans = PairSampler(ds, "train", "same-room").sample_spans(8, seed=1, most=3).frames_at
+    torch.testing.assert_close(x, inp.frames.reshape(-1, inp.frames.shape[2])[torch.from_numpy(spans)].float())
+    cfg = json.loads((tmp_path / "run" / "config.json").read_text())["train_config"]
+    assert cfg["span_pairs"] == 0.25 and cfg["max_span"] == 3
+    with pytest.raises(ExtlearnError, match="span_pairs 0.5: LEARN reads action frequencies"):
+        quick_cfg(model="learn", span_pairs=0.5).check()

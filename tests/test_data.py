@@ -15,7 +15,7 @@ from extlearn.data.build import BuildConfig, build
 from extlearn.data.clip import FRAME_INDICES, ClipPlayer
 from extlearn.data.demo import load_demo, replay_demo
 from extlearn.data.learn_format import action_frequencies, load_annotations, read_action_labels
-from extlearn.data.pairs import PairSampler
+from extlearn.data.pairs import Pairs, PairSampler
 from extlearn.data.splits import SELECT_ROOMS, SPLITS, TEST_ROOMS, TRAIN_ROOMS, split_of
 from extlearn.data.store import load_dataset
 from extlearn.game import ram as R
@@ -444,3 +444,54 @@ def test_counterfactual_negatives_are_the_anchors_own_clip_with_its_description_
                                             change="altered")
     assert np.array_equal(both.desc[swapped], hard.desc[swapped]) and ((both.desc >= E) & ~swapped).sum() > 100
     assert (both.label[both.desc >= E] == 0).all() and (both.clip[both.desc >= E] == anchor[both.desc >= E]).all()
+
+
+@pytest.mark.unit
+def test_span_frames_spread_over_consecutive_clips():
+    from extlearn.data.spans import chain_length, grid_points, span_rows
+
+    assert (grid_points(1) == np.arange(15)).all()  # one clip: its own frames
+    assert (grid_points(3) == np.rint(np.linspace(0, 24, 15))).all() and grid_points(7)[-1] == 44
+    prev = np.array([-1, 0, 1, -1, 3])  # clips 0-1-2 consecutive, 3-4 another run of two
+    assert list(chain_length(prev, np.array([2, 4, 0]), 7)) == [3, 2, 1]
+    assert (span_rows(prev, [2], [1])[0] == 2 * 15 + np.arange(15)).all()
+    rows = span_rows(prev, [2, 4], [3, 2])
+    for r, chain, k in ((rows[0], [0, 1, 2], 3), (rows[1], [3, 4], 2)):
+        g = grid_points(k)  # grid point g: the latest clip that shows it, and its frame there
+        m = np.minimum(g // 5, k - 1)
+        assert (r == np.array(chain)[m] * 15 + g - 5 * m).all()
+        assert r[0] == chain[0] * 15 and r[-1] == chain[-1] * 15 + 14  # from the first frame to the last
+    with pytest.raises(ValueError, match="longer than its chain"):
+        span_rows(prev, [4], [3])
+
+
+def test_span_pairs_hold_the_anchor_when_true_and_never_reach_it_when_false(small_ds):
+    ds = small_ds
+    sampler = PairSampler(ds, "train", "same-room")
+    pairs = sampler.sample_spans(3000, seed=2, most=7)
+    again = sampler.sample_spans(3000, seed=2, most=7)
+    assert all(np.array_equal(getattr(pairs, f), getattr(again, f)) for f in type(pairs).__dataclass_fields__)
+    assert 0.45 < pairs.label.mean() < 0.55 and not pairs.match.any()
+    start, traj = ds.clips["start_frame"].astype(np.int64), ds.clips["trajectory"]
+    first, last = pairs.frames_at[:, 0] // 15, pairs.frames_at[:, -1] // 15
+    assert (last == pairs.clip).all() and (pairs.frames_at[:, -1] % 15 == 14).all()
+    k = (start[last] - start[first]) // 50 + 1
+    assert (traj[first] == traj[last]).all() and k.max() >= 5 and (k > 1).mean() > 0.1
+    for kk in np.unique(k):  # balanced length by length: a span's length does not tell its label
+        if (k == kk).sum() >= 50:
+            assert abs(pairs.label[k == kk].mean() - 0.5) < 0.1, kk
+    assert all(ds.split[c] == "train" for c in np.unique(pairs.frames_at // 15))
+    anchor = ds.desc_clip[pairs.desc]
+    pos = pairs.label == 1
+    assert (traj[anchor[pos]] == traj[last[pos]]).all()
+    assert ((start[first] <= start[anchor]) & (start[anchor] <= start[last]))[pos].all()
+    assert (last[pos] != anchor[pos]).mean() > 0.05  # done earlier in the episode so far
+    same = ~pos & (traj[anchor] == traj[last])
+    apart = (start[last] + 150 <= start[anchor]) | (start[first] >= start[anchor] + 150)
+    assert same.sum() > 100 and apart[same].all()  # a false pair never shows the anchor's own section
+    one = k == 1
+    assert (pairs.frames_at[one] == pairs.clip[one, None] * 15 + np.arange(15)).all()
+    joined = Pairs.join(sampler.sample(10, seed=0), pairs)
+    assert joined.frames_at.shape == (3010, 15) and (joined.frames_at[:10] // 15 == joined.clip[:10, None]).all()
+    with pytest.raises(ExtlearnError, match="learn scheme"):
+        PairSampler(ds, "train", "learn").sample_spans(10)

@@ -300,3 +300,41 @@ def test_onnx_runtime_scores_as_torch_does_and_makes_another_run(tiny_runs, ckpt
     assert "model_runtime" not in TrainArgs(task=4, out="r", reward="learn", model_runtime="onnx").identity()
     with pytest.raises(ExtlearnError, match="model runtime 'tf'"):
         load_potential("ext-learn", tiny_runs["ext-learn"], TEXT, runtime="tf")
+
+
+def test_a_span_model_reads_the_episode_so_far(tiny_runs, ckpt_dir, tmp_path):
+    """A model trained on spans (align train --span-pairs) gets, once more than 15 frames are in,
+    15 frames spread evenly over the episode so far (up to its longest span), as its training
+    spans were drawn; until then the latest window, as any model (the same phi as without spans)."""
+    import shutil
+
+    run = tmp_path / "span"
+    shutil.copytree(tiny_runs["ext-learn"], run)
+    cfg = json.loads((run / "config.json").read_text())
+    cfg["train_config"].update(span_pairs=0.25, max_span=3)
+    (run / "config.json").write_text(json.dumps(cfg))
+    pot = load_potential("ext-learn", run, TEXT)
+    assert pot.span == 25 and load_potential("ext-learn", tiny_runs["ext-learn"], TEXT).span == 15
+    seen, real = [], pot.score
+
+    def spy(windows):
+        seen.append((windows.copy(), int(pot.count[0]), pot.rows[0].copy()))
+        return real(windows)
+
+    pot.score = spy
+    acts = [3] * 120
+    phi = _play_single(pot, ckpt_dir, acts)
+    assert max(n for _, n, _ in seen) > 25
+    for w, n, rows in seen:
+        n = min(n, 25)
+        if n > 15:
+            np.testing.assert_array_equal(w[0], rows[25 - n + np.rint(np.linspace(0, n - 1, 15)).astype(int)])
+        else:
+            np.testing.assert_array_equal(w[0][15 - n :], rows[25 - n :])
+    sliding = _play_single(load_potential("ext-learn", tiny_runs["ext-learn"], TEXT), ckpt_dir, acts)
+    full = next(i for i, (_, n, _) in enumerate(seen) if n > 15)  # the model call where the span first spreads
+    steps = [i for i in range(len(phi)) if i == 0 or sliding[i] != sliding[i - 1]]
+    assert phi[: steps[full]] == sliding[: steps[full]] and phi != sliding
+    from extlearn.align.checkpoint import model_digest
+
+    assert model_digest(run) != model_digest(tiny_runs["ext-learn"])  # the same weights, another potential

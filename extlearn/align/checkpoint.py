@@ -59,8 +59,9 @@ def read_config(run_dir: str | Path) -> dict:
 
 def model_digest(run_dir: str | Path, which: str = "best", calibrated: bool = True) -> str | None:
     """What a trained model is, not where it lies: a hash of its architecture, its encoders and
-    its weights' bytes (``sha256:`` + 16 hex digits), and of its temperature where the run is
-    calibrated (:func:`temperature`; ``calibrated=False``: the weights alone). A rebuilt model
+    its weights' bytes (``sha256:`` + 16 hex digits), of the longest span a span model's potential
+    reads (``align train --span-pairs``), and of its temperature where the run is calibrated
+    (:func:`temperature`; ``calibrated=False``: without it). A rebuilt model
     with other weights gets another digest, the same model copied elsewhere the same one. None
     where no model is."""
     run_dir = Path(run_dir)
@@ -70,6 +71,9 @@ def model_digest(run_dir: str | Path, which: str = "best", calibrated: bool = Tr
     cfg = read_config(run_dir)
     h = hashlib.sha256(json.dumps({k: cfg[k] for k in ("model", "model_config", "encoders")}, sort_keys=True).encode())
     h.update(weights.read_bytes())
+    tc = cfg["train_config"]
+    if tc.get("span_pairs"):  # a span model's potential reads the episode so far, up to its longest span
+        h.update(json.dumps({"span": tc.get("max_span", 7)}).encode())
     t = temperature(run_dir) if calibrated and which == "best" else None
     if t is not None:  # an uncalibrated run's digest stays what it was before calibration existed
         h.update(json.dumps({"temperature": t}).encode())

@@ -49,6 +49,12 @@ class TrainConfig:
                                            "right, down for up, another item or enemy: token-level hard negatives; "
                                            "with --reordered-negatives at most 0.5 together); 0: none",
                                       range=Range(0, 0.5, "a share"))
+    span_pairs: float = option(0.0, "share of each epoch's training pairs whose play is a span of 1 to --max-span "
+                                    "consecutive clips seen as 15 frames spread over it (an episode-so-far input; "
+                                    "the shaping potential then reads the episode so far the same way); 0: none",
+                               range=Range(0, 1, "a share", high_open=True))
+    max_span: int = option(7, "span pairs: the most consecutive clips a span holds (7: an exploration rollout's "
+                              "450 frames)", range=Range(1, 40, "a whole number of clips"))
     nce_pairs: int = option(64, "descriptions per contrastive term (each against about twice as many clips)",
                             range=POSITIVE)
     seed: int = option(0, "seed of the model and the pair draws", range=Range(0, 2**32 - 1))
@@ -59,6 +65,11 @@ class TrainConfig:
         """Every field's type and range; a one-line error naming the first that is wrong."""
         for f in fields(self):
             check_value(TrainConfig, f.name, getattr(self, f.name), "alignment settings")
+        if self.progress_pairs + self.span_pairs >= 1:
+            raise ExtlearnError(f"{self.span_pairs} with progress_pairs {self.progress_pairs}: expected less than 1 "
+                                "together (some pairs must be plain ones)", setting="span_pairs")
+        if self.span_pairs and self.model == "learn":
+            raise ExtlearnError(f"{self.span_pairs}: LEARN reads action frequencies, not frames", setting="span_pairs")
         if self.reordered_negatives + self.altered_negatives > 0.5:  # they share the negatives, half the pairs
             raise ExtlearnError(f"{self.altered_negatives} with reordered_negatives {self.reordered_negatives}: "
                                 "expected at most 0.5 together (the negatives' share)", setting="altered_negatives")

@@ -51,5 +51,6 @@ class Inputs:
 def batch_inputs(model_name: str, inp: Inputs, pairs: Pairs, idx: np.ndarray, rng: np.random.Generator,
                  shuffle_frames: bool = False):
     """Arguments of ``model(*args)`` for rows ``idx`` of ``pairs`` (the model kind builds them)."""
+    rows = None if pairs.frames_at is None else pairs.frames_at[idx]
     return MODELS[model_name].batch(inp, pairs.clip[idx], pairs.desc[idx], pairs.random_actions[idx], rng,
-                                    shuffle_frames)
+                                    shuffle_frames, rows)

@@ -214,12 +214,15 @@ def _train(ds, inp: Inputs, out: Path, cfg: TrainConfig, config: dict, log) -> d
         t0 = time.monotonic()
         rng = np.random.default_rng(cfg.seed * 1000 + epoch)
         n_progress = round(cfg.pairs_per_epoch * cfg.progress_pairs)
+        n_span = round(cfg.pairs_per_epoch * cfg.span_pairs)
         draw = cfg.seed * 1000 + epoch
-        pairs = train_sampler.sample(cfg.pairs_per_epoch - n_progress, seed=draw)
+        pairs = train_sampler.sample(cfg.pairs_per_epoch - n_progress - n_span, seed=draw)
         for change, (share, rows) in changed.items():
             pairs = train_sampler.counterfactual_negatives(pairs, share, rows, seed=draw, change=change)
         if n_progress:
             pairs = Pairs.join(pairs, train_sampler.sample_progress(n_progress, seed=draw))
+        if n_span:
+            pairs = Pairs.join(pairs, train_sampler.sample_spans(n_span, seed=draw, most=cfg.max_span))
         total, n = _epoch(model, opt, inp, ds, pairs, cfg, rng, epoch)
         train_seconds = time.monotonic() - t0
         sel = judge(model, cfg.model, inp, select_draws, shuffle_frames=cfg.shuffle_frames)

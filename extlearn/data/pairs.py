@@ -36,9 +36,10 @@ import numpy as np
 from scipy import sparse
 
 from extlearn.common.errors import ExtlearnError
-from extlearn.data.clip import CLIP_FRAMES
+from extlearn.data.clip import CLIP_FRAMES, MODEL_FRAMES
 from extlearn.data.counterfactual import CHANGES
 from extlearn.data.progress import completed, earlier_windows, event_spans
+from extlearn.data.spans import CLIP_STRIDE, chain_length, neighbours, span_rows
 from extlearn.data.splits import SPLITS
 from extlearn.data.store import Dataset
 
@@ -53,14 +54,24 @@ class Pairs:
     random_actions: np.ndarray  # (n,) LEARN scheme: replace the clip's actions by a random vector
     target: np.ndarray  # (n,) float32 training target: the label, or a progress pair's share of events completed
     match: np.ndarray  # (n,) a match pair (the contrastive term reads these only), not a progress or changed one
+    # (n, 15) the frames each pair shows, as rows clip * 15 + frame of the cached features (a span
+    # pair's, :mod:`extlearn.data.spans`); None: every pair shows its clip's own 15
+    frames_at: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.label)
 
+    def frame_rows(self) -> np.ndarray:
+        if self.frames_at is not None:
+            return self.frames_at
+        return self.clip[:, None] * MODEL_FRAMES + np.arange(MODEL_FRAMES)[None, :]
+
     @classmethod
     def join(cls, *parts: Pairs) -> Pairs:
         """The pairs of ``parts`` one after another (new arrays, also for one part)."""
-        return cls(*(np.concatenate([getattr(p, f) for p in parts]) for f in cls.__dataclass_fields__))
+        cols = [np.concatenate([getattr(p, f) for p in parts]) for f in cls.__dataclass_fields__ if f != "frames_at"]
+        spans = any(p.frames_at is not None for p in parts)
+        return cls(*cols, np.concatenate([p.frame_rows() for p in parts]) if spans else None)
 
 
 def _candidates(ds: Dataset, clips: np.ndarray, scheme: str) -> sparse.csr_matrix:
@@ -137,7 +148,7 @@ class PairSampler:
             self._w, self._cum, self._row_sum = w, np.cumsum(w.data), np.asarray(w.sum(1)).ravel()
         if len(self.clips) < 2:
             raise ExtlearnError(f"{ds.path}: fewer than two {split} clips with a {scheme} negative")
-        self._ds, self._split, self._progress = ds, split, None
+        self._ds, self._split, self._progress, self._neighbours = ds, split, None, None
 
     def _partners(self, anchors: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         if self._w is None:
@@ -190,10 +201,79 @@ class PairSampler:
         pick = np.nonzero((pairs.label == 0) & pairs.match & has & (rng.random(len(pairs)) < 2 * share))[0]
         out = Pairs.join(pairs)  # a copy
         out.clip[pick] = anchor[pick]
+        if out.frames_at is not None:
+            out.frames_at[pick] = anchor[pick, None] * MODEL_FRAMES + np.arange(MODEL_FRAMES)
         out.desc[pick] = [texts[int(a)] for a in anchor[pick]]
         out.random_actions[pick] = False
         out.match[pick] = False
         return out
+
+    def sample_spans(self, n: int, seed: int = 0, most: int = 7) -> Pairs:
+        """``n`` span pairs: play of 1 to ``most`` consecutive clips seen as 15 frames spread over
+        all of it (:mod:`extlearn.data.spans`), the "episode so far". Anchors, descriptions and
+        negative partners as :meth:`sample` draws them. A positive's span holds the anchor's clip
+        and ends at it or at one of the clips after it (the instruction was done earlier in the
+        episode so far); a negative's ends at the partner's clip and stops short of the anchor's
+        own section (up to four partners are tried for the length wanted). Lengths are wanted
+        uniformly from 1 to ``most`` clips, as far as the trajectory goes, and the pairs kept are
+        balanced length by length (as many true as false pairs of each length), so a span's
+        length says nothing of its label."""
+        if self.scheme == "learn":
+            raise ExtlearnError("span pairs: not with the learn scheme (LEARN reads no frames)")
+        if self._neighbours is None:
+            self._neighbours = neighbours(self._ds, self._pool)
+            if (self._neighbours[0][self._pool] < 0).all():
+                raise ExtlearnError(f"{self._ds.path}: no {self._split} clip follows another of its trajectory "
+                                    "50 frames later: span pairs need consecutive clips")
+        rng = np.random.default_rng([seed, 0x5BA7])
+        got, count = [], 0
+        for _ in range(50):  # rounds of candidates until n balanced pairs are in hand
+            last, desc, label, k = self._span_candidates(2 * n, rng, most)
+            for kk in range(1, most + 1):
+                pos, neg = np.nonzero((k == kk) & (label == 1))[0], np.nonzero((k == kk) & (label == 0))[0]
+                m = min(len(pos), len(neg))
+                keep = np.r_[pos[:m], neg[:m]]
+                got.append((last[keep], desc[keep], label[keep], k[keep]))
+                count += 2 * m
+            if count >= n:
+                break
+        else:
+            raise ExtlearnError(f"{self._ds.path}: too few {self._split} spans to balance by length")
+        last, desc, label, k = (np.concatenate(x) for x in zip(*got, strict=True))
+        pick = np.sort(rng.permutation(len(label))[:n])
+        last, desc, label, k = last[pick], desc[pick], label[pick], k[pick]
+        z = np.zeros(n, dtype=bool)
+        return Pairs(last, desc, label, z, label.astype(np.float32), z.copy(), span_rows(self._neighbours[0], last, k))
+
+    def _span_candidates(self, m: int, rng: np.random.Generator, most: int):
+        """``m`` span pairs before balancing: (last clip, description, label, clips in the span)."""
+        prev, nxt = self._neighbours
+        start = self._ds.clips["start_frame"].astype(np.int64)
+        traj = self._ds.clips["trajectory"]
+        anchors = rng.choice(self.clips, size=m)
+        desc = self._desc_sorted[self._first[anchors] + (rng.random(m) * self._count[anchors]).astype(np.int64)]
+        label = (rng.random(m) < 0.5).astype(np.int8)
+        want = rng.integers(1, most + 1, m)
+        pos = label == 1
+        last, k = anchors.copy(), np.zeros(m, dtype=np.int64)
+        # a true pair: walk on up to want - 1 clips past the anchor, then back as far as wanted
+        after, goal = np.zeros(m, dtype=np.int64), rng.integers(0, want)
+        for _ in range(most - 1):
+            step = pos & (after < goal) & (nxt[last] >= 0)
+            last[step] = nxt[last[step]]
+            after += step
+        k[pos] = np.maximum(np.minimum(want, chain_length(prev, last, most)), after + 1)[pos]
+        # a false pair: the longest span (up to want) over a few partners that stays off the anchor's section
+        neg = np.nonzero(~pos)[0]
+        for _ in range(4):
+            part = self._partners(anchors[neg], rng)
+            fit = np.minimum(want[neg], chain_length(prev, part, most))
+            later = (traj[part] == traj[anchors[neg]]) & (start[part] > start[anchors[neg]])
+            room = (start[part] - start[anchors[neg]] - CLIP_FRAMES) // CLIP_STRIDE + 1  # clips after the anchor's
+            fit = np.where(later, np.minimum(fit, room), fit)
+            better = fit > k[neg]
+            last[neg[better]], k[neg[better]] = part[better], fit[better]
+        return last, desc, label, k
 
     def _progress_table(self):
         """Anchors that have described events and an earlier overlapping window, each with its

@@ -58,9 +58,11 @@ class ModelKind:
         raise NotImplementedError
 
     def batch(self, inp, clip: np.ndarray, desc: np.ndarray, random_actions: np.ndarray, rng: np.random.Generator,
-              shuffle_frames: bool = False) -> tuple:
+              shuffle_frames: bool = False, rows: np.ndarray | None = None) -> tuple:
         """``model(*args)`` for clips ``clip`` paired with descriptions ``desc``; where
-        ``random_actions`` is set, the clip's play is replaced by random play (LEARN's scheme)."""
+        ``random_actions`` is set, the clip's play is replaced by random play (LEARN's scheme).
+        ``rows`` (B, 15): the frames to show instead of each clip's own (span pairs,
+        :class:`extlearn.data.pairs.Pairs`'s ``frames_at``; a model that reads frames only)."""
         raise NotImplementedError
 
 
@@ -78,17 +80,23 @@ class FramesAndTokens(ModelKind):
     def text_inputs(self, text) -> tuple:
         return text[0].float(), text[1]
 
-    def batch(self, inp, clip, desc, random_actions, rng, shuffle_frames=False) -> tuple:
+    def batch(self, inp, clip, desc, random_actions, rng, shuffle_frames=False, rows=None) -> tuple:
         if random_actions.any():  # a random clip of the data set stands for random play
             clip = clip.copy()
             clip[random_actions] = rng.integers(0, len(inp.frames), int(random_actions.sum()))
-        return (self.clip_frames(inp, clip, rng, shuffle_frames), *self.description_tokens(inp, desc))
+            rows = None if rows is None else np.where(random_actions[:, None], clip[:, None] * rows.shape[1]
+                                                      + np.arange(rows.shape[1]), rows)
+        return (self.clip_frames(inp, clip, rng, shuffle_frames, rows), *self.description_tokens(inp, desc))
 
     @staticmethod
-    def clip_frames(inp, clip: np.ndarray, rng: np.random.Generator, shuffle_frames: bool = False) -> torch.Tensor:
+    def clip_frames(inp, clip: np.ndarray, rng: np.random.Generator, shuffle_frames: bool = False,
+                    rows: np.ndarray | None = None) -> torch.Tensor:
         import torch
 
-        frames = inp.frames[clip].float()
+        if rows is None:
+            frames = inp.frames[clip].float()
+        else:  # a gather of cached frame rows (clip * 15 + frame)
+            frames = inp.frames.reshape(-1, inp.frames.shape[2])[torch.from_numpy(rows)].float()
         if shuffle_frames:  # ablation: order in time destroyed
             perm = torch.from_numpy(np.argsort(rng.random((len(clip), frames.shape[1])), axis=1))
             frames = torch.gather(frames, 1, perm[..., None].expand_as(frames))
@@ -113,9 +121,11 @@ class ActionsAndSentence(ModelKind):
     def text_inputs(self, text) -> tuple:
         return (text[2].float(),)
 
-    def batch(self, inp, clip, desc, random_actions, rng, shuffle_frames=False) -> tuple:
+    def batch(self, inp, clip, desc, random_actions, rng, shuffle_frames=False, rows=None) -> tuple:
         import torch
 
+        if rows is not None:
+            raise ValueError("LEARN reads action frequencies, not frames: no span pairs")
         af = inp.action_freq[clip].clone()
         if random_actions.any():  # LEARN's scheme: a random action vector instead of the clip's
             af[torch.from_numpy(random_actions)] = torch.from_numpy(

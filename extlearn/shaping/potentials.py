@@ -29,6 +29,7 @@ import torch
 
 from extlearn.align.shipped import default_run
 from extlearn.common.errors import ExtlearnError
+from extlearn.data.spans import PER_STRIDE
 from extlearn.game import ram as R
 from extlearn.game.solutions import load_solution, replay_solution
 from extlearn.game.tasks import get_task
@@ -136,7 +137,11 @@ class ExtLearnPotential:
             self.text = self.model.encode_text(torch.from_numpy(tokens), torch.from_numpy(mask))  # (1, width): once
         self.score = window_scorer(runtime, self.model, self.text, threads)
         self.window = int(cfg["model_config"]["n_frames"])
-        self.rows = np.zeros((n_envs, self.window, int(cfg["model_config"]["frame_dim"])), dtype=np.float32)
+        # A model trained on spans (align train --span-pairs) reads the episode so far, up to its
+        # longest span, as 15 frames spread over it; the others the latest 15 frames.
+        tc = run.train_config
+        self.span = PER_STRIDE * (tc.max_span - 1) + self.window if tc.span_pairs else self.window
+        self.rows = np.zeros((n_envs, self.span, int(cfg["model_config"]["frame_dim"])), dtype=np.float32)
         self.count = np.zeros(n_envs, dtype=np.int64)
         self.phi = np.zeros(n_envs, dtype=np.float32)
         self.encoded = 0  # frames encoded so far (each by every encoder of the feature set)
@@ -184,11 +189,13 @@ class ExtLearnPotential:
         return (self.recent[envs] * use).sum(1) / n
 
     def _match(self, envs: list[int]) -> np.ndarray:
-        windows = self.rows[envs].copy()
+        windows = self.rows[envs, -self.window :].copy()
         for k, i in enumerate(envs):  # a window not yet full: its oldest frame repeated (the player "waited")
-            n = min(int(self.count[i]), self.window)
+            n = min(int(self.count[i]), self.span)
             if n < self.window:
                 windows[k, : self.window - n] = windows[k, self.window - n]
+            elif n > self.window:  # a span: 15 frames spread evenly over the last n, as in training
+                windows[k] = self.rows[i, self.span - n + np.rint(np.linspace(0, n - 1, self.window)).astype(int)]
         self.model_calls += 1
         return self.score(windows)
 
