@@ -15,12 +15,15 @@
 # 3. What every candidate left, packed without weights: config.json, state.json (per-epoch select
 #    figures), calibration.json where there is one, and the select-only evaluations.
 #
-# What ships, fixed here before any candidate finished (2026-12-20, 14:20 UTC): if align-v3.sh's rule
-# chooses a candidate other than base, that run (uncalibrated, as its rule judged it) becomes the
-# default Ext-LEARN model: its weights stored as float16 in extlearn/align/shipped/ext-learn/, its
-# digest pinned, specs/reward-models.sh rebuilding its recipe. If it chooses base, the shipped
-# model (the same recipe on the build without the select-room exploration clips) stays. Neither
-# waits for the test-room read, which cannot change it.
+# What ships, fixed here before any candidate finished (2026-12-20, 14:20 UTC; amended 14:37, still
+# before any candidate finished or was evaluated): if align-v3.sh's rule chooses a candidate other
+# than base, that run (uncalibrated, as its rule judged it) ships beside the default as
+# extlearn/align/shipped/ext-learn-v3/ (float16 weights, digest pinned in a test), so that a later
+# session can screen it on the tuning tasks without rebuilding it. It does not become the default
+# yet: every grid spec that names no model reads the default, and would change its runs; the
+# default changes when a tuning screen shows the new model pays. If the rule chooses base, nothing
+# ships (the shipped model is the same recipe on the build without the select-room clips).
+# Neither waits for the test-room read, which cannot change it.
 set -euo pipefail
 root=${1:?usage: specs/align-v3-read.sh OUT_ROOT CHOSEN LEARN_DIR RESULTS}
 chosen=${2:?usage: specs/align-v3-read.sh OUT_ROOT CHOSEN LEARN_DIR RESULTS}
