@@ -30,15 +30,11 @@ from scipy.optimize import minimize_scalar
 from scipy.special import expit
 
 from extlearn.align.checkpoint import CALIBRATION_FILE, load_model, model_digest, read_config
-from extlearn.align.config import TrainConfig
-from extlearn.align.features import Inputs
 from extlearn.align.metrics import calibration, pair_logits
 from extlearn.align.run import AlignmentRun
 from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import atomic_write_text, read_json
 from extlearn.data.pairs import PairSampler
-from extlearn.data.store import load_dataset
-from extlearn.models import MODELS
 
 FIT_SEED = {"same-room": 20_101, "trajectory": 20_102}  # not metrics.DRAW_SEED: the judged draws
 LOG_T_BOUNDS = (-3.0, 3.0)  # T in [0.05, 20]
@@ -67,13 +63,8 @@ def calibrate(run_dir: str | Path, data: str | Path | None = None, pairs: int | 
                             "`extlearn align train` first")
     model, _ = load_model(run_dir, calibrated=False)
     run = AlignmentRun(run_dir, cfg, model)
-    tc = TrainConfig(**cfg["train_config"])
-    ds = load_dataset(run.data_path(data))
-    if ds.card["created"] != cfg["data"]["created"]:
-        raise ExtlearnError(f"{ds.path}: not the data set {run_dir} was trained on (rebuilt since?)")
-    inp = Inputs.load(ds, tc.image_encoder, tc.text_encoder, need_frames="image" in MODELS[cfg["model"]].features,
-                      build=False)
-    run.check_features(inp)
+    tc = run.train_config
+    ds, inp = run.training_inputs(data)
     n = pairs or tc.eval_pairs
     logits, labels = [], []
     for scheme, seed in FIT_SEED.items():

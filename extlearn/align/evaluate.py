@@ -29,14 +29,11 @@ import numpy as np
 import torch
 
 from extlearn.align.checkpoint import model_digest, temperature
-from extlearn.align.features import Inputs
 from extlearn.align.metrics import PREFIX, counterfactual_accuracy, judge, judged_draws, rise, text_prior
 from extlearn.align.run import AlignmentRun
-from extlearn.common.errors import ExtlearnError
 from extlearn.data.clip import MODEL_FRAMES, SAMPLE_EVERY, ClipPlayer
 from extlearn.data.learn_format import action_frequencies
 from extlearn.data.splits import SELECT_ROOMS, TEST_ROOMS, TRAIN_ROOMS
-from extlearn.data.store import load_dataset
 from extlearn.game.env import make_env, replay_preset
 from extlearn.game.solutions import load_solution
 from extlearn.game.tasks import TASKS, learn_files, load_instructions, start_ram
@@ -152,11 +149,7 @@ def evaluate(run_dir: str | Path, learn_dir: str | Path | None = None, data: str
              which: str = "best", splits: tuple[str, ...] = ("test", "select")) -> dict:
     run = AlignmentRun.load(run_dir, which)
     model, cfg, tc = run.model, run.cfg, run.train_config
-    ds = load_dataset(run.data_path(data))
-    if ds.card["created"] != cfg["data"]["created"]:
-        raise ExtlearnError(f"{ds.path}: not the data set {run_dir} was trained on (rebuilt since?)")
-    inp = Inputs.load(ds, tc.image_encoder, tc.text_encoder, need_frames="image" in run.kind.features, build=False)
-    run.check_features(inp)  # the features read are the ones it was trained on, before any number
+    ds, inp = run.training_inputs(data)
     prior = text_prior(ds, tc.scheme, seed=tc.seed)
     t = temperature(run_dir) if which == "best" else None  # align calibrate's, applied by the loader
     result = {"model": cfg["model"], "digest": model_digest(run_dir, which), "temperature": t or 1.0,

@@ -10,7 +10,9 @@ import torch
 
 from extlearn.align.checkpoint import load_model
 from extlearn.align.config import TrainConfig
+from extlearn.align.features import Inputs
 from extlearn.common.errors import ExtlearnError
+from extlearn.data.store import load_dataset
 from extlearn.encoders.image import ImageFeatures
 from extlearn.encoders.registry import make_text_encoder
 from extlearn.models import MODELS, ModelKind
@@ -65,6 +67,17 @@ class AlignmentRun:
             self._check("image", image.name)
             self._encoders["image"] = image
         return self._encoders["image"]
+
+    def training_inputs(self, data: str | Path | None = None):
+        """(data set, cached inputs) of the data set it was trained on (or ``data``, which must be
+        that one), the features checked to be the ones it was trained on, before any number."""
+        tc = self.train_config
+        ds = load_dataset(self.data_path(data))
+        if ds.card["created"] != self.cfg["data"]["created"]:
+            raise ExtlearnError(f"{ds.path}: not the data set {self.path} was trained on (rebuilt since?)")
+        inp = Inputs.load(ds, tc.image_encoder, tc.text_encoder, need_frames="image" in self.kind.features, build=False)
+        self.check_features(inp)
+        return ds, inp
 
     def data_path(self, given: str | Path | None = None) -> Path:
         """The data set it was trained on (or ``given``): runs store it absolute; an older run's
