@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Reward model 3 (issue 24), second comparison, committed before its first run (2026-12-20,
-# 17:12 UTC): the two training options built after specs/align-v3.sh was committed, against the
+# 17:03 UTC): the two training options built after specs/align-v3.sh was committed, against the
 # same base, on the same build, under the same rule.
 #
 #   bash specs/align-v3b.sh OUT_ROOT [LEARN_DIR]     (OUT_ROOT: align-v3.sh's, holding mr30k-sel
