@@ -307,6 +307,95 @@ def test_calibrate_writes_a_temperature_every_reader_applies(tiny, tmp_path, cap
     assert "not a finished run" in capsys.readouterr().err and not (run / "calibration.json").exists()
 
 
+
+def test_an_isotonic_map_bends_a_curve_one_temperature_cannot():
+    """A model sure of its negatives but wrong about a tenth of them, and over-confident at the
+    top (the shape of reward model 3's reliability curve): one temperature leaves a large ECE
+    on fresh pairs, the isotonic map fit on other pairs nearly removes it, and never reorders."""
+    from scipy.special import expit
+
+    from extlearn.align.calibrate import _probs, fit_isotonic, fit_temperature
+    from extlearn.align.metrics import auroc, calibration
+
+    rng = np.random.default_rng(0)
+
+    def draw(n):
+        z = rng.normal(-2.0, 5.0, n).astype(np.float32).astype(np.float64)
+        return z, (rng.random(n) < 0.1 + 0.8 * expit(z)).astype(float)
+
+    z, y = draw(40_000)
+    z2, y2 = draw(40_000)
+    knots, values = fit_isotonic(z, y)
+    assert len(knots) >= 10 and np.all(np.diff(knots) > 0) and np.all(np.diff(values) > 0)
+    t = fit_temperature(z, y)
+    assert calibration(expit(z2 / t), y2)[0] > 0.05
+    q = _probs(z2, "isotonic", (knots, values))
+    assert calibration(q, y2)[0] < 0.02
+    assert np.all(np.diff(q[np.argsort(z2, kind="stable")]) >= 0)  # ties at worst, never an inversion
+    assert auroc(q, y2) == pytest.approx(auroc(expit(z2), y2), abs=1e-6)
+    with pytest.raises(ExtlearnError, match="ranks no better than chance"):
+        fit_isotonic(z, (z < 0).astype(float))  # true share falls with the logit: one pooled block
+
+
+def test_a_monotone_logit_is_piecewise_linear_through_its_knots_and_follows_each_models_head():
+    from extlearn.align.checkpoint import MonotoneLogit, apply_calibration
+    from extlearn.models.learn import Learn, LearnConfig
+
+    g = MonotoneLogit([-1.0, 0.0, 2.0], [-3.0, 0.5, 1.5])
+    z = torch.tensor([-11.0, -1.0, -0.5, 0.0, 1.0, 2.0, 12.0])
+    e = MonotoneLogit.END_SLOPE
+    want = torch.tensor([-3.0 - 10 * e, -3.0, -1.25, 0.5, 1.0, 1.5, 1.5 + 10 * e])
+    torch.testing.assert_close(g(z), want, rtol=0, atol=1e-6)
+    torch.manual_seed(0)
+    for model, args in ((Learn(LearnConfig(width=16)), (torch.rand(5, 18), torch.randn(5, 384))),
+                        (ExtLearn(ExtLearnConfig(**TINY, frame_dim=8, token_dim=12, max_tokens=6)),
+                         (torch.randn(5, 15, 8), torch.randn(5, 6, 12), torch.ones(5, 6, dtype=torch.bool)))):
+        model.eval()
+        with torch.no_grad():
+            raw = model(*args)
+            cal = {"method": "isotonic", "knots": [-1.0, 0.0, 2.0], "values": [-3.0, 0.5, 1.5]}
+            torch.testing.assert_close(apply_calibration(model, cal)(*args), g(raw), rtol=0, atol=1e-6)
+
+
+def test_calibrate_isotonic_end_to_end(tiny, tmp_path, capsys):
+    """``align calibrate --method isotonic`` on a tiny trained run: the map is written, every
+    reader applies it, rankings stay, and the digest differs from the raw run's and from a
+    temperature's; a damaged map is refused in one line."""
+    from extlearn.align.checkpoint import MonotoneLogit, model_digest
+    from extlearn.align.metrics import pair_logits
+
+    _, ds, inp = tiny
+    run = tmp_path / "run"
+    train(ds.path, run, quick_cfg(epochs=1), TINY, log=lambda m: None)
+    before, raw_digest = evaluate(run), model_digest(run)
+    assert before["calibration"] is None
+    assert main(["align", "calibrate", str(run), "--method", "temperature"]) == 0
+    t_digest = json.loads(capsys.readouterr().out)["digest"]
+    assert main(["align", "calibrate", str(run), "--method", "isotonic"]) == 0
+    cal = json.loads(capsys.readouterr().out)
+    assert cal["method"] == "isotonic" and cal["fit_to"] == raw_digest
+    assert cal["digest"] == model_digest(run) and len({raw_digest, t_digest, cal["digest"]}) == 3
+    # (on 512 fit pairs of a one-epoch model the fit's own ECE is noise; quality is the test above)
+    assert all(0 <= cal[k][w] < 1 for k in ("select_ece", "select_log_loss") for w in ("before", "after"))
+    pairs = PairSampler(ds, "test", "same-room").sample(64, seed=5)
+    z_raw = pair_logits(load_model(run, calibrated=False)[0], "ext-learn", inp, pairs)
+    z_cal = pair_logits(load_model(run)[0], "ext-learn", inp, pairs)
+    with torch.no_grad():
+        want = MonotoneLogit(cal["knots"], cal["values"])(torch.from_numpy(z_raw)).numpy()
+    np.testing.assert_allclose(z_cal, want, rtol=1e-5, atol=1e-5)
+    assert np.all(np.diff(z_cal[np.argsort(z_raw, kind="stable")]) >= 0)  # no pair reordered
+    after = evaluate(run)
+    assert after["calibration"] == "isotonic" and after["temperature"] == 1.0 and after["digest"] == cal["digest"]
+    for split in ("test", "select"):  # ties at float32 resolution where the map is flat move AUROC a hair
+        assert after[split]["auroc_same_room"] == pytest.approx(before[split]["auroc_same_room"], abs=1e-3)
+    stored = json.loads((run / "calibration.json").read_text())
+    (run / "calibration.json").write_text(json.dumps({**stored, "values": stored["values"][::-1]}))
+    with pytest.raises(ExtlearnError, match="calibration.json: knots / values: expected .*strictly increasing"):
+        load_model(run)
+    (run / "calibration.json").write_text(json.dumps({**stored, "method": "platt"}))
+    with pytest.raises(ExtlearnError, match="method 'platt': expected one of temperature, isotonic"):
+        load_model(run)
+
 # ------------------------------------------------------------------ bad input
 def test_checkpoint_with_a_missing_tensor(tiny, tmp_path):
     _, ds, _ = tiny

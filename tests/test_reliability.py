@@ -221,7 +221,9 @@ def bad_input_world(tmp_path_factory, learn_dir, tiny_runs):
     run_variant("run_heads3", "ext-learn", lambda c: c["model_config"].update(heads=3))
     run_variant("run_nan", "learn", weights=lambda w: {k: torch.full_like(v, float("nan")) for k, v in w.items()})
     for name, cal in (("run_temp_neg", {"temperature": -1.0, "fit_to": "sha256:0"}),
-                      ("run_temp_stale", {"temperature": 2.0, "fit_to": "sha256:0123456789abcdef"})):
+                      ("run_temp_stale", {"temperature": 2.0, "fit_to": "sha256:0123456789abcdef"}),
+                      ("run_iso_falling", {"method": "isotonic", "knots": [0.0, 1.0], "values": [1.0, 0.0],
+                                           "fit_to": "sha256:0"})):
         run_variant(name, "learn")
         (files / name / "calibration.json").write_text(json.dumps(cal))
     # A real packed grid (the tuning grid's ExtOnly runs), and copies of it damaged by hand.
@@ -393,9 +395,11 @@ def _corpus(w) -> list[tuple[list[str], str]]:
             ("run_model_list", "unknown model"),
             ("run_tc_extra", "bogus"), ("run_width_neg", "width = -4"), ("run_dropout_big", "dropout = 5.0"),
             ("run_nan", "NaN or infinite weights"), ("run_temp_neg", "temperature -1.0: expected a positive"),
-            ("run_temp_stale", "fit to model sha256:0123456789abcdef, not this run's weights"))],
+            ("run_temp_stale", "fit to model sha256:0123456789abcdef, not this run's weights"),
+            ("run_iso_falling", "knots / values: expected two lists"))],
         (["align", "calibrate", str(f / "nowhere")], "not a run folder"),
         (["align", "calibrate", str(w["lrn"]), "--pairs", "5"], "--pairs 5"),
+        (["align", "calibrate", str(w["lrn"]), "--method", "platt"], "invalid choice: 'platt'"),
         (["align", "score", str(f / "run_heads3"), "--demo", str(DEMO), "--pairs", str(f / "pairs_range.jsonl")],
          "does not build the ext-learn model"),
         (rl + ["--out", str(out / "r15"), "--reward", "learn", "--align-model", str(f / "run_nan")], "NaN"),

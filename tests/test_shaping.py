@@ -1,6 +1,7 @@
 """Language shaping: frame capture, potentials, the three wrappers, bad input."""
 
 import json
+import shutil
 
 import gymnasium as gym
 import numpy as np
@@ -277,7 +278,19 @@ def test_the_shipped_ext_learn_model_is_the_default(ckpt_dir):
     assert len(phi) == 40 and all(0.0 <= p <= 1.0 for p in phi) and len(set(phi)) > 1
 
 
-def test_onnx_runtime_scores_as_torch_does_and_makes_another_run(tiny_runs, ckpt_dir):
+def _isotonic_copy(run, out):
+    """A copy of ``run`` with an isotonic calibration written by hand (as ``align calibrate
+    --method isotonic`` writes one)."""
+    from extlearn.align.checkpoint import model_digest
+
+    shutil.copytree(run, out)
+    (out / "calibration.json").write_text(json.dumps({
+        "version": 1, "method": "isotonic", "knots": [-0.5, 0.0, 0.3], "values": [-2.0, 0.1, 0.9],
+        "fit_to": model_digest(run, calibrated=False)}))
+    return out
+
+
+def test_onnx_runtime_scores_as_torch_does_and_makes_another_run(tiny_runs, ckpt_dir, tmp_path):
     """model_runtime = onnx: the same network through onnxruntime gives the same phi to float
     rounding (checked on a tiny run and on the shipped model, one env and two batched), and a
     run that uses it is another run; torch, the default, leaves every run id as it was."""
@@ -285,7 +298,8 @@ def test_onnx_runtime_scores_as_torch_does_and_makes_another_run(tiny_runs, ckpt
 
     rng = np.random.default_rng(5)
     acts = rng.integers(0, 18, size=60)
-    for run in (tiny_runs["ext-learn"], None):
+    calibrated = _isotonic_copy(tiny_runs["ext-learn"], tmp_path / "iso")  # a map after the head exports too
+    for run in (tiny_runs["ext-learn"], calibrated, None):
         p = _play_single(load_potential("ext-learn", run, TEXT), ckpt_dir, acts)
         q = _play_single(load_potential("ext-learn", run, TEXT, runtime="onnx"), ckpt_dir, acts)
         assert len(set(p)) > 5

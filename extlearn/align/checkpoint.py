@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import asdict, fields
 from pathlib import Path
 
@@ -11,7 +12,7 @@ import torch
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
-from extlearn.align.config import TrainConfig
+from extlearn.align.config import CALIBRATION_METHODS, TrainConfig
 from extlearn.common.errors import ExtlearnError, first_line
 from extlearn.common.fileio import atomic_path, check_record, read_json
 from extlearn.models import MODELS
@@ -60,8 +61,8 @@ def read_config(run_dir: str | Path) -> dict:
 def model_digest(run_dir: str | Path, which: str = "best", calibrated: bool = True) -> str | None:
     """What a trained model is, not where it lies: a hash of its architecture, its encoders and
     its weights' bytes (``sha256:`` + 16 hex digits), of the longest span a span model's potential
-    reads (``align train --span-pairs``), and of its temperature where the run is calibrated
-    (:func:`temperature`; ``calibrated=False``: without it). A rebuilt model
+    reads (``align train --span-pairs``), and of its calibration where the run has one
+    (:func:`read_calibration`; ``calibrated=False``: without it). A rebuilt model
     with other weights gets another digest, the same model copied elsewhere the same one. None
     where no model is."""
     run_dir = Path(run_dir)
@@ -74,32 +75,97 @@ def model_digest(run_dir: str | Path, which: str = "best", calibrated: bool = Tr
     tc = cfg["train_config"]
     if tc.get("span_pairs"):  # a span model's potential reads the episode so far, up to its longest span
         h.update(json.dumps({"span": tc.get("max_span", 7)}).encode())
-    t = temperature(run_dir) if calibrated and which == "best" else None
-    if t is not None:  # an uncalibrated run's digest stays what it was before calibration existed
-        h.update(json.dumps({"temperature": t}).encode())
+    cal = read_calibration(run_dir) if calibrated and which == "best" else None
+    if cal is not None:  # an uncalibrated run's digest stays what it was before calibration existed
+        h.update(json.dumps({k: v for k, v in cal.items() if k != "method"}).encode())
     return "sha256:" + h.hexdigest()[:16]
 
 
 CALIBRATION_FILE = "calibration.json"  # written by `extlearn align calibrate` (extlearn.align.calibrate)
 
 
-def temperature(run_dir: str | Path) -> float | None:
-    """The temperature ``align calibrate`` fit to the run's best weights (P(match) =
-    sigmoid(logit / T)), or None where the run is not calibrated. Refused where the file was fit
-    to other weights (the run trained again since), so a stale temperature never applies."""
+def read_calibration(run_dir: str | Path) -> dict | None:
+    """The map ``align calibrate`` fit to the run's best weights, or None where the run is not
+    calibrated: ``{"method": "temperature", "temperature": T}`` (P(match) = sigmoid(logit / T))
+    or ``{"method": "isotonic", "knots": [...], "values": [...]}`` (the logit mapped through the
+    increasing piecewise-linear function with those points, :class:`MonotoneLogit`). Refused
+    where the file was fit to other weights (the run trained again since), so a stale map never
+    applies. A file without ``method`` is a temperature (as written before isotonic existed)."""
     path = Path(run_dir) / CALIBRATION_FILE
     if not path.is_file():
         return None
     cal = read_json(path, "a run's calibration")
-    check_record(cal, path, temperature="number", fit_to="str")
-    t = cal["temperature"]
-    if t <= 0:
-        raise ExtlearnError(f"{path}: temperature {t!r}: expected a positive number")
+    check_record(cal, path, fit_to="str")
+    method = cal.get("method", "temperature")
+    if method == "temperature":
+        check_record(cal, path, temperature="number")
+        t = cal["temperature"]
+        if t <= 0:
+            raise ExtlearnError(f"{path}: temperature {t!r}: expected a positive number")
+        out = {"method": method, "temperature": float(t)}
+    elif method == "isotonic":
+        check_record(cal, path, knots="list", values="list")
+        x, y = cal["knots"], cal["values"]
+        ok = (len(x) == len(y) >= 2 and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                             and math.isfinite(v) for v in x + y)
+              and all(b > a for a, b in zip(x, x[1:], strict=False))
+              and all(b > a for a, b in zip(y, y[1:], strict=False)))
+        if not ok:
+            raise ExtlearnError(f"{path}: knots / values: expected two lists of >= 2 finite numbers, "
+                                "each strictly increasing, of one length")
+        out = {"method": method, "knots": [float(v) for v in x], "values": [float(v) for v in y]}
+    else:
+        raise ExtlearnError(f"{path}: method {method!r}: expected one of {', '.join(CALIBRATION_METHODS)}")
     if cal["fit_to"] != model_digest(run_dir, calibrated=False):
         raise ExtlearnError(f"{path}: fit to model {cal['fit_to']}, not this run's weights "
                             f"({model_digest(run_dir, calibrated=False)}); run `extlearn align calibrate` again "
                             "or delete it")
-    return float(t)
+    return out
+
+
+def temperature(run_dir: str | Path) -> float | None:
+    """The run's temperature where ``align calibrate`` fit one, else None."""
+    cal = read_calibration(run_dir)
+    return cal["temperature"] if cal is not None and cal["method"] == "temperature" else None
+
+
+class MonotoneLogit(torch.nn.Module):
+    """An increasing piecewise-linear map of the logit through ``(knots[i], values[i])``, with
+    slope :data:`END_SLOPE` beyond the end knots so that no two logits tie that did not before
+    (every ranking is kept). Written as a sum of ReLUs, so that it exports to ONNX as plain ops."""
+
+    END_SLOPE = 1e-2
+
+    def __init__(self, knots: list[float], values: list[float]):
+        super().__init__()
+        x = torch.tensor(knots, dtype=torch.float64)
+        y = torch.tensor(values, dtype=torch.float64)
+        slopes = torch.cat([torch.tensor([self.END_SLOPE], dtype=torch.float64), (y[1:] - y[:-1]) / (x[1:] - x[:-1]),
+                            torch.tensor([self.END_SLOPE], dtype=torch.float64)])
+        # float64 inside: in float32 the sum's rounding reorders logits 1e-6 apart; rounded
+        # back from float64 a monotone map stays monotone (ties at worst, never inversions)
+        self.register_buffer("knots", x, persistent=False)
+        self.register_buffer("kinks", slopes[1:] - slopes[:-1], persistent=False)
+        self.y0, self.x0 = float(y[0]), float(x[0])
+
+    def forward(self, z: torch.Tensor) -> torch.Tensor:
+        u = z.double()
+        return (self.y0 + self.END_SLOPE * (u - self.x0)
+                + (torch.relu(u.unsqueeze(-1) - self.knots) * self.kinks).sum(-1)).to(z.dtype)
+
+
+def apply_calibration(model: torch.nn.Module, cal: dict) -> torch.nn.Module:
+    """The run's calibration where the logit is made: a temperature divides the head's last
+    ``Linear(·, 1)``, an isotonic map follows it in the head; so every caller that reads the model
+    (eval, score, every shaping potential, the onnx runtime) reads P(match) calibrated, with no
+    call site of its own."""
+    if cal["method"] == "temperature":
+        return apply_temperature(model, cal["temperature"])
+    last = model.head[-1]
+    if not isinstance(last, torch.nn.Linear) or last.out_features != 1:
+        raise ExtlearnError(f"{type(model).__name__}: its head does not end in one logit; cannot calibrate it")
+    model.head.append(MonotoneLogit(cal["knots"], cal["values"]))
+    return model
 
 
 def apply_temperature(model: torch.nn.Module, t: float) -> torch.nn.Module:
@@ -139,7 +205,7 @@ def build_model(cfg: dict) -> torch.nn.Module:
 def load_model(run_dir: str | Path, which: str = "best", image_encoder: str | None = None,
                text_encoder: str | None = None, calibrated: bool = True):
     """Model and config of a run; ``image_encoder``/``text_encoder``, if given, must be the
-    encoders it was trained on. The best weights of a calibrated run come with its temperature
+    encoders it was trained on. The best weights of a calibrated run come with its calibration
     applied (``calibrated=False``: as trained)."""
     cfg = read_config(run_dir)
     for kind, given in (("image", image_encoder), ("text", text_encoder)):
@@ -172,7 +238,7 @@ def load_model(run_dir: str | Path, which: str = "best", image_encoder: str | No
     if bad:  # a diverged or damaged run: its probabilities would be NaN, and so every reward
         raise ExtlearnError(f"{path}: tensor {bad[0]!r} holds NaN or infinite weights")
     model.load_state_dict(state)
-    t = temperature(run_dir) if calibrated and which == "best" else None
-    if t is not None:
-        apply_temperature(model, t)
+    cal = read_calibration(run_dir) if calibrated and which == "best" else None
+    if cal is not None:
+        apply_calibration(model, cal)
     return model.eval(), cfg

@@ -14,6 +14,8 @@ SCHEMES = ("same-room", "trajectory", "learn")  # extlearn.data.pairs.SCHEMES
 POSITIVE = Range(1, 10**9, says="a positive integer")
 LOSSES = ("bce", "bce+nce")  # what align.train implements; each model kind takes some (ModelKind.losses)
 
+CALIBRATION_METHODS = ("temperature", "isotonic")  # align calibrate --method: extlearn.align.calibrate
+
 
 @dataclass
 class TrainConfig:

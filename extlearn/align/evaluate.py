@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from extlearn.align.checkpoint import model_digest, temperature
+from extlearn.align.checkpoint import model_digest, read_calibration
 from extlearn.align.metrics import PREFIX, counterfactual_accuracy, judge, judged_draws, rise, text_prior
 from extlearn.align.run import AlignmentRun
 from extlearn.data.clip import MODEL_FRAMES, SAMPLE_EVERY, ClipPlayer
@@ -151,8 +151,10 @@ def evaluate(run_dir: str | Path, learn_dir: str | Path | None = None, data: str
     model, cfg, tc = run.model, run.cfg, run.train_config
     ds, inp = run.training_inputs(data)
     prior = text_prior(ds, tc.scheme, seed=tc.seed)
-    t = temperature(run_dir) if which == "best" else None  # align calibrate's, applied by the loader
-    result = {"model": cfg["model"], "digest": model_digest(run_dir, which), "temperature": t or 1.0,
+    cal = read_calibration(run_dir) if which == "best" else None  # align calibrate's, applied by the loader
+    result = {"model": cfg["model"], "digest": model_digest(run_dir, which),
+              "calibration": cal["method"] if cal else None,
+              "temperature": cal["temperature"] if cal and cal["method"] == "temperature" else 1.0,
               "train_scheme": tc.scheme,
               "split": {"train_rooms": list(TRAIN_ROOMS), "select_rooms": list(SELECT_ROOMS),
                         "test_rooms": list(TEST_ROOMS)}}

@@ -6,7 +6,7 @@ import json
 import os
 import sys
 
-from extlearn.align.config import TrainConfig
+from extlearn.align.config import CALIBRATION_METHODS, TrainConfig
 from extlearn.align.config import TrainConfig as AlignTrainConfig
 from extlearn.cli.common import LEARN_DIR_ENV, one_thread
 from extlearn.cli.rl import add_diagnose_options, diagnose_settings
@@ -114,7 +114,7 @@ def cmd_align_calibrate(args) -> int:
     one_thread()
     if args.pairs is not None and args.pairs < 100:
         raise ExtlearnError(f"--pairs {args.pairs}: expected at least 100 pairs per negative scheme")
-    print(json.dumps(calibrate(args.run, args.data, args.pairs)))
+    print(json.dumps(calibrate(args.run, args.data, args.pairs, args.method)))
     return 0
 
 
@@ -159,9 +159,12 @@ def add_commands(sub) -> None:
     add_diagnose_options(q)  # with --seed: of the phi-on-play rollouts
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_align_eval)
-    q = asub.add_parser("calibrate", help="fit a temperature for P(match) on the select rooms (writes "
+    q = asub.add_parser("calibrate", help="fit a monotone map of P(match) on the select rooms (writes "
                                           "calibration.json in the run: its readers and digest change with it)")
     q.add_argument("run")
+    q.add_argument("--method", choices=CALIBRATION_METHODS, default="temperature",
+                   help="temperature: one number, sigmoid(logit / T); isotonic: an increasing piecewise-linear map "
+                        "of the logit (bends a reliability curve wrong in two directions) (default: temperature)")
     q.add_argument("--data", help="the data set (default: the one the run was trained on)")
     q.add_argument("--pairs", type=int, help="select-room pairs per negative scheme (default: the run's eval_pairs)")
     q.set_defaults(func=cmd_align_calibrate)
