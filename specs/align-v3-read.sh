@@ -39,7 +39,7 @@ mkdir -p "$results/eval" "$results/runs"
 if [ ! -f "$cal/calibration.json" ]; then
   rm -rf "$cal" && mkdir -p "$cal"
   cp "$run/config.json" "$run/state.json" "$run/best.safetensors" "$cal/"
-  $x align calibrate "$cal" > /dev/null
+  $x align calibrate "$cal" --method temperature > /dev/null  # (the default when this ran; isotonic since)
 fi
 [ -s "$results/eval/$chosen-calibrated.json" ] ||
   $x align eval "$cal" --learn-dir "$learn" --json > "$results/eval/$chosen-calibrated.json"

@@ -277,7 +277,7 @@ def test_calibrate_writes_a_temperature_every_reader_applies(tiny, tmp_path, cap
     train(ds.path, run, quick_cfg(epochs=1), TINY, log=lambda m: None)
     before, raw_digest = evaluate(run), model_digest(run)
     assert before["temperature"] == 1.0 and before["digest"] == raw_digest
-    assert main(["align", "calibrate", str(run)]) == 0
+    assert main(["align", "calibrate", str(run), "--method", "temperature"]) == 0
     cal = json.loads(capsys.readouterr().out)
     t = cal["temperature"]
     assert json.loads((run / "calibration.json").read_text())["temperature"] == t and 0.05 <= t <= 20
@@ -358,7 +358,7 @@ def test_a_monotone_logit_is_piecewise_linear_through_its_knots_and_follows_each
 
 
 def test_calibrate_isotonic_end_to_end(tiny, tmp_path, capsys):
-    """``align calibrate --method isotonic`` on a tiny trained run: the map is written, every
+    """``align calibrate`` (isotonic, the default) on a tiny trained run: the map is written, every
     reader applies it, rankings stay, and the digest differs from the raw run's and from a
     temperature's; a damaged map is refused in one line."""
     from extlearn.align.checkpoint import MonotoneLogit, model_digest
@@ -371,7 +371,7 @@ def test_calibrate_isotonic_end_to_end(tiny, tmp_path, capsys):
     assert before["calibration"] is None
     assert main(["align", "calibrate", str(run), "--method", "temperature"]) == 0
     t_digest = json.loads(capsys.readouterr().out)["digest"]
-    assert main(["align", "calibrate", str(run), "--method", "isotonic"]) == 0
+    assert main(["align", "calibrate", str(run)]) == 0  # isotonic: the default
     cal = json.loads(capsys.readouterr().out)
     assert cal["method"] == "isotonic" and cal["fit_to"] == raw_digest
     assert cal["digest"] == model_digest(run) and len({raw_digest, t_digest, cal["digest"]}) == 3

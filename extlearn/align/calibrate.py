@@ -107,7 +107,7 @@ def _probs(z: np.ndarray, method: str, fit) -> np.ndarray:
 
 
 def calibrate(run_dir: str | Path, data: str | Path | None = None, pairs: int | None = None,
-              method: str = "temperature") -> dict:
+              method: str = "isotonic") -> dict:
     """Fits and writes the run's calibration; returns what ``calibration.json`` holds."""
     if method not in CALIBRATION_METHODS:
         raise ExtlearnError(f"--method {method!r}: expected one of {', '.join(CALIBRATION_METHODS)}")

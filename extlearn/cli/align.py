@@ -162,9 +162,10 @@ def add_commands(sub) -> None:
     q = asub.add_parser("calibrate", help="fit a monotone map of P(match) on the select rooms (writes "
                                           "calibration.json in the run: its readers and digest change with it)")
     q.add_argument("run")
-    q.add_argument("--method", choices=CALIBRATION_METHODS, default="temperature",
-                   help="temperature: one number, sigmoid(logit / T); isotonic: an increasing piecewise-linear map "
-                        "of the logit (bends a reliability curve wrong in two directions) (default: temperature)")
+    q.add_argument("--method", choices=CALIBRATION_METHODS, default="isotonic",
+                   help="isotonic: an increasing piecewise-linear map of the logit (bends a reliability curve wrong in "
+                        "two directions; chosen on select-room ECE, specs/align-v3-calibration.sh); temperature: one "
+                        "number, sigmoid(logit / T) (default: isotonic)")
     q.add_argument("--data", help="the data set (default: the one the run was trained on)")
     q.add_argument("--pairs", type=int, help="select-room pairs per negative scheme (default: the run's eval_pairs)")
     q.set_defaults(func=cmd_align_calibrate)
