@@ -1,6 +1,8 @@
 """The tables of results/align-v3/README.md from its eval JSONs: the candidates on the select
-rooms and the tuning tasks (specs/align-v3.sh's rule, recomputed), and the chosen run's read on
-the test rooms and all 15 tasks (specs/align-v3-read.sh), uncalibrated and calibrated.
+rooms and the tuning tasks (specs/align-v3.sh's rule, recomputed; the second comparison's,
+specs/align-v3b.sh, from eval-v3b/), the calibration choice (specs/align-v3-calibration.sh, from
+eval-calibration/), and the chosen run's reads on the test rooms and all 15 tasks
+(specs/align-v3-read.sh), uncalibrated and calibrated.
 
     python bench/align_v3_table.py results/align-v3
 """
@@ -23,6 +25,8 @@ def candidates(ev: Path) -> tuple[dict, str]:
             "select_ece_same_room": r["select"]["ece_same_room"],
             "order_accuracy": r["select"]["order_accuracy"],
             "order_accuracy_shuffled_frames": r["select"]["order_accuracy_shuffled_frames"],
+            "altered_accuracy": r["select"].get("altered_accuracy"),
+            "altered_accuracy_shuffled_frames": r["select"].get("altered_accuracy_shuffled_frames"),
             "tuning_spearman": sum(t["spearman"] or 0.0 for t in tuning) / len(tuning),
             "tuning_auroc_near_far": sum(t["auroc_near_far"] or 0.5 for t in tuning) / len(tuning),
             "tuning_spearman_solution": [t["spearman_solution"] for t in tuning],
@@ -37,7 +41,7 @@ def candidates(ev: Path) -> tuple[dict, str]:
 
 def read(r: dict) -> dict:
     play = r.get("phi_on_play", {}).get("all", {})
-    out = {"temperature": r["temperature"], "digest": r["digest"]}
+    out = {"calibration": r.get("calibration"), "temperature": r["temperature"], "digest": r["digest"]}
     for split in ("test", "select"):
         m = r[split]
         out[split] = {k: m.get(k) for k in ("accuracy_same_room", "auroc_same_room", "accuracy", "auroc",
@@ -62,6 +66,14 @@ def main() -> None:
     for name, r in rows.items():
         print(name, json.dumps(r))
     print("chosen:", chosen)
+    if (root / "eval-v3b").is_dir():
+        rows, chosen = candidates(root / "eval-v3b")
+        for name, r in rows.items():
+            print("v3b", name, json.dumps(r))
+        print("v3b chosen:", chosen)
+    for f in sorted((root / "eval-calibration").glob("*.select.json")):
+        print("calibration", f.name.split(".")[0], "select same-room ECE",
+              json.loads(f.read_text())["select"]["ece_same_room"])
     for f in sorted((root / "eval").glob("*.json")):
         if not f.name.endswith(".select.json"):
             print(f.name, json.dumps(read(json.loads(f.read_text()))))
