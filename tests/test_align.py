@@ -254,14 +254,20 @@ def test_fit_temperature_finds_the_temperature_labels_were_drawn_at():
     assert fit_temperature(z / 3, y) == pytest.approx(1.0, rel=0.05)  # calibrated already: left alone
 
 
-def test_a_temperature_divides_each_models_logit():
-    from extlearn.align.checkpoint import apply_temperature
+def _both_models():
+    """A tiny LEARN and a tiny Ext-LEARN, each with a batch of its inputs."""
     from extlearn.models.learn import Learn, LearnConfig
 
     torch.manual_seed(0)
-    for model, args in ((Learn(LearnConfig(width=16)), (torch.rand(5, 18), torch.randn(5, 384))),
-                        (ExtLearn(ExtLearnConfig(**TINY, frame_dim=8, token_dim=12, max_tokens=6)),
-                         (torch.randn(5, 15, 8), torch.randn(5, 6, 12), torch.ones(5, 6, dtype=torch.bool)))):
+    return ((Learn(LearnConfig(width=16)), (torch.rand(5, 18), torch.randn(5, 384))),
+            (ExtLearn(ExtLearnConfig(**TINY, frame_dim=8, token_dim=12, max_tokens=6)),
+             (torch.randn(5, 15, 8), torch.randn(5, 6, 12), torch.ones(5, 6, dtype=torch.bool))))
+
+
+def test_a_temperature_divides_each_models_logit():
+    from extlearn.align.checkpoint import apply_temperature
+
+    for model, args in _both_models():
         model.eval()
         with torch.no_grad():
             raw = model(*args)
@@ -339,17 +345,13 @@ def test_an_isotonic_map_bends_a_curve_one_temperature_cannot():
 
 def test_a_monotone_logit_is_piecewise_linear_through_its_knots_and_follows_each_models_head():
     from extlearn.align.checkpoint import MonotoneLogit, apply_calibration
-    from extlearn.models.learn import Learn, LearnConfig
 
     g = MonotoneLogit([-1.0, 0.0, 2.0], [-3.0, 0.5, 1.5])
     z = torch.tensor([-11.0, -1.0, -0.5, 0.0, 1.0, 2.0, 12.0])
     e = MonotoneLogit.END_SLOPE
     want = torch.tensor([-3.0 - 10 * e, -3.0, -1.25, 0.5, 1.0, 1.5, 1.5 + 10 * e])
     torch.testing.assert_close(g(z), want, rtol=0, atol=1e-6)
-    torch.manual_seed(0)
-    for model, args in ((Learn(LearnConfig(width=16)), (torch.rand(5, 18), torch.randn(5, 384))),
-                        (ExtLearn(ExtLearnConfig(**TINY, frame_dim=8, token_dim=12, max_tokens=6)),
-                         (torch.randn(5, 15, 8), torch.randn(5, 6, 12), torch.ones(5, 6, dtype=torch.bool)))):
+    for model, args in _both_models():
         model.eval()
         with torch.no_grad():
             raw = model(*args)

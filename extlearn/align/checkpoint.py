@@ -123,12 +123,6 @@ def read_calibration(run_dir: str | Path) -> dict | None:
     return out
 
 
-def temperature(run_dir: str | Path) -> float | None:
-    """The run's temperature where ``align calibrate`` fit one, else None."""
-    cal = read_calibration(run_dir)
-    return cal["temperature"] if cal is not None and cal["method"] == "temperature" else None
-
-
 class MonotoneLogit(torch.nn.Module):
     """An increasing piecewise-linear map of the logit through ``(knots[i], values[i])``, with
     slope :data:`END_SLOPE` beyond the end knots so that no two logits tie that did not before
@@ -161,20 +155,24 @@ def apply_calibration(model: torch.nn.Module, cal: dict) -> torch.nn.Module:
     call site of its own."""
     if cal["method"] == "temperature":
         return apply_temperature(model, cal["temperature"])
+    _logit_layer(model)
+    model.head.append(MonotoneLogit(cal["knots"], cal["values"]))
+    return model
+
+
+def _logit_layer(model: torch.nn.Module) -> torch.nn.Linear:
+    """The ``Linear(·, 1)`` that ends each model's head, where calibration acts."""
     last = model.head[-1]
     if not isinstance(last, torch.nn.Linear) or last.out_features != 1:
         raise ExtlearnError(f"{type(model).__name__}: its head does not end in one logit; cannot calibrate it")
-    model.head.append(MonotoneLogit(cal["knots"], cal["values"]))
-    return model
+    return last
 
 
 def apply_temperature(model: torch.nn.Module, t: float) -> torch.nn.Module:
     """Divides the model's logit by ``t`` where it is made, in the last layer of its head (each
     model ends in one ``Linear(·, 1)``), so every caller that reads the model reads P(match)
     calibrated, with no call site of its own."""
-    last = model.head[-1]
-    if not isinstance(last, torch.nn.Linear) or last.out_features != 1:
-        raise ExtlearnError(f"{type(model).__name__}: its head does not end in one logit; cannot calibrate it")
+    last = _logit_layer(model)
     with torch.no_grad():
         last.weight.div_(t)
         last.bias.div_(t)
