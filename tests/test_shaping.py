@@ -278,6 +278,18 @@ def test_the_shipped_ext_learn_model_is_the_default(ckpt_dir):
     assert len(phi) == 40 and all(0.0 <= p <= 1.0 for p in phi) and len(set(phi)) > 1
 
 
+def test_reward_model_3_ships_beside_the_default_and_is_not_it():
+    """Reward model 3 (results/align-v3) ships as float16 for the grids that name it; its digest
+    is pinned, and it is not what a run that names no model reads."""
+    from extlearn.align.checkpoint import model_digest
+    from extlearn.align.shipped import MODEL_3, SHIPPED, default_run
+
+    folder, digest = MODEL_3
+    assert model_digest(folder) == digest, "the shipped weights are not the pinned model"
+    assert (folder / "best.safetensors").stat().st_size <= 2 * 2**20
+    assert digest != SHIPPED["ext-learn"][1] and default_run("ext-learn") != str(folder)
+
+
 def _isotonic_copy(run, out):
     """A copy of ``run`` with an isotonic calibration written by hand (as ``align calibrate
     --method isotonic`` writes one)."""

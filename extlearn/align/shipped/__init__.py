@@ -12,6 +12,14 @@ give P(match) within 0.0002 of each other. The digest is pinned here and checked
 the model the 2026-12-16 grids pinned (``sha256:8eab6906271e74c2``): that one could not be rebuilt on
 a later machine (results/verify-100k/README.md), which is why one now ships.
 
+``ext-learn-v3/`` ships beside it and is not a default: reward model 3's chosen run (results/align-v3,
+``base``: the same recipe on the build with 2,000 select-room exploration clips; float32 original
+``sha256:d901ca4563f9c668``), stored as float16 in the same way (P(match) within 0.0006 of the original
+along tasks 4 and 8's stored solutions). Its float32 original passed the tuning screen under the
+``kept`` form (results/tune-forms/v3-*); the report-task verification of it (specs/verify-report-v3.toml)
+names this copy, so that any clone can go on with it. A grid or run reads it only when it names this
+folder.
+
 Light on purpose (no torch): the run arguments resolve the default from here.
 """
 
@@ -23,6 +31,8 @@ _HERE = Path(__file__).resolve().parent
 
 # reward kind -> (run folder, its model digest as extlearn.align.checkpoint.model_digest gives it)
 SHIPPED = {"ext-learn": (_HERE / "ext-learn", "sha256:e2f8e26d4347de3a")}
+# not a default: named by the grids that verify it
+MODEL_3 = (_HERE / "ext-learn-v3", "sha256:a832df8a84f6af65")
 
 
 def default_run(kind: str) -> str | None:
