@@ -260,16 +260,22 @@ def test_lam_fades_with_successes_and_is_constant_within_an_episode():
         ShapingConfig(fade=-1)
 
 
+def _assert_pinned_and_small(folder, digest):
+    """A model that ships: its weights are the pinned model, stored float16 (a small file)."""
+    from extlearn.align.checkpoint import model_digest
+
+    assert model_digest(folder) == digest, "the shipped weights are not the pinned model"
+    assert (folder / "best.safetensors").stat().st_size <= 2 * 2**20
+
+
 def test_the_shipped_ext_learn_model_is_the_default(ckpt_dir):
     """The default Ext-LEARN model ships inside the package, its digest pinned: a run, a grid
     and a potential that name no model read it (and name it by content, as any other)."""
-    from extlearn.align.checkpoint import model_digest
     from extlearn.align.shipped import SHIPPED, default_run
     from extlearn.rl.args import TrainArgs
 
     folder, digest = SHIPPED["ext-learn"]
-    assert model_digest(folder) == digest, "the shipped weights are not the pinned model"
-    assert (folder / "best.safetensors").stat().st_size <= 2 * 2**20  # float16 weights: a small file
+    _assert_pinned_and_small(folder, digest)
     assert default_run("learn") is None
     args = TrainArgs(task=4, out="r", reward="ext-learn")
     assert args.align_model == str(folder) and args.identity()["align_model"] == digest
@@ -281,12 +287,10 @@ def test_the_shipped_ext_learn_model_is_the_default(ckpt_dir):
 def test_reward_model_3_ships_beside_the_default_and_is_not_it():
     """Reward model 3 (results/align-v3) ships as float16 for the grids that name it; its digest
     is pinned, and it is not what a run that names no model reads."""
-    from extlearn.align.checkpoint import model_digest
     from extlearn.align.shipped import MODEL_3, SHIPPED, default_run
 
     folder, digest = MODEL_3
-    assert model_digest(folder) == digest, "the shipped weights are not the pinned model"
-    assert (folder / "best.safetensors").stat().st_size <= 2 * 2**20
+    _assert_pinned_and_small(folder, digest)
     assert digest != SHIPPED["ext-learn"][1] and default_run("ext-learn") != str(folder)
 
 

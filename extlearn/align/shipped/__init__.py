@@ -14,7 +14,8 @@ a later machine (results/verify-100k/README.md), which is why one now ships.
 
 ``ext-learn-v3/`` ships beside it and is not a default: reward model 3's chosen run (results/align-v3,
 ``base``: the same recipe on the build with 2,000 select-room exploration clips; float32 original
-``sha256:d901ca4563f9c668``), stored as float16 in the same way (P(match) within 0.0006 of the original
+``sha256:d901ca4563f9c668``), stored as float16 in the same way (each tensor of its ``best.safetensors``
+saved ``.half()`` with ``safetensors.torch``; P(match) within 0.0006 of the original
 along tasks 4 and 8's stored solutions). Its float32 original passed the tuning screen under the
 ``kept`` form (results/tune-forms/v3-*); the report-task verification of it (specs/verify-report-v3.toml)
 names this copy, so that any clone can go on with it. A grid or run reads it only when it names this
