@@ -95,6 +95,7 @@ def _write_gzip_bomb(f):
     ("ragged", "records: expected one list per field, all of one length"),
     ("fewer", "episode records, but result.json counts"),
     ("bad step", "episode 1: step"),
+    ("bad deltas", "deltas: expected a list of fields"),
     ("version", "version 99"),
 ])
 def test_a_damaged_packed_run_is_one_line(packed, capsys, damage, names):
@@ -114,6 +115,8 @@ def test_a_damaged_packed_run_is_one_line(packed, capsys, damage, names):
         _rewrite_packed(f, lambda o: {**o, "records": {k: v[:-1] for k, v in o["records"].items()}})
     elif damage == "bad step":
         _rewrite_packed(f, lambda o: {**o, "records": {**o["records"], "step": ["x"] + o["records"]["step"][1:]}})
+    elif damage == "bad deltas":
+        _rewrite_packed(f, lambda o: {**o, "deltas": ["no such field"]})
     else:
         _rewrite_packed(f, lambda o: {**o, "version": 99})
     err = refused(capsys, ["experiments", "report", str(packed)], packed, names=names)

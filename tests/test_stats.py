@@ -198,3 +198,44 @@ def test_a_pack_shares_runs_with_another_pack_and_reads_them_back(tmp_path):
     (tmp_path / "lean" / "shared.json").write_text(json.dumps({"runs": {next(iter(shared)): "../nowhere"}}))
     with pytest.raises(ExtlearnError, match="shared.json: run .*: no finished run at"):
         run_folders(tmp_path / "lean")
+
+
+def test_a_packed_run_stores_steps_as_differences_and_reads_older_packs_the_same(tmp_path):
+    """The step column is stored as the difference from the episode before (``deltas``); the
+    records read back are the run's own, a pack packed again is the same bytes, and a packed
+    run of before 2026-12-21 (every field as it is) reads the same."""
+    import gzip
+    import json
+    import shutil
+    from pathlib import Path
+
+    from extlearn.experiments.pack import pack_grid
+    from extlearn.experiments.stats import summarize
+    from extlearn.rl.train import read_episodes
+
+    pack = Path(__file__).resolve().parents[1] / "results" / "tune-forms" / "ratchet"
+    run = sorted((pack / "runs").glob("*.json.gz"))[0]
+    stored = json.loads(gzip.decompress(run.read_bytes()))
+    eps = read_episodes(run.with_name(run.name[:-len(".json.gz")]) / "episodes.jsonl")
+    steps = [e["step"] for e in eps]
+    assert stored["deltas"] == ["step"] and steps == sorted(steps) and steps[-1] > len(steps)
+    assert stored["records"]["step"] == [b - a for a, b in zip([0, *steps], steps)]
+
+    once = pack_grid(pack, tmp_path / "once")
+    twice = pack_grid(tmp_path / "once", tmp_path / "twice")
+    assert once["packed"] == twice["packed"] == 12
+    assert all((tmp_path / "twice" / "runs" / f.name).read_bytes() == f.read_bytes()
+               for f in (tmp_path / "once" / "runs").glob("*.json.gz"))
+
+    old = tmp_path / "old"
+    shutil.copytree(tmp_path / "once", old)
+    for f in (old / "runs").glob("*.json.gz"):
+        obj = json.loads(gzip.decompress(f.read_bytes()))
+        folder = f.with_name(f.name[:-len(".json.gz")])
+        obj["records"]["step"] = [e["step"] for e in read_episodes(folder / "episodes.jsonl")]
+        del obj["deltas"]
+        f.write_bytes(gzip.compress(json.dumps(obj).encode(), mtime=0))
+    assert summarize(old) == summarize(pack)
+    assert pack_grid(old, tmp_path / "again")["packed"] == 12  # rewritten as differences
+    assert all((tmp_path / "again" / "runs" / f.name).read_bytes() == f.read_bytes()
+               for f in (tmp_path / "once" / "runs").glob("*.json.gz"))

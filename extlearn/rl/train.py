@@ -89,6 +89,18 @@ def _read_packed(folder: Path) -> dict | None:
     cols = run["records"]
     if not all(isinstance(v, list) for v in cols.values()) or len({len(v) for v in cols.values()}) > 1:
         raise ExtlearnError(f"{path}: records: expected one list per field, all of one length (a damaged file)")
+    deltas = run.pop("deltas", [])  # packs of before 2026-12-21 store every field as it is
+    if not isinstance(deltas, list) or not all(isinstance(k, str) and k in cols for k in deltas):
+        raise ExtlearnError(f"{path}: deltas: expected a list of fields of its records (a damaged file)")
+    for key in deltas:
+        total, column = 0, []
+        for n, step in enumerate(cols[key], 1):
+            if type(step) is not int:
+                raise ExtlearnError(f"{path}: episode {n}: {key}: expected a whole number (stored as the "
+                                    "difference from the episode before; a damaged file)")
+            total += step
+            column.append(total)
+        cols[key] = column
     return run
 
 
@@ -142,7 +154,8 @@ def read_config(folder: Path) -> dict:
 def packed_run(folder: Path) -> bytes:
     """A finished run as a pack stores it: gzip of its result with the run's ``args`` (the identity
     is the same in config and result, so stored once) and its episode records as ``records``,
-    one list per field; no time stamp, so packing twice gives the same bytes."""
+    one list per field, the fields named in ``deltas`` (``step``) as the difference from the
+    episode before; no time stamp, so packing twice gives the same bytes."""
     folder = Path(folder)
     result = read_result(folder / "result.json")  # checked; packed figures come back the same
     config = read_config(folder)
@@ -153,8 +166,12 @@ def packed_run(folder: Path) -> bytes:
     fields_ = list(dict.fromkeys(k for e in eps for k in e))
     if any(set(e) != set(fields_) for e in eps):
         raise ExtlearnError(f"{folder}: episode records with different fields (a damaged or foreign file)")
-    body = {k: v for k, v in raw.items() if k not in ("args", "records")}
-    body.update(args=config["args"], records={k: [e[k] for e in eps] for k in fields_})
+    body = {k: v for k, v in raw.items() if k not in ("args", "deltas", "records")}
+    records = {k: [e[k] for e in eps] for k in fields_}
+    # The step at each episode's end climbs through the run: stored as differences it compresses to
+    # a third (a pack's runs to 0.8 of the size).
+    records["step"] = [b - a for a, b in zip([0, *records["step"]], records["step"])]
+    body.update(args=config["args"], deltas=["step"], records=records)
     return gzip.compress(json.dumps(body, separators=(",", ":")).encode(), compresslevel=9, mtime=0)
 
 
