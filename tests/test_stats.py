@@ -207,6 +207,7 @@ def test_a_packed_run_stores_steps_as_differences_and_reads_older_packs_the_same
     import gzip
     import json
     import shutil
+    from itertools import pairwise
     from pathlib import Path
 
     from extlearn.experiments.pack import pack_grid
@@ -219,7 +220,7 @@ def test_a_packed_run_stores_steps_as_differences_and_reads_older_packs_the_same
     eps = read_episodes(run.with_name(run.name[:-len(".json.gz")]) / "episodes.jsonl")
     steps = [e["step"] for e in eps]
     assert stored["deltas"] == ["step"] and steps == sorted(steps) and steps[-1] > len(steps)
-    assert stored["records"]["step"] == [b - a for a, b in zip([0, *steps], steps)]
+    assert stored["records"]["step"] == [b - a for a, b in pairwise([0, *steps])]
 
     once = pack_grid(pack, tmp_path / "once")
     twice = pack_grid(tmp_path / "once", tmp_path / "twice")

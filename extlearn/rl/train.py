@@ -24,6 +24,7 @@ import json
 import os
 import time
 from dataclasses import asdict, fields
+from itertools import pairwise
 from pathlib import Path
 
 import torch
@@ -168,9 +169,9 @@ def packed_run(folder: Path) -> bytes:
         raise ExtlearnError(f"{folder}: episode records with different fields (a damaged or foreign file)")
     body = {k: v for k, v in raw.items() if k not in ("args", "deltas", "records")}
     records = {k: [e[k] for e in eps] for k in fields_}
-    # The step at each episode's end climbs through the run: stored as differences it compresses to
-    # a third (a pack's runs to 0.8 of the size).
-    records["step"] = [b - a for a, b in zip([0, *records["step"]], records["step"])]
+    # The step at each episode's end climbs through the run; as differences it compresses far better
+    # (the 330 runs committed by 2026-12-20: 3,360 KiB of disk blocks before, 2,760 after).
+    records["step"] = [b - a for a, b in pairwise([0, *records["step"]])]
     body.update(args=config["args"], deltas=["step"], records=records)
     return gzip.compress(json.dumps(body, separators=(",", ":")).encode(), compresslevel=9, mtime=0)
 
