@@ -97,8 +97,8 @@ def _read_packed(folder: Path) -> dict | None:
         total, column = 0, []
         for n, step in enumerate(cols[key], 1):
             if type(step) is not int:
-                raise ExtlearnError(f"{path}: episode {n}: {key}: expected a whole number (stored as the "
-                                    "difference from the episode before; a damaged file)")
+                raise ExtlearnError(f"{path}: episode {n}: {key} = {step!r:.60}: expected a whole number (stored "
+                                    "as the difference from the episode before; a damaged file)")
             total += step
             column.append(total)
         cols[key] = column
@@ -171,8 +171,10 @@ def packed_run(folder: Path) -> bytes:
     records = {k: [e[k] for e in eps] for k in fields_}
     # The step at each episode's end climbs through the run; as differences it compresses far better
     # (the 330 runs committed by 2026-12-20: 3,360 KiB of disk blocks before, 2,760 after).
-    records["step"] = [b - a for a, b in pairwise([0, *records["step"]])]
-    body.update(args=config["args"], deltas=["step"], records=records)
+    deltas = ["step"] if "step" in records else []  # a run that ended no episode has no fields
+    for key in deltas:
+        records[key] = [b - a for a, b in pairwise([0, *records[key]])]
+    body.update(args=config["args"], deltas=deltas, records=records)
     return gzip.compress(json.dumps(body, separators=(",", ":")).encode(), compresslevel=9, mtime=0)
 
 
