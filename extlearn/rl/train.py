@@ -24,7 +24,7 @@ import json
 import os
 import time
 from dataclasses import asdict, fields
-from itertools import pairwise
+from itertools import accumulate, pairwise
 from pathlib import Path
 
 import torch
@@ -62,8 +62,8 @@ def _atomic_json(path: Path, obj) -> None:
 
 # A packed run (``extlearn experiments pack``) is one file where its folder would be:
 # ``runs/<id>.json.gz``, its result.json with the run's ``args`` and its episode records
-# (``records``: one list per field) folded in. Each small file takes a whole 4 KiB disk block,
-# and the results budget is 5 MiB: two files and a folder per run cost three times one file. Every reader below
+# (``records``: one list per field) folded in: one file compresses better than three, and takes one
+# disk block, not three (the results budget, tests/test_repository.py, is 5 MiB of bytes). Every reader below
 # takes the run's folder path (``runs/<id>``) and reads the packed file where there is no folder.
 PACKED_SUFFIX = ".json.gz"
 
@@ -94,14 +94,11 @@ def _read_packed(folder: Path) -> dict | None:
     if not isinstance(deltas, list) or not all(isinstance(k, str) and k in cols for k in deltas):
         raise ExtlearnError(f"{path}: deltas: expected a list of fields of its records (a damaged file)")
     for key in deltas:
-        total, column = 0, []
-        for n, step in enumerate(cols[key], 1):
-            if type(step) is not int:
-                raise ExtlearnError(f"{path}: episode {n}: {key} = {step!r:.60}: expected a whole number (stored "
-                                    "as the difference from the episode before; a damaged file)")
-            total += step
-            column.append(total)
-        cols[key] = column
+        bad = next((n for n, d in enumerate(cols[key], 1) if type(d) is not int), None)
+        if bad is not None:
+            raise ExtlearnError(f"{path}: episode {bad}: {key} = {cols[key][bad - 1]!r:.60}: expected a whole number "
+                                "(stored as the difference from the episode before; a damaged file)")
+        cols[key] = list(accumulate(cols[key]))
     return run
 
 
