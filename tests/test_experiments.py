@@ -58,7 +58,8 @@ def test_spec_errors(tmp_path, tiny_runs, learn_dir):
         load_spec(tmp_path / "nope.toml")
 
 
-def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny_runs, learn_dir, monkeypatch):
+def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny_runs, learn_dir, monkeypatch,
+                                                                   capsys):
     spec_path = _spec(tmp_path, tiny_runs, learn_dir)
     grid = tmp_path / "grid"
     proc = subprocess.Popen([sys.executable, "-m", "extlearn", "experiments", "run", str(spec_path), "--out", str(grid),
@@ -73,8 +74,12 @@ def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny
     first = {p: p.stat().st_mtime_ns for p in grid.glob("runs/*/result.json")}
     assert 1 <= len(first) < 8
     spec = load_spec(spec_path)
-    counts = run_grid(spec, grid, workers=2, progress=False)
+    capsys.readouterr()
+    counts = run_grid(spec, grid, workers=2)
     assert counts == {"total": 8, "done": 8, "failed": 0, "ran": 8 - len(first), "reused": 0}
+    lines = capsys.readouterr().err.strip().splitlines()  # not a terminal: a line per run, for a log file
+    assert [line.split(" runs ended")[0] for line in lines] == [f"grid: {n}/8" for n in range(len(first) + 1, 9)]
+    assert all(" finished; 0 failed so far), about " in line for line in lines) and lines[-1].endswith("about 0 s left")
     results = sorted(grid.glob("runs/*/result.json"))
     assert len(results) == 8
     assert all(p.stat().st_mtime_ns == t for p, t in first.items()), "finished runs are not run again"

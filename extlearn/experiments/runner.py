@@ -8,7 +8,8 @@ Grid folder::
     runs/<run id>.json.gz  a packed run (a pack copied back, or a run --reuse copied): finished
 
 A killed grid resumes where it was: finished runs are skipped, unfinished ones resume from
-their own checkpoints. A failing run is recorded and does not stop the others.
+their own checkpoints. A failing run is recorded and does not stop the others. Progress is a bar
+on a terminal and, elsewhere (a log file), one line on stderr per run that ends.
 """
 
 from __future__ import annotations
@@ -21,7 +22,9 @@ import os
 import shutil
 import signal
 import socket
+import sys
 import threading
+import time
 import traceback
 from dataclasses import asdict, replace
 from pathlib import Path
@@ -155,8 +158,10 @@ def _run_grid(spec, grid_dir, backend, workers, address, progress, reuse=()) -> 
     bar = _progress(total, total - len(todo)) if progress else None
     failed = []
     state = {"running": 0}
+    start, ended = time.monotonic(), 0
 
     def finished(res: dict):
+        nonlocal ended
         if "error" in res:
             failed.append(res)
             if bar is not None:
@@ -164,6 +169,12 @@ def _run_grid(spec, grid_dir, backend, workers, address, progress, reuse=()) -> 
         if bar is not None:
             bar.update(1)
             bar.set_postfix(running=state["running"], failed=len(failed))
+            if bar.disable:  # not a terminal: a grid of hours logged to a file says where it is
+                ended += 1
+                left = (time.monotonic() - start) / ended * (len(todo) - ended)
+                print(f"grid: {total - len(todo) + ended}/{total} runs ended ({Path(res['out']).name} "
+                      f"{'failed' if 'error' in res else 'finished'}; {len(failed)} failed so far), "
+                      f"about {_duration(left)} left", file=sys.stderr, flush=True)
 
     if todo:
         runner = _run_ray if backend == "ray" else _run_local
@@ -172,6 +183,12 @@ def _run_grid(spec, grid_dir, backend, workers, address, progress, reuse=()) -> 
         bar.close()
     return {"total": total, "done": total - len(failed), "failed": len(failed), "ran": len(todo),
             "reused": waiting - len(todo)}
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 60:
+        return f"{seconds:.0f} s"
+    return f"{seconds / 60:.0f} min" if seconds < 5400 else f"{seconds / 3600:.1f} h"
 
 
 def _worker_setup() -> None:
