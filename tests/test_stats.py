@@ -114,6 +114,9 @@ def test_paired_by_task_and_seed():
     assert p["auc_diff"]["mean"] == pytest.approx(((1 + 2) / 2 + 1) / 2)
     assert p["final_successes_ratio"] == pytest.approx(((10 + 40) / 2 + 3) / ((10 + 20) / 2 + 0))
     assert p["final_successes_diff"]["mean"] == pytest.approx(((0 + 20) / 2 + 3) / 2)
+    assert p["auc_pairs_ahead"] == {"ahead": 3, "level": 0, "behind": 0}
+    assert p["final_successes_pairs_ahead"] == {"ahead": 2, "level": 1, "behind": 0}
+    assert p["auc_ratio_without_task"] == {"4": pytest.approx(2.0), "6": pytest.approx(1.5)}
     assert paired([_run(4, "none", 0, 0.0, 0), _run(4, "learn", 0, 1.0, 1)], "learn")["auc_ratio"] is None
 
 

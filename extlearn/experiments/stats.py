@@ -230,8 +230,15 @@ def paired(runs: list[dict], kind: str, base: str = "none") -> dict:
         ci_key = "ci" if m == "auc" else f"{m}_ci"
         out["auc_ratio" if m == "auc" else f"{m}_ratio"], out[ci_key] = ri["ratio"], ri["ci"]
         out[f"{ci_key}_unbounded"] = ri["unbounded"]
-        out[f"{m}_diff"] = mean_interval([np.subtract(x, y) for x, y in zip(a, b, strict=True)])
+        diffs = [np.subtract(x, y) for x, y in zip(a, b, strict=True)]
+        out[f"{m}_diff"] = mean_interval(diffs)
         out[f"{m}_robust"] = robust_comparison(a, b)
+        flat = np.concatenate(diffs)
+        out[f"{m}_pairs_ahead"] = {"ahead": int((flat > 0).sum()), "level": int((flat == 0).sum()),
+                                   "behind": int((flat < 0).sum())}
+        if len(by_task) > 1:  # how much the ratio rests on one task
+            out[f"{m}_ratio_without_task"] = {
+                str(t): ratio_interval(a[:i] + a[i + 1:], b[:i] + b[i + 1:])["ratio"] for i, t in enumerate(by_task)}
     return out
 
 
