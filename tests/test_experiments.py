@@ -108,6 +108,8 @@ def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny
     assert {"auc_ratio", "ci", "ci_unbounded", "auc_diff", "final_successes_ratio", "final_successes_ci",
             "final_successes_ci_unbounded"} <= set(p)
     assert "AUC / ExtOnly" in page
+    n = p["auc_pairs_ahead"]
+    assert n["ahead"] + n["level"] + n["behind"] == p["pairs"] and f"<td>{n['ahead']} / {n['level']} / " in page
     assert "phi along task 4's stored solution" in page and 'alt="fig_phi_traces.png"' in page
     assert "Not drawn" not in page
 

@@ -159,6 +159,11 @@ def _ratio(p: dict, metric: str) -> str:
     return f"{r:.2f}x" + ("" if ci is None else f" [{ci[0]:.2f}, {ci[1]:.2f}]")
 
 
+def _sign(p: dict) -> str:
+    n = p.get("auc_pairs_ahead")
+    return "-" if n is None else f"{n['ahead']} / {n['level']} / {n['behind']}"
+
+
 def _table(rows: list[list[str]], head: list[str]) -> str:
     h = "".join(f"<th>{html.escape(c)}</th>" for c in head)
     b = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in r) + "</tr>" for r in rows)
@@ -184,9 +189,9 @@ def write_report(grid_dir: str | Path) -> Path:
     kinds = list(s["overall"])
     overall = [[LABELS.get(k, k), s["runs"][k], _fmt(s["overall"][k]["auc"], 2),
                 _fmt(s["overall"][k]["final_successes"], 1)]
-               + (["", "", ""] if f"{k}_vs_none" not in s["paired"] else
-                  [s["paired"][f"{k}_vs_none"]["pairs"], _ratio(s["paired"][f"{k}_vs_none"], "auc"),
-                   _ratio(s["paired"][f"{k}_vs_none"], "final_successes")])
+               + (["", "", "", ""] if f"{k}_vs_none" not in s["paired"] else
+                  [s["paired"][f"{k}_vs_none"]["pairs"], _sign(s["paired"][f"{k}_vs_none"]),
+                   _ratio(s["paired"][f"{k}_vs_none"], "auc"), _ratio(s["paired"][f"{k}_vs_none"], "final_successes")])
                for k in kinds]
     per_task = [[t] + [(_fmt(d[k]["auc"], 2) + "; " + _fmt(d[k]["final_successes"], 1)) if k in d else "-"
                        for k in kinds]
@@ -221,7 +226,8 @@ Final successes: successful episodes of the final policy in the evaluation steps
 Means over tasks of per-task means; [95% t interval, Welch-Satterthwaite]. Paired: the kind's mean over
 ExtOnly's on the same tasks and seeds, [95% interval].</p>
 <h2>Over all tasks</h2>{_table(overall, ['reward', 'runs', 'AUC', 'final successes', 'pairs with ExtOnly',
-                                         'AUC / ExtOnly', 'final successes / ExtOnly'])}{note}
+                                         'AUC ahead / level / behind', 'AUC / ExtOnly',
+                                         'final successes / ExtOnly'])}{note}
 {img(fig3)}
 {_table(pairs, ['reward', 'against', 'pairs', 'AUC ratio', 'final successes ratio']) if pairs else ''}
 <h2>Per task (AUC; final successes)</h2>{_table(per_task, ['task'] + [LABELS.get(k, k) for k in kinds])}{note}
