@@ -145,6 +145,7 @@ def test_kept_form_is_the_old_zero_at_termination_false():
     ({"reward": "random", "milestone_fpr": 0.05}, "for the milestone form only"),
     ({"reward": "random", "shaping": "milestone", "milestone_fpr": 0.05, "milestone_threshold": 0.9}, "not both"),
     ({"reward": "random", "shaping": "milestone", "milestone_fpr": 1.0}, r"milestone_fpr"),
+    ({"reward": "none", "shaping_obs": True}, "shaping_obs is for a reward that shapes: reward none adds no"),
 ])
 def test_bad_form_settings_are_one_line(bad, match):
     from extlearn.rl.args import TrainArgs, check_text
@@ -278,3 +279,66 @@ def test_the_oracle_through_the_gymnasium_vector_wrapper_matches_one_env(ckpt_di
     got = [genv.step(acts[:, k])[-1]["phi"] for k in range(acts.shape[1])]
     for i in range(2):
         np.testing.assert_allclose(np.array(got)[: len(want[i]), i], want[i], atol=1e-6)
+
+
+def test_the_shaping_state_beside_the_observation(ckpt_dir):
+    """AddShapingObservation / VecAddShapingObservation: the form's state (kept: phi of the step
+    before; ratchet: the episode's high) beside the screen, 0 where an episode begins; SB3's
+    terminal_observation of an ended episode shows that episode's state."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from extlearn.shaping import AddShapingObservation, VecAddShapingObservation, VecLanguageShaping
+
+    det = replay_preset()
+    acts = np.random.default_rng(5).integers(0, 18, size=(2, 150))
+    for form in ("kept", "ratchet"):
+        env = AddShapingObservation(LanguageShaping(make_env(4, ckpt_dir, det),
+                                                    load_potential("oracle-progress", None, "", task=4,
+                                                                   ckpt_dir=ckpt_dir), ShapingConfig(shaping=form)))
+        obs, _ = env.reset(seed=0)
+        assert env.observation_space["shaping"].contains(obs["shaping"]) and obs["shaping"][0] == 0.0
+        high = 0.0
+        for a in acts[0]:
+            obs, _, term, trunc, info = env.step(int(a))
+            high = max(high, info["phi"])
+            assert obs["shaping"][0] == pytest.approx(info["phi"] if form == "kept" else high, abs=1e-6)
+            assert obs["image"].shape == env.observation_space["image"].shape
+            if term or trunc:
+                break
+
+    pot = load_potential("oracle-progress", None, "", n_envs=2, task=4, ckpt_dir=ckpt_dir)
+    venv = VecAddShapingObservation(VecLanguageShaping(DummyVecEnv([lambda: make_env(4, ckpt_dir, det)] * 2), pot,
+                                                       ShapingConfig(shaping="kept")))
+    obs = venv.reset()
+    assert obs["shaping"].shape == (2, 1) and not obs["shaping"].any()
+    ended = 0
+    for k in range(acts.shape[1]):
+        venv.step_async(acts[:, k])
+        obs, _, dones, infos = venv.step_wait()
+        for i, info in enumerate(infos):
+            if dones[i]:
+                ended += 1
+                assert obs["shaping"][i, 0] == 0.0  # the new episode's
+                assert info["terminal_observation"]["shaping"][0] == pytest.approx(info["phi"], abs=1e-6)
+            else:
+                assert obs["shaping"][i, 0] == pytest.approx(info["phi"], abs=1e-6)
+    assert ended >= 1, "long enough that an episode ends"
+    with pytest.raises(ValueError, match="wraps a VecLanguageShaping"):
+        VecAddShapingObservation(DummyVecEnv([lambda: make_env(4, ckpt_dir, det)]))
+
+
+def test_a_run_whose_policy_sees_the_shaping_state(learn_dir, tmp_path):
+    """shaping_obs: the policy (and its critic) read the state beside the Nature CNN's 512
+    features; the run's identity says so, a run without it keeps its old id."""
+    from safetensors.torch import load_file
+
+    from extlearn.rl.args import TrainArgs
+    from extlearn.rl.train import train
+
+    base = dict(task=4, reward="oracle-progress", shaping="kept", steps=256, eval_steps=200, preset="fast",
+                checkpoint_every=128, learn_dir=str(learn_dir))
+    r = train(TrainArgs(out=str(tmp_path / "seen"), shaping_obs=True, **base), progress=False)
+    assert r["identity"]["shaping_obs"] is True and r["eval"]["steps"] == 200 and r["eval"]["episodes"] >= 1
+    weights = load_file(str(tmp_path / "seen" / "checkpoint" / "policy.safetensors"))
+    assert weights["action_net.weight"].shape[1] == weights["value_net.weight"].shape[1] == 513
+    assert "shaping_obs" not in TrainArgs(out="", **base).identity()

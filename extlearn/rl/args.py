@@ -67,6 +67,9 @@ class TrainArgs:
                                        "phi's (1 - F) quantile over random-action play from the task's start "
                                        "(no goal knowledge; 0: --milestone-threshold)",
                                   range=Range(0, 1, high_open=True))
+    shaping_obs: bool = option(False, "the policy and its critic also see the shaping form's state beside the "
+                                      "screen (phi of the step before; the episode's high under ratchet; the bonus "
+                                      "paid under milestone), so the shaped reward is Markov from the agent's side")
     normalize_advantage: bool = option(True, "PPO's per-minibatch advantage normalisation")
     learn_dir: str = option("", "LEARN's data folder (game_state_ckpts/, test_lang_data.pkl)", flag=False)
     eval_steps: int = option(10_000, "final-policy evaluation length (0: none)", range=Range(0, MAX_STEPS))
@@ -87,6 +90,9 @@ class TrainArgs:
                                 setting="align_model")
         if kind is not None and not kind.shapes and self.shaping != DEFAULT_SHAPING:
             raise ExtlearnError(f"{self.shaping}: reward {self.reward} adds no shaping term", setting="shaping")
+        if kind is not None and not kind.shapes and self.shaping_obs:
+            raise ExtlearnError(f"is for a reward that shapes: reward {self.reward} adds no shaping term",
+                                setting="shaping_obs")
         changed = [n for n in ("milestone_threshold", "milestone_hold", "milestone_fpr")
                    if getattr(self, n) != _DEFAULTS[n]]
         if self.shaping != "milestone" and changed:
@@ -133,7 +139,7 @@ class TrainArgs:
 # Unread settings written as null rather than left out: ids from before `reads` keep their hash.
 _NONE_WHEN_UNREAD = ("align_model", "instruction", "lam", "form")
 _OMITTED_AT_DEFAULT = ("text", "phi_floor", "full_window", "phi_smooth", "normalize_advantage", "lam_fade", "shaping",
-                       "milestone_threshold", "milestone_hold", "milestone_fpr", "model_runtime")
+                       "milestone_threshold", "milestone_hold", "milestone_fpr", "model_runtime", "shaping_obs")
 _DEFAULTS = {f.name: f.default for f in fields(TrainArgs)}
 # Settings a grid spec gives for all its runs (the rest are the grid's axes or where it writes).
 GRID_SETTINGS = tuple(f.name for f in fields(TrainArgs)

@@ -51,7 +51,13 @@ from extlearn.rl.presets import get_ppo_preset
 from extlearn.shaping.capture import CaptureClipScreens
 from extlearn.shaping.diagnose import play_threshold
 from extlearn.shaping.potentials import load_potential
-from extlearn.shaping.shaping import ShapingConfig, VecLanguageShaping
+from extlearn.shaping.shaping import (
+    AddShapingObservation,
+    LanguageShaping,
+    ShapingConfig,
+    VecAddShapingObservation,
+    VecLanguageShaping,
+)
 
 RESULT_VERSION = 1
 
@@ -255,6 +261,7 @@ class Prepared:
                                   smooth=args.phi_smooth, task=self.task.id, ckpt_dir=self.ckpt_dir,
                                   runtime=args.model_runtime)
 
+        self.make_potential, self.shaping_obs = potential, args.shaping_obs
         self.potential = potential(n_envs or self.ppo.n_envs)
         # a play-calibrated milestone: the threshold from random play with this run's own potential
         # (deterministic for the run's seed, so a resumed or re-run run gets the same one)
@@ -274,7 +281,15 @@ class Prepared:
 
         venv = DummyVecEnv([factory] * self.ppo.n_envs)
         venv.seed(seed)
-        return VecLanguageShaping(venv, self.potential, self.shaping)
+        venv = VecLanguageShaping(venv, self.potential, self.shaping)
+        return VecAddShapingObservation(venv) if self.shaping_obs else venv
+
+    def policy(self) -> tuple[str, dict]:
+        """SB3's policy and its arguments. With the shaping state observed: the same network (Nature
+        CNN to 512 features, linear heads) with the state beside its features."""
+        if not self.shaping_obs:
+            return "CnnPolicy", {}
+        return "MultiInputPolicy", {"features_extractor_kwargs": {"cnn_output_dim": 512}, "net_arch": []}
 
 
 def _make_callback(out: Path, n_done_episodes: int, every: int, save):
@@ -361,8 +376,11 @@ def _load_checkpoint(folder: Path, model, max_steps: int) -> dict:
 
 
 def evaluate(model, prepared: Prepared, steps: int, seed: int) -> dict:
-    """The policy, sampling its actions, for ``steps`` agent steps in the unshaped task."""
+    """The policy, sampling its actions, for ``steps`` agent steps in the unshaped task (a policy that
+    observes the shaping state is shown it; the shaped reward is not counted)."""
     env = make_env(prepared.task.id, prepared.ckpt_dir, prepared.ppo.env_preset)
+    if prepared.shaping_obs:
+        env = AddShapingObservation(LanguageShaping(env, prepared.make_potential(1), prepared.shaping))
     obs, _ = env.reset(seed=seed)
     episodes = successes = 0
     for _ in range(steps):
@@ -400,7 +418,9 @@ def _train(args: TrainArgs, prepared: Prepared, out: Path, identity: dict, progr
     out.mkdir(parents=True, exist_ok=True)
     p = prepared.ppo
     venv = prepared.make_venv(args.seed)
-    model = PPO("CnnPolicy", venv, learning_rate=p.learning_rate, n_steps=p.n_steps, batch_size=p.batch_size,
+    policy, policy_kwargs = prepared.policy()
+    model = PPO(policy, venv, policy_kwargs=policy_kwargs or None, learning_rate=p.learning_rate,
+                n_steps=p.n_steps, batch_size=p.batch_size,
                 n_epochs=p.n_epochs, gamma=p.gamma, gae_lambda=p.gae_lambda, clip_range=p.clip_range,
                 ent_coef=p.ent_coef, vf_coef=p.vf_coef, max_grad_norm=p.max_grad_norm, seed=args.seed,
                 normalize_advantage=args.normalize_advantage,

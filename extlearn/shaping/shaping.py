@@ -20,6 +20,12 @@ Three wrappers share one core:
 * :class:`LanguageShapingVector` — a Gymnasium vector env (next-step autoreset);
 * :class:`VecLanguageShaping` — a Stable-Baselines3 ``VecEnv``.
 
+Under every form but the potential one the language reward depends on the episode so far (phi of
+the step before, the episode's high, the bonus paid), which the agent's observation does not
+show. :class:`AddShapingObservation` (one env) and :class:`VecAddShapingObservation` (SB3) put
+that state beside the observation, ``{"image": obs, "shaping": [state]}``, so the policy and its
+critic see it and the shaped reward is Markov from the agent's side.
+
 The vector versions batch the model over envs. Every step's ``info`` carries ``env_reward``,
 ``lang_reward`` and ``phi``; an episode's last step carries ``episode_returns`` =
 ``{"env", "language", "length", "success", "lethal_touches"}``. Screens for Ext-LEARN come from
@@ -117,19 +123,32 @@ class _Shaper:
         self.prev = phi
         return lang
 
+    def state(self) -> np.ndarray:
+        """What the form's next language reward depends on beside the env: phi of the step before
+        (potential, kept), the episode's high (ratchet), 1 once the bonus is paid (milestone); 0 at
+        an episode's start."""
+        if self.cfg.shaping == "ratchet":
+            return self.high.copy()
+        if self.cfg.shaping == "milestone":
+            return self.paid.astype(np.float64)
+        return self.prev.copy()
+
     def step(self, rewards, terminated, truncated, actions, infos: list[dict]) -> np.ndarray:
-        """Shaped rewards; writes env_reward, lang_reward, phi (and episode_returns) into infos."""
+        """Shaped rewards; writes env_reward, lang_reward, phi, shaping_state (and episode_returns)
+        into infos."""
         phi = self.potential.step(actions, infos).astype(np.float64)
         if self.cfg.shaping == "potential":
             phi = np.where(terminated, 0.0, phi)
         lang = self._language(phi)
+        state = self.state()  # before an ended episode's reset below: the state its last observation shows
         rewards = np.asarray(rewards, dtype=np.float64)
         self.env_ret += rewards
         self.lang_ret += lang
         self.length += 1
         for i, info in enumerate(infos):
             self.lethal[i] += bool(info.get("lethal_touch", False))
-            info.update(env_reward=float(rewards[i]), lang_reward=float(lang[i]), phi=float(phi[i]))
+            info.update(env_reward=float(rewards[i]), lang_reward=float(lang[i]), phi=float(phi[i]),
+                        shaping_state=float(state[i]))
             if terminated[i] or truncated[i]:
                 info["episode_returns"] = {"env": float(self.env_ret[i]), "language": float(self.lang_ret[i]),
                                            "length": int(self.length[i]), "success": bool(info.get("success", False)),
@@ -240,3 +259,55 @@ class VecLanguageShaping(VecEnvWrapper):
         terminated = np.logical_and(dones, ~truncated)
         shaped = self.shaper.step(rewards, terminated, truncated, self._actions, list(infos))
         return obs, shaped.astype(np.float32), dones, infos
+
+
+# phi is a probability (prob form), 2p - 1 (learn form) or a share of the way (the RAM oracle)
+SHAPING_STATE_SPACE = gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+
+
+def _with_state(obs, state: float) -> dict:
+    return {"image": obs, "shaping": np.array([state], dtype=np.float32)}
+
+
+class AddShapingObservation(gym.Wrapper):
+    """Observations ``{"image": the env's, "shaping": [the shaping form's state]}`` (see the
+    module's notes) of an env wrapped by :class:`LanguageShaping`."""
+
+    def __init__(self, env: gym.Env):
+        if find_wrapper(env, LanguageShaping, required=False) is None:
+            raise ValueError("AddShapingObservation wraps an env wrapped by LanguageShaping")
+        super().__init__(env)
+        self.observation_space = gym.spaces.Dict({"image": env.observation_space, "shaping": SHAPING_STATE_SPACE})
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        return _with_state(obs, 0.0), info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return _with_state(obs, info["shaping_state"]), reward, terminated, truncated, info
+
+
+class VecAddShapingObservation(VecEnvWrapper):
+    """:class:`AddShapingObservation` for a :class:`VecLanguageShaping` VecEnv. An env whose
+    episode ended shows its new episode's state (0); its ``terminal_observation``, which SB3
+    bootstraps a truncated episode's value from, shows the ended one's."""
+
+    def __init__(self, venv):
+        if not isinstance(venv, VecLanguageShaping):
+            raise ValueError("VecAddShapingObservation wraps a VecLanguageShaping VecEnv")
+        super().__init__(venv, observation_space=gym.spaces.Dict(
+            {"image": venv.observation_space, "shaping": SHAPING_STATE_SPACE}))
+
+    def _add(self, obs) -> dict:
+        return {"image": obs, "shaping": self.venv.shaper.state().astype(np.float32)[:, None]}
+
+    def reset(self):
+        return self._add(self.venv.reset())
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        for info in infos:
+            if "terminal_observation" in info:
+                info["terminal_observation"] = _with_state(info["terminal_observation"], info["shaping_state"])
+        return self._add(obs), rewards, dones, infos
