@@ -326,6 +326,24 @@ def test_the_shaping_state_beside_the_observation(ckpt_dir):
     with pytest.raises(ValueError, match="wraps a VecLanguageShaping"):
         VecAddShapingObservation(DummyVecEnv([lambda: make_env(4, ckpt_dir, det)]))
 
+    import gymnasium as gym
+
+    from extlearn.shaping import AddShapingObservationVector, LanguageShapingVector
+
+    pot = load_potential("oracle-progress", None, "", n_envs=2, task=4, ckpt_dir=ckpt_dir)
+    genv = AddShapingObservationVector(LanguageShapingVector(
+        gym.vector.SyncVectorEnv([lambda: make_env(4, ckpt_dir, det)] * 2), pot, ShapingConfig(shaping="kept")))
+    obs, _ = genv.reset(seed=0)
+    assert genv.observation_space.contains(obs) and not obs["shaping"].any()
+    resetting, ended = np.zeros(2, dtype=bool), 0
+    for k in range(acts.shape[1]):
+        obs, _, term, trunc, infos = genv.step(acts[:, k])
+        want = np.where(resetting, 0.0, infos["phi"])  # next-step autoreset: the step after an end is a reset
+        np.testing.assert_allclose(obs["shaping"][:, 0], want, atol=1e-6)
+        resetting = np.logical_or(term, trunc)
+        ended += resetting.sum()
+    assert ended >= 1
+
 
 def test_a_run_whose_policy_sees_the_shaping_state(learn_dir, tmp_path):
     """shaping_obs: the policy (and its critic) read the state beside the Nature CNN's 512

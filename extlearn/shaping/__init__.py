@@ -10,7 +10,8 @@ _HOME = {
     "ExtLearnPotential": "potentials", "LearnPotential": "potentials", "RandomPotential": "potentials",
     "ZeroPotential": "potentials", "load_potential": "potentials", "REWARD_KINDS": "potentials",
     "LanguageShaping": "shaping", "LanguageShapingVector": "shaping", "VecLanguageShaping": "shaping",
-    "ShapingConfig": "shaping", "AddShapingObservation": "shaping", "VecAddShapingObservation": "shaping",
+    "ShapingConfig": "shaping", "AddShapingObservation": "shaping", "AddShapingObservationVector": "shaping",
+    "VecAddShapingObservation": "shaping",
 }  # fmt: skip
 
 __all__ = list(_HOME)

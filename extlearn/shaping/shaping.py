@@ -22,7 +22,8 @@ Three wrappers share one core:
 
 Under every form but the potential one the language reward depends on the episode so far (phi of
 the step before, the episode's high, the bonus paid), which the agent's observation does not
-show. :class:`AddShapingObservation` (one env) and :class:`VecAddShapingObservation` (SB3) put
+show. :class:`AddShapingObservation` (one env), :class:`AddShapingObservationVector` (Gymnasium
+vector) and :class:`VecAddShapingObservation` (SB3) put
 that state beside the observation, ``{"image": obs, "shaping": [state]}``, so the policy and its
 critic see it and the shaped reward is Markov from the agent's side.
 
@@ -216,7 +217,7 @@ class LanguageShapingVector(gym.vector.VectorWrapper):
             shaped[i], per_env[i]["lang_reward"] = rewards[i], 0.0
             self.shaper.reset(i)
         self._resetting = np.logical_or(terminated, truncated)
-        for key in ("env_reward", "lang_reward", "phi"):
+        for key in ("env_reward", "lang_reward", "phi", "shaping_state"):
             infos[key] = np.array([d.get(key, 0.0) for d in per_env])
             infos[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
         ep = [d.get("episode_returns") for d in per_env]
@@ -286,6 +287,29 @@ class AddShapingObservation(gym.Wrapper):
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
         return _with_state(obs, info["shaping_state"]), reward, terminated, truncated, info
+
+
+class AddShapingObservationVector(gym.vector.VectorWrapper):
+    """:class:`AddShapingObservation` for a :class:`LanguageShapingVector` vector env: an ended
+    episode's last observation shows its state, the reset step after it 0."""
+
+    def __init__(self, env: gym.vector.VectorEnv):
+        if not isinstance(env, LanguageShapingVector):
+            raise ValueError("AddShapingObservationVector wraps a LanguageShapingVector vector env")
+        super().__init__(env)
+        self.single_observation_space = gym.spaces.Dict({"image": env.single_observation_space,
+                                                         "shaping": SHAPING_STATE_SPACE})
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
+
+    def reset(self, **kwargs):
+        obs, infos = self.env.reset(**kwargs)
+        return {"image": obs, "shaping": np.zeros((self.num_envs, 1), dtype=np.float32)}, infos
+
+    def step(self, actions):
+        obs, rewards, terminated, truncated, infos = self.env.step(actions)
+        ended = np.logical_or(terminated, truncated)  # the shaper has reset these already
+        state = np.where(ended, infos["shaping_state"], self.env.shaper.state())
+        return {"image": obs, "shaping": state.astype(np.float32)[:, None]}, rewards, terminated, truncated, infos
 
 
 class VecAddShapingObservation(VecEnvWrapper):
