@@ -17,7 +17,7 @@ from extlearn.common.errors import ExtlearnError
 # `reads` names those it reads; a run's identity leaves the others out (so a run of a kind is
 # the same run whatever they are set to), and a grid hands its runs only the ones they read.
 SHAPING_SETTINGS = ("lam", "form", "phi_floor", "full_window", "lam_fade", "shaping", "milestone_threshold",
-                    "milestone_hold", "milestone_fpr")
+                    "milestone_hold", "milestone_fpr", "shaping_obs")
 LANGUAGE_SETTINGS = ("instruction", "text")
 KIND_SETTINGS = ("align_model", *LANGUAGE_SETTINGS, *SHAPING_SETTINGS, "phi_smooth", "model_runtime")
 # How Ext-LEARN's potential runs its model (extlearn.shaping.runtime): PyTorch, or onnxruntime

@@ -79,7 +79,9 @@ def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny
     assert counts == {"total": 8, "done": 8, "failed": 0, "ran": 8 - len(first), "reused": 0}
     lines = capsys.readouterr().err.strip().splitlines()  # not a terminal: a line per run, for a log file
     assert [line.split(" runs ended")[0] for line in lines] == [f"grid: {n}/8" for n in range(len(first) + 1, 9)]
-    assert all(" finished; 0 failed so far), about " in line for line in lines) and lines[-1].endswith("about 0 s left")
+    ran = 8 - len(first)  # the time left once each of the two workers has ended a run
+    assert [", about " in line for line in lines] == [n >= min(2, ran) for n in range(1, ran + 1)]
+    assert all(" finished; 0 failed so far)" in line for line in lines) and lines[-1].endswith("about 0 s left")
     results = sorted(grid.glob("runs/*/result.json"))
     assert len(results) == 8
     assert all(p.stat().st_mtime_ns == t for p, t in first.items()), "finished runs are not run again"

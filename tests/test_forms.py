@@ -290,39 +290,46 @@ def test_the_shaping_state_beside_the_observation(ckpt_dir):
     from extlearn.shaping import AddShapingObservation, VecAddShapingObservation, VecLanguageShaping
 
     det = replay_preset()
-    acts = np.random.default_rng(5).integers(0, 18, size=(2, 150))
-    for form in ("kept", "ratchet"):
-        env = AddShapingObservation(LanguageShaping(make_env(4, ckpt_dir, det),
-                                                    load_potential("oracle-progress", None, "", task=4,
-                                                                   ckpt_dir=ckpt_dir), ShapingConfig(shaping=form)))
+    rec = load_solution(4)  # along the stored solution phi climbs to 1: every state is seen to change
+    for form in ("kept", "ratchet", "milestone"):
+        config = ShapingConfig(shaping=form, milestone_threshold=0.5, milestone_hold=3)
+        solution_env = make_env(4, ckpt_dir, replay_preset(rec["frameskip"], rec["noops"]))
+        pot = load_potential("oracle-progress", None, "", task=4, ckpt_dir=ckpt_dir)
+        env = AddShapingObservation(LanguageShaping(solution_env, pot, config))
         obs, _ = env.reset(seed=0)
         assert env.observation_space["shaping"].contains(obs["shaping"]) and obs["shaping"][0] == 0.0
-        high = 0.0
-        for a in acts[0]:
-            obs, _, term, trunc, info = env.step(int(a))
-            high = max(high, info["phi"])
-            assert obs["shaping"][0] == pytest.approx(info["phi"] if form == "kept" else high, abs=1e-6)
-            assert obs["image"].shape == env.observation_space["image"].shape
+        high, held, paid, seen = 0.0, 0, False, set()
+        for a in rec["actions"]:
+            obs, _, term, trunc, info = env.step(a)
+            high, held = max(high, info["phi"]), held + 1 if info["phi"] >= 0.5 else 0
+            paid |= info["lang_reward"] > 0 if form == "milestone" else False
+            want = {"kept": info["phi"], "ratchet": high, "milestone": 1.0 if paid else held / 3}[form]
+            assert obs["shaping"][0] == pytest.approx(want, abs=1e-6)
+            assert obs["image"].shape == solution_env.observation_space.shape
+            seen.add(round(float(obs["shaping"][0]), 3))
             if term or trunc:
                 break
+        assert info["success"] and obs["shaping"][0] == pytest.approx(1.0)  # the goal's state, not the next reset's
+        assert len(seen) >= (4 if form == "milestone" else 10)
 
     pot = load_potential("oracle-progress", None, "", n_envs=2, task=4, ckpt_dir=ckpt_dir)
     venv = VecAddShapingObservation(VecLanguageShaping(DummyVecEnv([lambda: make_env(4, ckpt_dir, det)] * 2), pot,
                                                        ShapingConfig(shaping="kept")))
     obs = venv.reset()
     assert obs["shaping"].shape == (2, 1) and not obs["shaping"].any()
-    ended = 0
+    acts = np.random.default_rng(5).integers(0, 18, size=(2, 150))
+    ended = []
     for k in range(acts.shape[1]):
         venv.step_async(acts[:, k])
         obs, _, dones, infos = venv.step_wait()
         for i, info in enumerate(infos):
             if dones[i]:
-                ended += 1
+                ended.append(info["phi"])
                 assert obs["shaping"][i, 0] == 0.0  # the new episode's
                 assert info["terminal_observation"]["shaping"][0] == pytest.approx(info["phi"], abs=1e-6)
             else:
                 assert obs["shaping"][i, 0] == pytest.approx(info["phi"], abs=1e-6)
-    assert ended >= 1, "long enough that an episode ends"
+    assert any(ended), "an episode ends with phi above 0 (the ended state is told from the new one's)"
     with pytest.raises(ValueError, match="wraps a VecLanguageShaping"):
         VecAddShapingObservation(DummyVecEnv([lambda: make_env(4, ckpt_dir, det)]))
 

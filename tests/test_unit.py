@@ -80,6 +80,19 @@ def test_lam_fade_is_a_shaping_setting():
         TrainArgs(**ext, lam_fade=-1).check()
 
 
+def test_shaping_obs_is_a_shaping_setting():
+    """shaping_obs is in a run's identity only when set (old ids stay); ExtOnly refuses it, and a
+    grid that sets it runs its ExtOnly baseline without it."""
+    ext = dict(task=4, out="", reward="ext-learn", align_model="/r", learn_dir="x")
+    assert "shaping_obs" not in TrainArgs(**ext).identity()
+    assert TrainArgs(**ext, shaping_obs=True).identity()["shaping_obs"] is True
+    with pytest.raises(ExtlearnError, match="shaping_obs is for a reward that shapes"):
+        TrainArgs(**dict(ext, reward="none", align_model=None), shaping_obs=True).check()
+    spec = GridSpec(tasks=[4], rewards=["none", "oracle-progress"], seeds=[0], steps=100,
+                    settings={"shaping": "kept", "shaping_obs": True}).validate()
+    assert {r.reward: r.shaping_obs for r in spec.runs()} == {"none": False, "oracle-progress": True}
+
+
 def test_cli_options_come_from_the_dataclass():
     p = argparse.ArgumentParser()
     add_arguments(p, TrainArgs, required=("task", "out"))

@@ -158,10 +158,11 @@ def _run_grid(spec, grid_dir, backend, workers, address, progress, reuse=()) -> 
     bar = _progress(total, total - len(todo)) if progress else None
     failed = []
     state = {"running": 0}
-    start, ended = time.monotonic(), 0
+    start, ended, trained = time.monotonic(), 0, 0
+    pool_size = None if address else min(workers or os.cpu_count() or 1, len(todo))  # a cluster's: unknown
 
     def finished(res: dict):
-        nonlocal ended
+        nonlocal ended, trained
         if "error" in res:
             failed.append(res)
             if bar is not None:
@@ -171,10 +172,13 @@ def _run_grid(spec, grid_dir, backend, workers, address, progress, reuse=()) -> 
             bar.set_postfix(running=state["running"], failed=len(failed))
             if bar.disable:  # not a terminal: a grid of hours logged to a file says where it is
                 ended += 1
-                left = (time.monotonic() - start) / ended * (len(todo) - ended)
+                trained += "error" not in res  # a run that fails at once says nothing of the time a run takes
+                # the rate of runs ended is the throughput only once each worker has ended one
+                left = ((time.monotonic() - start) / trained * (len(todo) - ended)
+                        if trained and (pool_size is None or ended >= pool_size) else None)
                 print(f"grid: {total - len(todo) + ended}/{total} runs ended ({Path(res['out']).name} "
-                      f"{'failed' if 'error' in res else 'finished'}; {len(failed)} failed so far), "
-                      f"about {_duration(left)} left", file=sys.stderr, flush=True)
+                      f"{'failed' if 'error' in res else 'finished'}; {len(failed)} failed so far)"
+                      + ("" if left is None else f", about {_duration(left)} left"), file=sys.stderr, flush=True)
 
     if todo:
         runner = _run_ray if backend == "ray" else _run_local
@@ -186,7 +190,7 @@ def _run_grid(spec, grid_dir, backend, workers, address, progress, reuse=()) -> 
 
 
 def _duration(seconds: float) -> str:
-    if seconds < 60:
+    if seconds < 59.5:
         return f"{seconds:.0f} s"
     return f"{seconds / 60:.0f} min" if seconds < 5400 else f"{seconds / 3600:.1f} h"
 

@@ -169,7 +169,7 @@ class GridSpec:
 
 
 _RUN_DEFAULTS = {f.name: f.default for f in fields(TrainArgs)}
-_FORM_SETTINGS = ("shaping", "milestone_threshold", "milestone_hold", "milestone_fpr")
+_FORM_SETTINGS = ("shaping", "milestone_threshold", "milestone_hold", "milestone_fpr", "shaping_obs")
 
 
 def run_id(args: TrainArgs) -> str:

@@ -67,9 +67,9 @@ class TrainArgs:
                                        "phi's (1 - F) quantile over random-action play from the task's start "
                                        "(no goal knowledge; 0: --milestone-threshold)",
                                   range=Range(0, 1, high_open=True))
-    shaping_obs: bool = option(False, "the policy and its critic also see the shaping form's state beside the "
-                                      "screen (phi of the step before; the episode's high under ratchet; the bonus "
-                                      "paid under milestone), so the shaped reward is Markov from the agent's side")
+    shaping_obs: bool = option(False, "the policy and its critic also see the shaping form's own state beside the "
+                                      "screen: phi of the step before (potential, kept), the episode's high "
+                                      "(ratchet), the hold done and the bonus paid (milestone)")
     normalize_advantage: bool = option(True, "PPO's per-minibatch advantage normalisation")
     learn_dir: str = option("", "LEARN's data folder (game_state_ckpts/, test_lang_data.pkl)", flag=False)
     eval_steps: int = option(10_000, "final-policy evaluation length (0: none)", range=Range(0, MAX_STEPS))

@@ -20,18 +20,21 @@ Three wrappers share one core:
 * :class:`LanguageShapingVector` — a Gymnasium vector env (next-step autoreset);
 * :class:`VecLanguageShaping` — a Stable-Baselines3 ``VecEnv``.
 
-Under every form but the potential one the language reward depends on the episode so far (phi of
-the step before, the episode's high, the bonus paid), which the agent's observation does not
-show. :class:`AddShapingObservation` (one env), :class:`AddShapingObservationVector` (Gymnasium
-vector) and :class:`VecAddShapingObservation` (SB3) put
-that state beside the observation, ``{"image": obs, "shaping": [state]}``, so the policy and its
-critic see it and the shaped reward is Markov from the agent's side.
+Each form's language reward depends on the episode so far through the form's own state (phi of
+the step before under potential and kept, the episode's high under ratchet, the steps held and
+the bonus paid under milestone), which the screen does not show. :class:`AddShapingObservation`
+(one env), :class:`AddShapingObservationVector` (Gymnasium vector) and
+:class:`VecAddShapingObservation` (SB3) put that state beside the observation, ``{"image": obs,
+"shaping": [state]}``, so the policy and its critic see it. phi itself may still rest on more
+than the agent sees (Ext-LEARN's window of frames and its smoothing are longer than the frame
+stack; LEARN's counts the episode's actions): only for the RAM oracle does this make the shaped
+reward Markov.
 
 The vector versions batch the model over envs. Every step's ``info`` carries ``env_reward``,
-``lang_reward`` and ``phi``; an episode's last step carries ``episode_returns`` =
-``{"env", "language", "length", "success", "lethal_touches"}``. Screens for Ext-LEARN come from
-:class:`~extlearn.shaping.capture.CaptureClipScreens`, which each (sub-)env must include
-(the single-env wrapper adds it itself).
+``lang_reward``, ``phi`` and ``shaping_state`` (the form's state, below); an episode's last step
+carries ``episode_returns`` = ``{"env", "language", "length", "success", "lethal_touches"}``.
+Screens for Ext-LEARN come from :class:`~extlearn.shaping.capture.CaptureClipScreens`, which
+each (sub-)env must include (the single-env wrapper adds it itself).
 """
 
 from __future__ import annotations
@@ -125,13 +128,13 @@ class _Shaper:
         return lang
 
     def state(self) -> np.ndarray:
-        """What the form's next language reward depends on beside the env: phi of the step before
-        (potential, kept), the episode's high (ratchet), 1 once the bonus is paid (milestone); 0 at
-        an episode's start."""
+        """What the form's next language reward depends on beside phi: phi of the step before
+        (potential, kept), the episode's high (ratchet), the share of the hold done and 1 once the
+        bonus is paid (milestone); 0 at an episode's start."""
         if self.cfg.shaping == "ratchet":
             return self.high.copy()
         if self.cfg.shaping == "milestone":
-            return self.paid.astype(np.float64)
+            return np.where(self.paid, 1.0, self.held / self.cfg.milestone_hold)
         return self.prev.copy()
 
     def step(self, rewards, terminated, truncated, actions, infos: list[dict]) -> np.ndarray:
@@ -214,7 +217,7 @@ class LanguageShapingVector(gym.vector.VectorWrapper):
             per_env[i] = {**per_env[i], "clip_screens": [], "success": False, "lethal_touch": False}
         shaped = self.shaper.step(rewards, terminated, truncated, actions, per_env)
         for i in np.flatnonzero(self._resetting):
-            shaped[i], per_env[i]["lang_reward"] = rewards[i], 0.0
+            shaped[i], per_env[i]["lang_reward"], per_env[i]["shaping_state"] = rewards[i], 0.0, 0.0
             self.shaper.reset(i)
         self._resetting = np.logical_or(terminated, truncated)
         for key in ("env_reward", "lang_reward", "phi", "shaping_state"):
