@@ -1,7 +1,8 @@
 """The repository's size rules, checked on what a clone holds (``git ls-files``): no tracked file
 over 2 MiB (weights ship as float16 for it; frames and checkpoints are never committed) and the
-committed results under 5 MiB, counted in bytes as git stores them (a filesystem's blocks are not
-the repository's size: the same files take 4,752 KiB of 4 KiB blocks here and 3,139 KiB of bytes)."""
+committed results under 5 MiB, counted as the tracked files' sizes in bytes (a filesystem's blocks
+are not the repository's size: on 2026-12-21 the same files took 4,752 KiB of 4 KiB blocks and
+3,139 KiB of bytes)."""
 
 import subprocess
 from pathlib import Path
