@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from extlearn.experiments.stats import load_runs, mean_interval, paired  # noqa: E402
 
-SHAPING = ("lam", "form", "shaping", "phi_floor", "full_window", "phi_smooth", "zero_at_termination",
+SHAPING = ("lam", "form", "shaping", "shaping_obs", "phi_floor", "full_window", "phi_smooth", "zero_at_termination",
            "normalize_advantage", "preset")
 
 
