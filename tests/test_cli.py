@@ -150,7 +150,8 @@ def test_demo_on_a_tiny_configuration_prints_only_its_stages(tmp_path, learn_dir
     assert set(summary["runs"]) == {"none", "learn", "ext-learn"} and summary["expected_runs"] == 3
     assert (tmp_path / "d" / "grid" / "report.html").is_file()
     assert (tmp_path / "d" / "align" / "ext-learn").is_dir() == rebuild
-    own = re.compile(r"^(\[demo \d/4\] |epoch \d+: train loss |  best select-room |grid: +\d+%|done in )")
+    own = re.compile(r"^(\[demo \d/4\] |epoch \d+: train loss |  best select-room |grid: +\d+%"
+                     r"|grid: \d+/\d+ runs ended |done in )")
     lines = [s for line in proc.stderr.splitlines() for s in line.split("\r") if s.strip()]
     strangers = [s for s in lines if not own.match(s)]
     assert not strangers, strangers[:5]
