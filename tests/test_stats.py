@@ -145,23 +145,35 @@ def test_first_successes_by_hand(tmp_path):
 
     from extlearn.experiments.stats import first_successes
 
-    def run(name, task, kind, eps):
+    def run(name, task, kind, seed, eps):
         folder = tmp_path / name
         folder.mkdir()
         lines = [json.dumps({"step": st, "success": ok}) + "\n" for st, ok in eps]
         (folder / "episodes.jsonl").write_text("".join(lines))
-        return {"reward": kind, "task": task, "folder": folder, "episodes": len(eps)}
+        return {"reward": kind, "task": task, "seed": seed, "folder": folder, "episodes": len(eps)}
 
-    runs = [run("a", 1, "none", [(10, False), (20, False)]),
-            run("b", 1, "none", [(30, False), (40, True), (50, True)]),
-            run("c", 2, "none", []),
-            run("d", 1, "random", [(5, True)])]
+    runs = [run("a", 1, "none", 0, [(10, False), (20, False)]),
+            run("b", 1, "none", 1, [(30, False), (40, True), (50, True)]),
+            run("c", 2, "none", 0, []),
+            run("d", 1, "random", 0, [(5, True)])]
     f = first_successes(runs, [1, 2])
     assert f["none"] == {"runs": 3, "succeeded": 1, "share": 1 / 3, "median_step": 40.0,
                          "per_task": {"1": {"runs": 2, "succeeded": 1, "first_steps": [40]},
                                       "2": {"runs": 1, "succeeded": 0, "first_steps": []}}}
     assert f["random"]["per_task"]["2"] == {"runs": 0, "succeeded": 0, "first_steps": []}
     assert f["random"]["median_step"] == 5.0
+    # paired by task and seed: d succeeds where a (task 1, seed 0) did not, but task 1 is not a
+    # task ExtOnly never solves (b did, at seed 1)
+    assert f["random"]["vs_none"] == {"pairs": 1, "both": 0, "this_only": 1, "none_only": 0, "neither": 0,
+                                      "on_tasks_none_never": 0}
+    runs += [run("e", 2, "ext-learn", 0, [(7, False), (9, True)]), run("f", 2, "ext-learn", 1, [(3, True)]),
+             run("g", 1, "ext-learn", 1, [(4, False)])]
+    f = first_successes(runs, [1, 2])
+    # e pairs with c (both task 2, seed 0; c never succeeds), f has no partner, g pairs with b;
+    # task 2 is one ExtOnly never solves, so e and f both count there
+    assert f["ext-learn"]["vs_none"] == {"pairs": 2, "both": 0, "this_only": 1, "none_only": 1, "neither": 0,
+                                         "on_tasks_none_never": 2}
+    assert "vs_none" not in f["none"] and "vs_none" not in first_successes(runs[3:], [1, 2])["random"]
 
 
 def test_a_committed_pack_summarizes_to_its_summary_json():
