@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -18,11 +19,10 @@ from extlearn.experiments.stats import load_runs, paired  # noqa: E402
 
 
 def seed_range(text: str) -> list[int]:
-    lo, _, hi = text.partition("-")
-    try:
-        seeds = list(range(int(lo), int(hi or lo) + 1))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected a seed or a range of seeds like 0-4") from None
+    m = re.fullmatch(r"(\d+)(?:-(\d+))?", text)
+    if m is None:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a seed or a range of seeds like 0-4")
+    seeds = list(range(int(m[1]), int(m[2] or m[1]) + 1))
     if not seeds:
         raise argparse.ArgumentTypeError(f"{text!r}: an empty range")
     return seeds
@@ -42,6 +42,8 @@ def main() -> None:
     except ExtlearnError as e:
         sys.exit(f"error: {e}")
     present = {r["reward"] for r in runs}
+    if "none" in a.kinds:
+        sys.exit("error: --kinds: 'none' is the base every kind is paired with, not a kind to pair")
     missing = [k for k in a.kinds + ["none"] if k not in present]
     if missing:
         sys.exit(f"error: {a.grid}: no runs of {', '.join(missing)} (it holds {', '.join(sorted(present))})")
@@ -50,14 +52,15 @@ def main() -> None:
         mine = [r for r in runs if r["seed"] in seeds]
         for kind in a.kinds:
             p = paired(mine, kind, "none")
-            out.append({"seeds": f"{seeds[0]}-{seeds[-1]}", "kind": kind, "pairs": p["pairs"],
-                        "auc_ratio": p.get("auc_ratio"), "ci": p.get("ci"),
-                        "auc_pairs_ahead": p.get("auc_pairs_ahead")})
+            out.append({"seeds": f"{seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else str(seeds[0]), "kind": kind,
+                        "pairs": p["pairs"], "auc_ratio": p.get("auc_ratio"), "ci": p.get("ci"),
+                        "ci_unbounded": p.get("ci_unbounded", False), "auc_pairs_ahead": p.get("auc_pairs_ahead")})
     if a.json:
         print(json.dumps(out, indent=1))
         return
     for row in out:
-        ci = "[{:.2f}, {:.2f}]".format(*row["ci"]) if row["ci"] else "[unbounded]"
+        ci = ("[{:.2f}, {:.2f}]".format(*row["ci"]) if row["ci"] else
+              "[unbounded]" if row["ci_unbounded"] else "[no interval]")
         ratio = "—" if row["auc_ratio"] is None else f"{row['auc_ratio']:.2f}"
         ahead = row["auc_pairs_ahead"] or {}
         print(f"seeds {row['seeds']}  {row['kind']:<16} pairs {row['pairs']:>3}  AUC / ExtOnly {ratio} {ci}  "

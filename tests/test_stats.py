@@ -164,15 +164,19 @@ def test_first_successes_by_hand(tmp_path):
     assert f["random"]["median_step"] == 5.0
     # paired by task and seed: d succeeds where a (task 1, seed 0) did not, but task 1 is not a
     # task ExtOnly never solves (b did, at seed 1)
-    assert f["random"]["vs_none"] == {"pairs": 1, "both": 0, "this_only": 1, "none_only": 0, "neither": 0,
+    assert f["random"]["vs_none"] == {"runs": 1, "both": 0, "this_only": 1, "none_only": 0, "neither": 0,
                                       "on_tasks_none_never": 0}
     runs += [run("e", 2, "ext-learn", 0, [(7, False), (9, True)]), run("f", 2, "ext-learn", 1, [(3, True)]),
-             run("g", 1, "ext-learn", 1, [(4, False)])]
-    f = first_successes(runs, [1, 2])
-    # e pairs with c (both task 2, seed 0; c never succeeds), f has no partner, g pairs with b;
-    # task 2 is one ExtOnly never solves, so e and f both count there
-    assert f["ext-learn"]["vs_none"] == {"pairs": 2, "both": 0, "this_only": 1, "none_only": 1, "neither": 0,
+             run("g", 1, "ext-learn", 1, [(4, False)]), run("h", 1, "ext-learn", 1, [(6, True)]),
+             run("i", 1, "ext-learn", 0, [(8, False)]), run("j", 3, "ext-learn", 0, [(2, True)])]
+    f = first_successes(runs, [1, 2, 3])
+    # e pairs with c (task 2, seed 0; c never succeeds), f has no partner; g and h (two instructions
+    # of task 1, seed 1) pair with b, which succeeds; i pairs with a, neither succeeding; task 2 is
+    # one ExtOnly never solves, so e and f count there; task 3 has no ExtOnly run, so j counts nowhere
+    assert f["ext-learn"]["vs_none"] == {"runs": 4, "both": 1, "this_only": 1, "none_only": 1, "neither": 1,
                                          "on_tasks_none_never": 2}
+    assert first_successes(runs, [1])["ext-learn"]["vs_none"] == {  # the tasks asked for, only
+        "runs": 3, "both": 1, "this_only": 0, "none_only": 1, "neither": 1, "on_tasks_none_never": 0}
     assert "vs_none" not in f["none"] and "vs_none" not in first_successes(runs[3:], [1, 2])["random"]
 
 

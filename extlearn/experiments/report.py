@@ -203,7 +203,7 @@ def write_report(grid_dir: str | Path) -> Path:
                     + (f" (first at {f[k]['per_task'][t]['first_steps'][0]:,})"
                        if f[k]["per_task"][t]["first_steps"] else "") for k in kinds]
              for f in [s["first_success"]] for t in s["per_task"]]
-    vs_none = [[LABELS.get(k, k), v["pairs"], v["both"], v["this_only"], v["none_only"], v["neither"],
+    vs_none = [[LABELS.get(k, k), v["runs"], v["both"], v["this_only"], v["none_only"], v["neither"],
                 v["on_tasks_none_never"]]
                for k in kinds for v in [s["first_success"][k].get("vs_none")] if v is not None]
     per_run = [[r["task"], r["reward"], r["instruction"] if KINDS[r["reward"]].language else "-", r["seed"],
@@ -237,8 +237,10 @@ ExtOnly's on the same tasks and seeds, [95% interval].</p>
 {img(fig4)}
 <h2>Runs that ever succeed in training (earliest first success, agent step)</h2>
 {_table(first, ['task'] + [LABELS.get(k, k) for k in kinds])}
-{_table(vs_none, ['reward', 'pairs with ExtOnly (task, seed)', 'both succeed', 'it alone', 'ExtOnly alone',
-                  'neither', 'its runs that succeed where ExtOnly never does']) if vs_none else ''}
+{('<p>Each run paired with the ExtOnly run of the same task and seed: which of the two ever succeeds in '
+  'training; the last column counts its runs that succeed on a task where no ExtOnly run ever does.</p>'
+  + _table(vs_none, ['reward', 'runs with an ExtOnly partner', 'both succeed', 'it alone', 'ExtOnly alone',
+                     'neither', 'its runs that succeed where ExtOnly never does'])) if vs_none else ''}
 {_phi_section(spec, fig_phi, phi_left_out, img)}
 <h2>Runs</h2>{_table(per_run, ['task', 'reward', 'instruction', 'seed', 'steps', 'AUC', 'final successes'])}"""
     page = f"""<!doctype html><html><head><meta charset="utf-8"><title>extlearn report</title><style>

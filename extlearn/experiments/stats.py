@@ -279,10 +279,12 @@ def first_successes(runs: list[dict], tasks: list[int]) -> dict:
     one's first success (sorted; the hard tasks' measure, where most runs never succeed and an
     AUC is mostly zeros). ``share`` and ``median_step`` are over all the kind's runs.
 
-    Every kind but ExtOnly also gets ``vs_none`` where ExtOnly ran: each of its runs paired with
-    ExtOnly's run of the same task and seed, counted by which of the two ever succeeded (``both``,
+    Every kind but ExtOnly also gets ``vs_none`` where ExtOnly ran: ``runs``, its runs with an
+    ExtOnly run of the same task and seed (one per instruction, so unlike ``paired`` a seed's
+    instructions are not averaged), counted by which of the two ever succeeded (``both``,
     ``this_only``, ``none_only``, ``neither``), and ``on_tasks_none_never``: its runs that
-    succeed on a task where ExtOnly ran and none of ExtOnly's runs ever succeeded."""
+    succeed on a task where ExtOnly ran and none of ExtOnly's runs ever succeeded. Every finished
+    run counts, with a final evaluation or not: the measure is training's."""
     first = {id(r): _first_success(r) for r in runs}
     out = {}
     for kind in _kinds(runs):
@@ -297,18 +299,22 @@ def first_successes(runs: list[dict], tasks: list[int]) -> dict:
                      "median_step": float(np.median(firsts)) if firsts else None, "per_task": per_task}
     if "none" not in out:
         return out
-    base = {(r["task"], r["seed"]): first[id(r)] is not None for r in runs if r["reward"] == "none"}
+    base: dict[tuple, bool] = {}
+    for r in runs:
+        if r["reward"] == "none" and r["task"] in tasks:
+            key = (r["task"], r["seed"])
+            base[key] = base.get(key, False) or first[id(r)] is not None
     never = {t for t in tasks if (c := out["none"]["per_task"][str(t)])["runs"] and not c["succeeded"]}
     for kind in out:
         if kind == "none":
             continue
-        mine = [r for r in runs if r["reward"] == kind]
-        counts = dict.fromkeys(("pairs", "both", "this_only", "none_only", "neither"), 0)
+        mine = [r for r in runs if r["reward"] == kind and r["task"] in tasks]
+        counts = dict.fromkeys(("runs", "both", "this_only", "none_only", "neither"), 0)
         for r in mine:
             if (r["task"], r["seed"]) not in base:
                 continue
             this, other = first[id(r)] is not None, base[(r["task"], r["seed"])]
-            counts["pairs"] += 1
+            counts["runs"] += 1
             counts[("both" if other else "this_only") if this else ("none_only" if other else "neither")] += 1
         counts["on_tasks_none_never"] = sum(r["task"] in never and first[id(r)] is not None for r in mine)
         out[kind]["vs_none"] = counts
