@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
+from packs import members, rewrite_packed, run_ids
 
 from extlearn.common.errors import ExtlearnError
 from extlearn.experiments.runner import prepare_grid, run_grid
@@ -28,15 +29,6 @@ def _spec(tmp_path, tiny_runs, learn_dir, **change) -> Path:
     path = tmp_path / "grid.toml"
     path.write_text(text)
     return path
-
-
-def _rewrite_packed(path, change):
-    """A packed run (runs/<id>.json.gz) changed by hand."""
-    import gzip
-
-    path = path.with_name(path.name.removesuffix(".json.gz") + ".json.gz")
-    path.write_bytes(gzip.compress(json.dumps(change(json.loads(gzip.decompress(path.read_bytes())))).encode(),
-                                   mtime=0))
 
 
 def test_spec_errors(tmp_path, tiny_runs, learn_dir):
@@ -121,10 +113,10 @@ def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny
     r = pack_grid(grid, packed)
     assert r["packed"] == 8 and r["unfinished"] == 0
     assert not list(packed.rglob("checkpoint")) and not list(packed.rglob("tb")) and not list(packed.rglob("*.jsonl"))
-    assert sorted(p.name for p in (packed / "runs").iterdir()) == sorted(
-        f"{f.name}.json.gz" for f in (grid / "runs").iterdir()), "one file per run, no folders"
+    assert sorted(p.name for p in packed.iterdir() if p.name in ("runs", "runs.zip")) == ["runs.zip"]
+    assert run_ids(packed) == sorted(f.name for f in (grid / "runs").iterdir()), "one archive, a member per run"
     assert summarize(packed) == s, "the packed copy alone gives every figure"
-    # one file per run: result, arguments and episode records, read through the run's folder path
+    # one member per run: result, arguments and episode records, read through the run's folder path
     from extlearn.rl.train import read_config, read_episodes
 
     assert not list(packed.rglob("config.json"))
@@ -132,9 +124,9 @@ def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny
         assert read_config(packed / "runs" / folder.name) == json.loads((folder / "config.json").read_text())
         assert read_episodes(packed / "runs" / folder.name / "episodes.jsonl") == read_episodes(
             folder / "episodes.jsonl")
-    first_bytes = {p: p.read_bytes() for p in packed.glob("runs/*.json.gz")}
+    first_bytes = (packed / "runs.zip").read_bytes()
     pack_grid(grid, packed)
-    assert {p: p.read_bytes() for p in packed.glob("runs/*.json.gz")} == first_bytes
+    assert (packed / "runs.zip").read_bytes() == first_bytes
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "notes.txt").write_text("mine")
@@ -145,8 +137,10 @@ def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny
 
     moved = tmp_path / "moved"  # a copy whose reward model is not here any more
     shutil.copytree(packed, moved)
-    for run in moved.glob("runs/t04-learn-*.json.gz"):  # a pack keeps the arguments with the result
-        _rewrite_packed(run, lambda o: {**o, "args": {**o["args"], "align_model": str(tmp_path / "gone")}})
+    for run in run_ids(moved):  # a pack keeps the arguments with the result
+        if run.startswith("t04-learn-"):
+            rewrite_packed(moved / "runs" / run,
+                           lambda o: {**o, "args": {**o["args"], "align_model": str(tmp_path / "gone")}})
     page = write_report(moved).read_text()
     assert "Not drawn" in page and f"{tmp_path / 'gone'}: not a run folder" in page
     assert 'alt="fig_phi_traces.png"' not in page
@@ -174,12 +168,12 @@ def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny
     from extlearn.experiments.rerun import rerun
 
     monkeypatch.undo()  # this one trains
-    lang_run = next(p.name.removesuffix(".json.gz") for p in (packed / "runs").iterdir() if "-learn-" in p.name)
+    lang_run = next(r for r in run_ids(packed) if "-learn-" in r)
     assert rerun(packed, lang_run, tmp_path / "rerun", align_model=str(moved), progress=False)["differences"] == []
     tampered = tmp_path / "tampered"
     shutil.copytree(packed, tampered)
     res = tampered / "runs" / lang_run
-    _rewrite_packed(res, lambda o: {**o, "episodes": int(f"1{o['episodes']}")})
+    rewrite_packed(res, lambda o: {**o, "episodes": int(f"1{o['episodes']}")})
     p = subprocess.run([sys.executable, "-m", "extlearn", "experiments", "rerun", str(tampered), lang_run, "--out",
                         str(tmp_path / "rerun2")], cwd=ROOT, capture_output=True, text=True,
                        env={**os.environ, "OMP_NUM_THREADS": "1"})
@@ -190,18 +184,17 @@ def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny
         rerun(packed, lang_run, tmp_path / "rerun", progress=False)
     with pytest.raises(ExtlearnError, match="no finished run there"):
         rerun(packed, "t04-nope", tmp_path / "rerun4", progress=False)
-    _rewrite_packed(res, lambda o: {k: v for k, v in o.items() if k != "args"})
-    with pytest.raises(ExtlearnError, match="json.gz: no 'args'"):
+    rewrite_packed(res, lambda o: {k: v for k, v in o.items() if k != "args"})
+    with pytest.raises(ExtlearnError, match="runs.zip: .*json: no 'args'"):
         rerun(tampered, lang_run, tmp_path / "rerun5", progress=False)
     # Another grid sharing runs (here: ExtOnly's) copies them from a grid or a pack, trains nothing.
     shares = load_spec(_spec(tmp_path, tiny_runs, learn_dir, name='"tiny-none"', rewards='["none"]'))
     assert shares.digest() != spec.digest()
     counts = run_grid(shares, tmp_path / "shares", progress=False, reuse=(packed,))
     assert counts == {"total": 4, "done": 4, "failed": 0, "ran": 0, "reused": 4}
-    copied = sorted((tmp_path / "shares").glob("runs/*"))
-    assert len(copied) == 4 and all(p.name.endswith(".json.gz") for p in copied), "a packed run is copied as one file"
-    for run in copied:
-        assert run.read_bytes() == (packed / "runs" / run.name).read_bytes()
+    assert not (tmp_path / "shares" / "runs").exists(), "packed runs are copied into the grid's archive"
+    copied = members(tmp_path / "shares" / "runs.zip")
+    assert len(copied) == 4 and all(data == members(packed / "runs.zip")[m] for m, data in copied.items())
     assert summarize(tmp_path / "shares")["overall"]["none"] == s["overall"]["none"]
     with pytest.raises(ExtlearnError, match="not a grid folder or pack"):
         run_grid(shares, tmp_path / "shares", progress=False, reuse=(tmp_path,))

@@ -10,8 +10,10 @@ from pathlib import Path
 
 import pytest
 from conftest import SHARED
+from packs import members, rewrite_packed
 
 from extlearn.cli import main
+from extlearn.common.archive import write_archive
 
 ROOT = Path(__file__).resolve().parents[1]
 PACK = ROOT / "results" / "tune-50k" / "base"
@@ -64,19 +66,22 @@ def grid(tmp_path):
 
 @pytest.fixture
 def packed(tmp_path):
-    """The same two runs as the pack keeps them: one file each, ``runs/<id>.json.gz``."""
+    """The same two runs as the pack keeps them: members of one archive, ``runs.zip``."""
     g = tmp_path / "packed"
-    (g / "runs").mkdir(parents=True)
+    g.mkdir()
     shutil.copyfile(PACK / "grid.json", g / "grid.json")
-    for r in RUNS:
-        shutil.copyfile(PACK / "runs" / f"{r}.json.gz", g / "runs" / f"{r}.json.gz")
+    held = members(PACK / "runs.zip")
+    write_archive(g / "runs.zip", {f"{r}.json": held[f"{r}.json"] for r in RUNS})
     return g
 
 
-def _rewrite_packed(path: Path, change) -> None:
-    obj = json.loads(gzip.decompress(path.read_bytes()))
-    path.write_bytes(gzip.compress(json.dumps(change(obj)).encode(), mtime=0))
+def _write_zip_bomb(f):
+    """A member of 257 MB of spaces, 250 kB on disk."""
+    import zipfile
 
+    with zipfile.ZipFile(f, "w", zipfile.ZIP_DEFLATED) as z, z.open(f"{RUNS[0]}.json", "w", force_zip64=True) as w:
+        for _ in range(257):
+            w.write(b" " * 2**20)
 
 
 def _write_gzip_bomb(f):
@@ -87,10 +92,12 @@ def _write_gzip_bomb(f):
             w.write(c.compress(b" " * 2**20))
         w.write(c.flush())
 
+
 @pytest.mark.parametrize("damage, names", [
     ("link", "not a regular file"),
-    ("not gzip", "not a gzip stream"),
-    ("bomb", "decompresses to more than"),
+    ("not zip", "not a zip archive"),
+    ("bomb", "at most 268,435,456 expected"),
+    ("bad member", "unreadable, a damaged archive"),
     ("no records", "no 'records'"),
     ("ragged", "records: expected one list per field, all of one length"),
     ("fewer", "episode records, but result.json counts"),
@@ -99,27 +106,44 @@ def _write_gzip_bomb(f):
     ("version", "version 99"),
 ])
 def test_a_damaged_packed_run_is_one_line(packed, capsys, damage, names):
-    f = packed / "runs" / f"{RUNS[0]}.json.gz"
+    f, run = packed / "runs.zip", packed / "runs" / RUNS[0]
     if damage == "link":
         f.unlink()
         f.symlink_to("/dev/zero")
-    elif damage == "not gzip":
-        f.write_bytes(b"\xff\xfe not gzip")
+    elif damage == "not zip":
+        f.write_bytes(b"\xff\xfe not a zip")
     elif damage == "bomb":
-        _write_gzip_bomb(f)
+        _write_zip_bomb(f)
+    elif damage == "bad member":  # the bzip2 stream of the first member's data, one byte changed
+        data = bytearray(f.read_bytes())
+        at = data.index(b"BZh9") + 40
+        data[at] ^= 0xFF
+        f.write_bytes(bytes(data))
     elif damage == "no records":
-        _rewrite_packed(f, lambda o: {k: v for k, v in o.items() if k != "records"})
+        rewrite_packed(run, lambda o: {k: v for k, v in o.items() if k != "records"})
     elif damage == "ragged":
-        _rewrite_packed(f, lambda o: {**o, "records": {**o["records"], "step": o["records"]["step"][:-1]}})
+        rewrite_packed(run, lambda o: {**o, "records": {**o["records"], "step": o["records"]["step"][:-1]}})
     elif damage == "fewer":
-        _rewrite_packed(f, lambda o: {**o, "records": {k: v[:-1] for k, v in o["records"].items()}})
+        rewrite_packed(run, lambda o: {**o, "records": {k: v[:-1] for k, v in o["records"].items()}})
     elif damage == "bad step":
-        _rewrite_packed(f, lambda o: {**o, "records": {**o["records"], "step": ["x"] + o["records"]["step"][1:]}})
+        rewrite_packed(run, lambda o: {**o, "records": {**o["records"], "step": ["x"] + o["records"]["step"][1:]}})
     elif damage == "bad deltas":
-        _rewrite_packed(f, lambda o: {**o, "deltas": ["no such field"]})
+        rewrite_packed(run, lambda o: {**o, "deltas": ["no such field"]})
     else:
-        _rewrite_packed(f, lambda o: {**o, "version": 99})
+        rewrite_packed(run, lambda o: {**o, "version": 99})
     err = refused(capsys, ["experiments", "report", str(packed)], packed, names=names)
+    assert str(f) in err
+
+
+def test_a_damaged_packed_run_of_the_older_layout_is_one_line(packed, capsys):
+    """A pack of 2026-12-17 to 2026-12-21: one gzip file per run, ``runs/<id>.json.gz``."""
+    (packed / "runs").mkdir()
+    for r in RUNS:
+        (packed / "runs" / f"{r}.json.gz").write_bytes(gzip.compress(members(packed / "runs.zip")[f"{r}.json"]))
+    (packed / "runs.zip").unlink()
+    f = packed / "runs" / f"{RUNS[0]}.json.gz"
+    _write_gzip_bomb(f)
+    err = refused(capsys, ["experiments", "report", str(packed)], packed, names="decompresses to more than")
     assert str(f) in err
 
 

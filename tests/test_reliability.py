@@ -1,6 +1,5 @@
 """One owner per folder, nothing deleted that is not ours, a grid that stops when told."""
 
-import gzip
 import json
 import os
 import signal
@@ -11,7 +10,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from packs import members, rewrite_packed, run_ids
 
+from extlearn.common.archive import write_archive
 from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import exclusive
 
@@ -229,16 +230,20 @@ def bad_input_world(tmp_path_factory, learn_dir, tiny_runs):
     # A real packed grid (the tuning grid's ExtOnly runs), and copies of it damaged by hand.
     good = files / "grid_good"
     shutil.copytree(ROOT / "results" / "tune-50k" / "preset4ep", good)
-    run0 = sorted((good / "runs").iterdir())[0].name  # runs/<id>.json.gz: a packed run is one file
+    run0 = run_ids(good)[0]  # a member of the pack's runs.zip, read through runs/<id>
 
     def grid_variant(name, edit):
         shutil.copytree(good, files / name)
         edit(files / name / "runs" / run0)
 
     def edit_json(change):
+        return lambda path: rewrite_packed(path, change)
+
+    def edit_bytes(change):
         def edit(path):
-            obj = json.loads(gzip.decompress(path.read_bytes()))
-            path.write_bytes(gzip.compress(json.dumps(change(obj)).encode(), mtime=0))
+            held = members(path.parents[1] / "runs.zip")
+            held[f"{path.name}.json"] = change(held[f"{path.name}.json"])
+            write_archive(path.parents[1] / "runs.zip", held)
         return edit
 
     def edit_grid_json(change):
@@ -256,11 +261,10 @@ def bad_input_world(tmp_path_factory, learn_dir, tiny_runs):
     grid_variant("grid_res_aucneg", edit_json(lambda o: {**o, "auc": -5}))
     grid_variant("grid_res_reward", edit_json(lambda o: {**o, "identity": {**o["identity"], "reward": "bogus"}}))
     grid_variant("grid_res_identlist", edit_json(lambda o: {**o, "identity": [1]}))
-    grid_variant("grid_res_nan", lambda p: p.write_bytes(gzip.compress(gzip.decompress(p.read_bytes()).replace(
-        b'"auc":', b'"auc": NaN, "was":', 1), mtime=0)))
+    grid_variant("grid_res_nan", edit_bytes(lambda data: data.replace(b'"auc":', b'"auc": NaN, "was":', 1)))
     grid_variant("grid_episodes_bad", edit_json(lambda o: {**o, "records": {**o["records"], "step": ["x"] * len(
         o["records"]["step"])}}))
-    grid_variant("grid_episodes_bin", lambda p: p.write_bytes(b"\xff\xfe not gzip"))
+    grid_variant("grid_episodes_bin", lambda p: (p.parents[1] / "runs.zip").write_bytes(b"\xff\xfe not a zip"))
     spec = f'rewards = ["none"]\nseeds = [0]\nsteps = 64\nlearn_dir = "{learn_dir}"\n'
     for name, body in (("learn_dir_num", 'tasks = [4]\nrewards = ["none"]\nseeds = [0]\nsteps = 64\nlearn_dir = 5\n'),
                        ("am_num", f"tasks = [4]\n{spec}[align_models]\nlearn = 5\n"),
@@ -381,7 +385,7 @@ def _corpus(w) -> list[tuple[list[str], str]]:
             ("gj_list", "expected a JSON object"), ("gj_nospec", "no 'spec'"), ("gj_specstr", "spec = 's'"),
             ("gj_latin1", "unreadable"), ("res_noauc", "no 'auc'"), ("res_aucstr", "auc = 'high'"),
             ("res_aucneg", "auc = -5"), ("res_reward", "identity reward 'bogus'"), ("res_identlist", "identity = [1]"),
-            ("res_nan", "auc = nan"), ("episodes_bad", "step = 'x'"), ("episodes_bin", "not a gzip stream"))],
+            ("res_nan", "auc = nan"), ("episodes_bad", "step = 'x'"), ("episodes_bin", "not a zip archive"))],
         (["experiments", "pack", str(f / "grid_res_noauc"), "--out", str(out / "p2")], "no 'auc'"),
         *[(["experiments", "run", str(f / f"{name}.toml"), "--out", str(out / f"g-{name}")], needle)
           for name, needle in (

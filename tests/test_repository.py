@@ -1,8 +1,8 @@
 """The repository's size rules, checked on what a clone holds (``git ls-files``): no tracked file
 over 2 MiB (weights ship as float16 for it; frames and checkpoints are never committed) and the
-committed results under 5 MiB, counted as the tracked files' sizes in bytes (a filesystem's blocks
-are not the repository's size: on 2026-12-21 the same files took 4,752 KiB of 4 KiB blocks and
-3,139 KiB of bytes)."""
+committed results at most 5 MiB on disk, as ``du -sk results`` counts them on a fresh clone: each
+file rounded up to whole 4 KiB blocks, and a block per folder. (A small file costs a whole block,
+so the budget is not the files' bytes: a pack keeps its runs in one archive for it.)"""
 
 import subprocess
 from pathlib import Path
@@ -12,6 +12,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 MAX_FILE = 2 * 1024 * 1024
 MAX_RESULTS = 5 * 1024 * 1024
+BLOCK = 4096
 
 
 def tracked_sizes() -> dict[str, int]:
@@ -28,11 +29,23 @@ def test_no_tracked_file_is_over_2_mib():
     assert not big, f"tracked files over 2 MiB: {big}"
 
 
+def disk_usage(sizes: dict[str, int], folder: str) -> int:
+    """What ``du`` counts for the tracked files under ``folder`` on a fresh clone: whole blocks."""
+    names = [n for n in sizes if n.startswith(folder + "/")]
+    folders = {str(p) for n in names for p in Path(n).parents if str(p) == folder or str(p).startswith(folder + "/")}
+    return sum(-(-sizes[n] // BLOCK) * BLOCK for n in names) + len(folders) * BLOCK
+
+
+def test_disk_usage_counts_blocks_and_folders():
+    sizes = {"results/a/x.json": 1, "results/a/y.zip": BLOCK + 1, "results/b/c/z": 0, "other/w": 10**6}
+    assert disk_usage(sizes, "results") == (1 + 2 + 0) * BLOCK + 4 * BLOCK  # results, a, b, b/c
+
+
 def test_committed_results_stay_under_5_mib():
-    sizes = tracked_sizes()
-    total = sum(s for n, s in sizes.items() if n.startswith("results/"))
+    total = disk_usage(tracked_sizes(), "results")
     assert total > 0, "no results tracked: the README's figures are recomputed from results/"
-    assert total <= MAX_RESULTS, f"results/ holds {total / 1024:,.0f} KiB of the budget's {MAX_RESULTS // 1024:,} KiB"
+    assert total <= MAX_RESULTS, (f"results/ takes {total / 1024:,.0f} KiB on disk (du -sk), over the budget's "
+                                  f"{MAX_RESULTS // 1024:,} KiB")
 
 
 def test_regenerable_report_files_are_not_tracked():

@@ -4,6 +4,7 @@ Pure logic (no emulator, no encoders): seconds."""
 
 import numpy as np
 import pytest
+from packs import members, read_packed, run_ids
 
 from extlearn.common.errors import ExtlearnError
 from extlearn.experiments.stats import mean_interval, paired, ratio_interval
@@ -207,11 +208,11 @@ def test_a_pack_shares_runs_with_another_pack_and_reads_them_back(tmp_path):
     pack = results / "tune-forms" / "ratchet"  # its ExtOnly runs are tune-50k/base's
     whole = pack_grid(pack, tmp_path / "whole")  # no sharing: every run copied, the shared ones too
     assert whole["packed"] == 12 and not (tmp_path / "whole" / "shared.json").exists()
-    assert len(list((tmp_path / "whole" / "runs").glob("*.json.gz"))) == 12
+    assert len(run_ids(tmp_path / "whole")) == 12
     lean = pack_grid(tmp_path / "whole", tmp_path / "lean", share=(results / "tune-50k" / "base",))
     shared = json.loads((tmp_path / "lean" / "shared.json").read_text())["runs"]
     assert lean["packed"] == 12 and len(shared) == 6 and all("-none-" in r for r in shared)
-    assert len(list((tmp_path / "lean" / "runs").glob("*.json.gz"))) == 6
+    assert len(run_ids(tmp_path / "lean")) == 6
     assert summarize(tmp_path / "lean") == summarize(tmp_path / "whole") == summarize(pack)
     assert set(run_folders(tmp_path / "lean")) == set(run_folders(pack)) and len(run_folders(pack)) == 12
     (tmp_path / "lean" / "shared.json").write_text(json.dumps({"runs": {next(iter(shared)): "../nowhere"}}))
@@ -221,8 +222,9 @@ def test_a_pack_shares_runs_with_another_pack_and_reads_them_back(tmp_path):
 
 def test_a_packed_run_stores_steps_as_differences_and_reads_older_packs_the_same(tmp_path):
     """The step column is stored as the difference from the episode before (``deltas``); the
-    records read back are the run's own, a pack packed again is the same bytes, and a packed
-    run of before 2026-12-21 (every field as it is) reads the same."""
+    records read back are the run's own; a pack packed again is the same bytes; packs of the
+    older layouts (one gzip file a run, ``runs/<id>.json.gz``; and before 2026-12-21 every field
+    as it is) read the same and are rewritten as one archive when packed again."""
     import gzip
     import json
     import shutil
@@ -234,9 +236,9 @@ def test_a_packed_run_stores_steps_as_differences_and_reads_older_packs_the_same
     from extlearn.rl.train import read_episodes
 
     pack = Path(__file__).resolve().parents[1] / "results" / "tune-forms" / "ratchet"
-    run = sorted((pack / "runs").glob("*.json.gz"))[0]
-    stored = json.loads(gzip.decompress(run.read_bytes()))
-    eps = read_episodes(run.with_name(run.name[:-len(".json.gz")]) / "episodes.jsonl")
+    run = pack / "runs" / run_ids(pack)[0]
+    stored = read_packed(run)
+    eps = read_episodes(run / "episodes.jsonl")
     steps = [e["step"] for e in eps]
     assert stored["deltas"] == ["step"] and steps == sorted(steps) and steps[-1] > len(steps)
     assert stored["records"]["step"] == [b - a for a, b in pairwise([0, *steps])]
@@ -244,18 +246,23 @@ def test_a_packed_run_stores_steps_as_differences_and_reads_older_packs_the_same
     once = pack_grid(pack, tmp_path / "once")
     twice = pack_grid(tmp_path / "once", tmp_path / "twice")
     assert once["packed"] == twice["packed"] == 12
-    assert all((tmp_path / "twice" / "runs" / f.name).read_bytes() == f.read_bytes()
-               for f in (tmp_path / "once" / "runs").glob("*.json.gz"))
+    assert (tmp_path / "twice" / "runs.zip").read_bytes() == (tmp_path / "once" / "runs.zip").read_bytes()
 
-    old = tmp_path / "old"
+    old = tmp_path / "old"  # as packs of 2026-12-17 to 2026-12-20 kept runs
     shutil.copytree(tmp_path / "once", old)
-    for f in (old / "runs").glob("*.json.gz"):
-        obj = json.loads(gzip.decompress(f.read_bytes()))
-        folder = f.with_name(f.name[:-len(".json.gz")])
+    (old / "runs").mkdir()
+    for name, data in members(old / "runs.zip").items():
+        obj = json.loads(data)
+        folder = old / "runs" / name.removesuffix(".json")
         obj["records"]["step"] = [e["step"] for e in read_episodes(folder / "episodes.jsonl")]
         del obj["deltas"]
-        f.write_bytes(gzip.compress(json.dumps(obj).encode(), mtime=0))
+        folder.with_name(folder.name + ".json.gz").write_bytes(gzip.compress(json.dumps(obj).encode(), mtime=0))
+    (old / "runs.zip").unlink()
     assert summarize(old) == summarize(pack)
-    assert pack_grid(old, tmp_path / "again")["packed"] == 12  # rewritten as differences
-    assert all((tmp_path / "again" / "runs" / f.name).read_bytes() == f.read_bytes()
-               for f in (tmp_path / "once" / "runs").glob("*.json.gz"))
+    again = tmp_path / "again"
+    shutil.copytree(old, again)  # packed again into itself: the runs it holds stay, now in one archive
+    assert pack_grid(old, again)["packed"] == 12
+    assert not (again / "runs").exists(), "the older files are gone once the archive holds them"
+    assert (again / "runs.zip").read_bytes() == (tmp_path / "once" / "runs.zip").read_bytes()
+    assert summarize(again) == summarize(pack)
+

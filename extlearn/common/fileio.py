@@ -80,8 +80,11 @@ def read_bounded(path: str | Path, cap: int, what: str) -> bytes:
 def read_json(path: str | Path, what: str = "a JSON file", cap: int = MAX_JSON_BYTES):
     """The JSON object in ``path``; a missing, unreadable, oversized or damaged file, one that
     is not UTF-8 or nests too deep, or one that holds no object, is a one-line error."""
-    path = Path(path)
-    data = read_bounded(path, cap, what)
+    return parse_json(read_bounded(Path(path), cap, what), path, what)
+
+
+def parse_json(data: bytes, path, what: str = "a JSON file"):
+    """``read_json`` of bytes already read (a member of an archive), ``path`` naming where from."""
     try:
         obj = json.loads(data.decode("utf-8"))
     except UnicodeDecodeError as e:

@@ -1,12 +1,13 @@
 """A grid's results in a form to commit: what the report needs and nothing else.
 
-``pack_grid(GRID, OUT)`` writes ``OUT/grid.json`` and, for every finished run, one file
-``OUT/runs/<id>.json.gz``: its result.json with its arguments (config.json's ``args``) and its
-episode records folded in (``extlearn.rl.train.packed_run``; one small file costs a whole disk
-block), no checkpoints, no TensorBoard logs; the gzip streams carry no time stamp, so packing
-twice gives the same bytes. A pack written before 2026-12-17 (``runs/<id>/{result.json,
-episodes.jsonl.gz}``) is read as it is and rewritten in this form when packed again. Then
-the report (``summary.json``, figures, ``report.html``) from the packed copy.
+``pack_grid(GRID, OUT)`` writes ``OUT/grid.json`` and ``OUT/runs.zip``, one member
+``<id>.json`` per finished run: its result.json with its arguments (config.json's ``args``) and
+its episode records folded in (``extlearn.rl.train.packed_run``), no checkpoints, no
+TensorBoard logs. One archive, not a file per run: most runs are smaller than a disk block
+(``extlearn.common.archive``). Packing twice gives the same bytes. Runs OUT already holds stay
+in it; a pack of an older layout (``runs/<id>.json.gz``, or ``runs/<id>/{result.json,
+episodes.jsonl.gz}``) is read as it is and rewritten in this form when packed again. Then the
+report (``summary.json``, figures, ``report.html``) from the packed copy.
 ``extlearn experiments report OUT`` recomputes every figure from it alone, and a pack is a
 grid folder: copied back (``cp -r OUT GRID``), ``extlearn experiments run SPEC --out GRID``
 runs only what it lacks (its finished runs are done), so a grid can go on in a later session
@@ -20,9 +21,9 @@ import os
 import shutil
 from pathlib import Path
 
+from extlearn.common.archive import write_archive
 from extlearn.common.errors import ExtlearnError
-from extlearn.common.fileio import atomic_path
-from extlearn.rl.train import finished_episodes, is_finished, packed_path, packed_run
+from extlearn.rl.train import PACK_ARCHIVE, PACKED_SUFFIX, finished_episodes, is_finished, packed_run
 
 
 def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
@@ -48,25 +49,28 @@ def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
     for run in load_runs(grid_dir)[1]:  # every record checked before anything is written
         finished_episodes(run["folder"], run)
         packed_run(run["folder"])
-    (out / "runs").mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(grid_dir / "grid.json", out / "grid.json")
     skipped = sum(1 for run in (grid_dir / "runs").glob("*") if run.is_dir() and not is_finished(run))
-    packed, shared = 0, {}
+    before = run_folders(out) if (out / "grid.json").is_file() else {}  # what OUT holds stays in it
+    members = {f"{name}.json": packed_run(f) for name, f in before.items() if f.parents[1] == out}
+    shared = {name: _relative(f, out) for name, f in before.items() if f.parents[1] != out}
+    packed = 0
     for name, run in run_folders(grid_dir).items():  # a pack's own shared runs included
         twin = next((f[name] for f in theirs if name in f and _same_run(run, f[name])), None)
-        if twin is not None:  # the pack's folder, relative to this pack's
-            shared[name] = os.path.relpath(twin.parent.parent.resolve(), out.resolve())
-            packed += 1
-            continue
-        data = packed_run(run)
-        dest = out / "runs" / name
-        if dest.is_dir():  # this run as a pack of before 2026-12-17 kept it (packed again into the same OUT)
-            shutil.rmtree(dest)
-        with atomic_path(packed_path(dest)) as tmp:
-            tmp.write_bytes(data)
         packed += 1
-    if shared:
+        if twin is not None:
+            shared[name] = _relative(twin, out)
+            members.pop(f"{name}.json", None)
+        else:
+            members[f"{name}.json"] = packed_run(run)
+            shared.pop(name, None)
+    out.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(grid_dir / "grid.json", out / "grid.json")
+    if shared:  # first: each run it names is whole in its other pack already
         (out / SHARED).write_text(json.dumps({"runs": shared}, indent=1, sort_keys=True) + "\n")
+    write_archive(out / PACK_ARCHIVE, members)
+    if not shared:
+        (out / SHARED).unlink(missing_ok=True)
+    _drop_older_layout(out)
     from extlearn.experiments.report import write_report
 
     write_report(out)
@@ -77,3 +81,23 @@ def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
 def _same_run(run: Path, twin: Path) -> bool:
     """The same result and episode records (``run`` as a grid holds it, ``twin`` as a pack does)."""
     return packed_run(run) == packed_run(twin)
+
+
+def _relative(run: Path, out: Path) -> str:
+    """The pack that holds ``run`` (``PACK/runs/<id>``), as shared.json names it: relative to OUT."""
+    return os.path.relpath(run.parent.parent.resolve(), out.resolve())
+
+
+def _drop_older_layout(out: Path) -> None:
+    """A pack's runs as files (``runs/<id>.json.gz``, ``runs/<id>/``), now that its archive holds
+    them: only what that layout wrote is removed, then ``runs/`` if it is left empty."""
+    runs = out / "runs"
+    if not runs.is_dir():
+        return
+    for p in runs.iterdir():
+        if p.name.endswith(PACKED_SUFFIX) and p.is_file():
+            p.unlink()
+        elif p.is_dir() and {c.name for c in p.iterdir()} <= {"result.json", "episodes.jsonl.gz"}:
+            shutil.rmtree(p)
+    if not any(runs.iterdir()):
+        runs.rmdir()

@@ -5,7 +5,8 @@ Grid folder::
     grid.json              the spec and its hash (another grid's folder is refused)
     runs/<run id>/         one run folder each (extlearn.rl.train); result.json = finished
     runs/<run id>/error.txt  a run that failed, with its error (retried on the next start)
-    runs/<run id>.json.gz  a packed run (a pack copied back, or a run --reuse copied): finished
+    runs.zip               packed runs, <run id>.json each (a pack copied back, runs --reuse copied):
+                           finished
 
 A killed grid resumes where it was: finished runs are skipped, unfinished ones resume from
 their own checkpoints. A failing run is recorded and does not stop the others. Progress is a bar
@@ -32,7 +33,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from extlearn.common.errors import ExtlearnError, first_line
-from extlearn.common.fileio import atomic_path, atomic_write_text, check_output, claim_folder, exclusive
+from extlearn.common.fileio import atomic_write_text, check_output, claim_folder, exclusive
 from extlearn.experiments.spec import GridSpec, run_id
 from extlearn.rl.args import TrainArgs
 from extlearn.rl.train import args_from_dict, is_finished
@@ -118,11 +119,14 @@ def run_grid(spec: GridSpec, grid_dir: str | Path, backend: str = "local", worke
 
 def _copy_finished(todo: list[dict], others: list[Path]) -> list[dict]:
     """The runs of ``todo`` that no grid in ``others`` has finished; those it has are copied in
-    (configs, episode records, result last: a copy cut short is an unfinished run)."""
+    (a packed run into this grid's archive, all at once; a run folder's configs and episode
+    records, result last: a copy cut short is an unfinished run)."""
+    from extlearn.common.archive import member_names, read_member, write_archive
+    from extlearn.common.fileio import MAX_RECORDS_BYTES
     from extlearn.experiments.stats import run_folders
-    from extlearn.rl.train import packed_path, read_result
+    from extlearn.rl.train import PACK_ARCHIVE, packed_run, read_result
 
-    left = []
+    left, packed = [], {}
     for args in todo:
         out = Path(args["out"])
         src = next((f for o in others if (f := run_folders(o).get(out.name)) is not None), None)
@@ -133,10 +137,8 @@ def _copy_finished(todo: list[dict], others: list[Path]) -> list[dict]:
             raise ExtlearnError(f"{src}: its result's identity is not this run's (a damaged or edited record)")
         if out.exists():
             shutil.rmtree(out)  # an unfinished attempt of this grid's own
-        if not (src / "result.json").is_file():  # a packed run: one file, copied whole or not at all
-            out.parent.mkdir(parents=True, exist_ok=True)
-            with atomic_path(packed_path(out)) as tmp:
-                shutil.copyfile(packed_path(src), tmp)
+        if not (src / "result.json").is_file():  # a packed run: a member of this grid's archive
+            packed[f"{out.name}.json"] = packed_run(src)
             continue
         tmp = out.with_name(out.name + ".copy")
         shutil.rmtree(tmp, ignore_errors=True)
@@ -146,6 +148,11 @@ def _copy_finished(todo: list[dict], others: list[Path]) -> list[dict]:
                 shutil.copyfile(src / name, tmp / name)
         shutil.copyfile(src / "result.json", tmp / "result.json")
         tmp.rename(out)
+    if packed:
+        archive = Path(todo[0]["out"]).parents[1] / PACK_ARCHIVE
+        held = {m: read_member(archive, m, MAX_RECORDS_BYTES, "a pack's runs")
+                for m in member_names(archive, "a pack's runs")}
+        write_archive(archive, {**held, **packed})
     return left
 
 

@@ -27,7 +27,7 @@ from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import check_record, read_json
 from extlearn.kinds import KINDS, REWARD_KINDS
 from extlearn.rl.metrics import cumulative_successes
-from extlearn.rl.train import PACKED_SUFFIX, finished_episodes, is_finished, read_result
+from extlearn.rl.train import finished_episodes, is_finished, packed_names, read_result
 
 METRICS = ("auc", "final_successes")
 
@@ -46,13 +46,13 @@ SHARED = "shared.json"
 
 def run_folders(grid_dir: str | Path) -> dict[str, Path]:
     """Every finished run of a grid folder or pack by id: its folder ``runs/<id>`` (a packed run
-    is read through that path too: ``extlearn.rl.train.packed_path``), and the runs it shares
+    is read through that path too: ``extlearn.rl.train.PACK_ARCHIVE``), and the runs it shares
     with another pack (``shared.json``), each checked to be there."""
     grid_dir = Path(grid_dir)
     runs = grid_dir / "runs"
     out = {p.parent.name: p.parent for p in runs.glob("*/result.json")}
-    for p in runs.glob(f"*{PACKED_SUFFIX}"):  # a damaged one too (a link, a folder): refused when it is read
-        out.setdefault(p.name[:-len(PACKED_SUFFIX)], runs / p.name[:-len(PACKED_SUFFIX)])
+    for name in packed_names(grid_dir):
+        out.setdefault(name, runs / name)
     shared = grid_dir / SHARED
     if shared.is_file():
         for rid, where in check_record(read_json(shared, "a pack's shared runs"), shared, runs="dict")["runs"].items():

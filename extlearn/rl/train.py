@@ -19,7 +19,6 @@ Run folder::
 
 from __future__ import annotations
 
-import gzip
 import json
 import os
 import time
@@ -29,6 +28,7 @@ from pathlib import Path
 
 import torch
 
+from extlearn.common.archive import has_member, member_names, read_member
 from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import (
     MAX_RECORDS_BYTES,
@@ -39,6 +39,7 @@ from extlearn.common.fileio import (
     claim_folder,
     damaged,
     exclusive,
+    parse_json,
     read_bounded,
     read_json,
 )
@@ -66,33 +67,77 @@ def _atomic_json(path: Path, obj) -> None:
     atomic_write_text(path, json.dumps(obj, indent=2))
 
 
-# A packed run (``extlearn experiments pack``) is one file where its folder would be:
-# ``runs/<id>.json.gz``, its result.json with the run's ``args`` and its episode records
-# (``records``: one list per field) folded in: one file compresses better than three, and takes one
-# disk block, not three (the results budget, tests/test_repository.py, is 5 MiB of bytes). Every reader below
-# takes the run's folder path (``runs/<id>``) and reads the packed file where there is no folder.
+# A packed run (``extlearn experiments pack``) is one member of its pack's ``runs.zip``,
+# ``<id>.json``: its result.json with the run's ``args`` and its episode records (``records``: one
+# list per field) folded in. One archive per pack, not a file per run: the results budget
+# (tests/test_repository.py) counts 4 KiB disk blocks, and most runs are smaller than one. Every
+# reader below takes the run's folder path (``runs/<id>``) and reads the packed run where there is
+# no folder. Packs of 2026-12-17 to 2026-12-21 keep each run as one file, ``runs/<id>.json.gz``
+# (the same JSON, gzipped); they are still read, and rewritten as an archive when packed again.
+PACK_ARCHIVE = "runs.zip"
 PACKED_SUFFIX = ".json.gz"
 
 
 def packed_path(folder: Path) -> Path:
+    """Where a pack of 2026-12-17 to 2026-12-21 keeps the run of ``runs/<id>``: one file."""
     folder = Path(folder)
     return folder.with_name(folder.name + PACKED_SUFFIX)
+
+
+def archive_path(folder: Path) -> Path:
+    """The archive that holds the packed run of ``runs/<id>``: ``runs.zip`` beside ``runs/``."""
+    return Path(folder).parent.with_name(PACK_ARCHIVE)
+
+
+def member_name(folder: Path) -> str:
+    return Path(folder).name + ".json"
+
+
+def packed_names(grid_dir: Path) -> list[str]:
+    """The run ids a grid folder or pack holds packed, in its archive or (older) as files."""
+    grid_dir = Path(grid_dir)
+    names = [m.removesuffix(".json") for m in member_names(grid_dir / PACK_ARCHIVE, "a pack's runs")
+             if m.endswith(".json")]
+    # a damaged one too (a link, a folder): refused when it is read
+    return names + [p.name[:-len(PACKED_SUFFIX)] for p in (grid_dir / "runs").glob(f"*{PACKED_SUFFIX}")]
 
 
 def is_finished(folder: Path) -> bool:
     """A run folder with its result.json, or a packed run."""
     folder = Path(folder)
-    return (folder / "result.json").is_file() or packed_path(folder).is_file()
+    return ((folder / "result.json").is_file() or packed_path(folder).is_file()
+            or has_member(archive_path(folder), member_name(folder), "a pack's runs"))
 
 
-def _read_packed(folder: Path) -> dict | None:
-    """The packed run stored for ``folder`` (None where the folder holds a result.json, or no packed
-    file is there)."""
-    path = packed_path(folder)
-    if (Path(folder) / "result.json").is_file() or not (path.exists() or path.is_symlink()):
+def _packed_bytes(folder: Path) -> tuple[bytes, str] | None:
+    """The packed run stored for ``folder`` as JSON bytes, and where it is (for messages); None
+    where the folder holds a result.json, or nothing is packed for it."""
+    folder = Path(folder)
+    if (folder / "result.json").is_file():
         return None
-    run = check_record(read_json(path, "a packed run", cap=MAX_RECORDS_BYTES), path, version="int",
-                       identity="dict", args="dict", records="dict")
+    old = packed_path(folder)
+    if old.exists() or old.is_symlink():
+        return read_bounded(old, MAX_RECORDS_BYTES, "a packed run"), str(old)
+    archive = archive_path(folder)
+    data = read_member(archive, member_name(folder), MAX_RECORDS_BYTES, "a pack's runs")
+    return None if data is None else (data, f"{archive}: {member_name(folder)}")
+
+
+def packed_where(folder: Path) -> str | None:
+    """Where the packed run of ``folder`` is, as messages name it (None: not packed)."""
+    found = _packed_bytes(folder)
+    return None if found is None else found[1]
+
+
+def _read_packed(folder: Path) -> tuple[dict, str] | None:
+    """The packed run stored for ``folder`` and where it is (None where the folder holds a
+    result.json, or no packed run is there)."""
+    found = _packed_bytes(folder)
+    if found is None:
+        return None
+    data, path = found
+    run = check_record(parse_json(data, path, "a packed run"), path, version="int", identity="dict", args="dict",
+                       records="dict")
     cols = run["records"]
     if not all(isinstance(v, list) for v in cols.values()) or len({len(v) for v in cols.values()}) > 1:
         raise ExtlearnError(f"{path}: records: expected one list per field, all of one length (a damaged file)")
@@ -105,7 +150,7 @@ def _read_packed(folder: Path) -> dict | None:
             raise ExtlearnError(f"{path}: episode {bad}: {key} = {cols[key][bad - 1]!r:.60}: expected a whole number "
                                 "(stored as the difference from the episode before; a damaged file)")
         cols[key] = list(accumulate(cols[key]))
-    return run
+    return run, path
 
 
 def read_result(path: Path) -> dict:
@@ -116,7 +161,7 @@ def read_result(path: Path) -> dict:
     path = Path(path)
     packed = _read_packed(path.parent) if path.name == "result.json" else None
     if packed is not None:
-        r, path = packed, packed_path(path.parent)
+        r, path = packed
         r.pop("records")
     else:
         r = read_json(path, "a PPO run's result")
@@ -143,7 +188,8 @@ def read_config(folder: Path) -> dict:
     folder = Path(folder)
     packed = _read_packed(folder)
     if packed is not None:
-        return {"version": packed["version"], "identity": packed["identity"], "args": packed["args"]}
+        run = packed[0]
+        return {"version": run["version"], "identity": run["identity"], "args": run["args"]}
     if (folder / "config.json").is_file() or not (folder / "result.json").is_file():
         path = folder / "config.json"
         return check_record(read_json(path, "a PPO run's config"), path, version="int", identity="dict", args="dict")
@@ -156,16 +202,17 @@ def read_config(folder: Path) -> dict:
 
 
 def packed_run(folder: Path) -> bytes:
-    """A finished run as a pack stores it: gzip of its result with the run's ``args`` (the identity
-    is the same in config and result, so stored once) and its episode records as ``records``,
-    one list per field, the fields named in ``deltas`` (``step``) as the difference from the
-    episode before; no time stamp, so packing twice gives the same bytes."""
+    """A finished run as a pack stores it (JSON, compressed by the archive): its result with the
+    run's ``args`` (the identity is the same in config and result, so stored once) and its episode
+    records as ``records``, one list per field, the fields named in ``deltas`` (``step``) as the
+    difference from the episode before; the same run gives the same bytes."""
     folder = Path(folder)
     result = read_result(folder / "result.json")  # checked; packed figures come back the same
     config = read_config(folder)
     if (config["version"], config["identity"]) != (result["version"], result["identity"]):
         raise ExtlearnError(f"{folder}: its config and result name different runs (a damaged or edited record)")
-    raw = _read_packed(folder) or read_json(folder / "result.json", "a PPO run's result")
+    packed = _read_packed(folder)
+    raw = packed[0] if packed is not None else read_json(folder / "result.json", "a PPO run's result")
     eps = finished_episodes(folder, result)
     fields_ = list(dict.fromkeys(k for e in eps for k in e))
     if any(set(e) != set(fields_) for e in eps):
@@ -178,7 +225,7 @@ def packed_run(folder: Path) -> bytes:
     for key in deltas:
         records[key] = [b - a for a, b in pairwise([0, *records[key]])]
     body.update(args=config["args"], deltas=deltas, records=records)
-    return gzip.compress(json.dumps(body, separators=(",", ":")).encode(), compresslevel=9, mtime=0)
+    return json.dumps(body, separators=(",", ":")).encode()
 
 
 def finished_episodes(folder: Path, result: dict) -> list[dict]:
@@ -188,7 +235,7 @@ def finished_episodes(folder: Path, result: dict) -> list[dict]:
     eps = read_episodes(folder / "episodes.jsonl")
     if len(eps) != result["episodes"]:
         where = next((p for p in (folder / "episodes.jsonl", folder / "episodes.jsonl.gz") if p.exists()),
-                     packed_path(folder) if _read_packed(folder) is not None else folder / "episodes.jsonl")
+                     packed_where(folder) or folder / "episodes.jsonl")
         raise ExtlearnError(f"{where}: {len(eps)} episode records, but result.json counts "
                             f"{result['episodes']} (a damaged or foreign file)")
     return eps
@@ -201,10 +248,10 @@ def read_episodes(path: Path, limit: int | None = None) -> list[dict]:
     packed = path.with_name(path.name + ".gz")
     if not path.exists() and not path.is_symlink():
         if not packed.exists() and not packed.is_symlink():
-            run = _read_packed(path.parent)
-            if run is None:
+            packed = _read_packed(path.parent)
+            if packed is None:
                 return []
-            cols, where = run["records"], packed_path(path.parent)
+            cols, where = packed[0]["records"], packed[1]
             out = [dict(zip(cols, row, strict=True)) for row in zip(*cols.values(), strict=True)]
             for n, rec in enumerate(out, 1):
                 check_record(rec, f"{where}: episode {n}", step="int", success="bool")
