@@ -1,16 +1,14 @@
 """Committed packs changed by hand: a packed run is member ``<id>.json`` of its pack's runs.zip."""
 
 import json
-import zipfile
 from pathlib import Path
 
-from extlearn.common.archive import write_archive
+from extlearn.common.archive import member_names, read_member, write_archive
 from extlearn.rl.train import archive_path, member_name
 
 
 def members(archive: Path) -> dict[str, bytes]:
-    with zipfile.ZipFile(archive) as z:
-        return {n: z.read(n) for n in z.namelist()}
+    return {n: read_member(archive, n, 2**28, "a test's pack") for n in member_names(archive, "a test's pack")}
 
 
 def read_packed(folder: Path) -> dict:

@@ -76,12 +76,21 @@ def packed(tmp_path):
 
 
 def _write_zip_bomb(f):
-    """A member of 257 MB of spaces, 250 kB on disk."""
+    """A member of 257 MB of spaces, 211 bytes on disk (a bzip2 stream, as the archive keeps them)."""
+    import bz2
     import zipfile
 
-    with zipfile.ZipFile(f, "w", zipfile.ZIP_DEFLATED) as z, z.open(f"{RUNS[0]}.json", "w", force_zip64=True) as w:
-        for _ in range(257):
-            w.write(b" " * 2**20)
+    c = bz2.BZ2Compressor(9)
+    stream = b"".join(c.compress(b" " * 2**20) for _ in range(257)) + c.flush()
+    with zipfile.ZipFile(f, "w") as z:
+        z.writestr(f"{RUNS[0]}.json.bz2", stream)
+
+
+def _write_foreign_zip(f, name, compress_type):
+    import zipfile
+
+    with zipfile.ZipFile(f, "w") as z:
+        z.writestr(name, b"{}", compress_type=compress_type)
 
 
 def _write_gzip_bomb(f):
@@ -96,8 +105,10 @@ def _write_gzip_bomb(f):
 @pytest.mark.parametrize("damage, names", [
     ("link", "not a regular file"),
     ("not zip", "not a zip archive"),
-    ("bomb", "at most 268,435,456 expected"),
+    ("bomb", "decompresses to more than 268,435,456 bytes"),
     ("bad member", "unreadable, a damaged archive"),
+    ("path member", "member '../../evil.json': expected a run id"),
+    ("deflated member", "expected a stored bzip2 stream"),
     ("no records", "no 'records'"),
     ("ragged", "records: expected one list per field, all of one length"),
     ("fewer", "episode records, but result.json counts"),
@@ -114,6 +125,12 @@ def test_a_damaged_packed_run_is_one_line(packed, capsys, damage, names):
         f.write_bytes(b"\xff\xfe not a zip")
     elif damage == "bomb":
         _write_zip_bomb(f)
+    elif damage == "path member":  # a name is looked up, never followed
+        write_archive(f, {"../../evil.json": b"{}"})
+    elif damage == "deflated member":  # another tool's zip
+        import zipfile
+
+        _write_foreign_zip(f, f"{RUNS[0]}.json.bz2", zipfile.ZIP_DEFLATED)
     elif damage == "bad member":  # the bzip2 stream of the first member's data, one byte changed
         data = bytearray(f.read_bytes())
         at = data.index(b"BZh9") + 40

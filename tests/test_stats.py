@@ -215,6 +215,12 @@ def test_a_pack_shares_runs_with_another_pack_and_reads_them_back(tmp_path):
     assert len(run_ids(tmp_path / "lean")) == 6
     assert summarize(tmp_path / "lean") == summarize(tmp_path / "whole") == summarize(pack)
     assert set(run_folders(tmp_path / "lean")) == set(run_folders(pack)) and len(run_folders(pack)) == 12
+    before = {p.name: p.read_bytes() for p in (tmp_path / "lean").iterdir()}
+    with pytest.raises(ExtlearnError, match="is the pack being written"):  # its runs shared with themselves
+        pack_grid(tmp_path / "whole", tmp_path / "lean", share=(tmp_path / "lean",))
+    assert {p.name: p.read_bytes() for p in (tmp_path / "lean").iterdir()} == before
+    again = pack_grid(tmp_path / "whole", tmp_path / "lean", share=(results / "tune-50k" / "base",))
+    assert again["packed"] == 12 and {p.name: p.read_bytes() for p in (tmp_path / "lean").iterdir()} == before
     (tmp_path / "lean" / "shared.json").write_text(json.dumps({"runs": {next(iter(shared)): "../nowhere"}}))
     with pytest.raises(ExtlearnError, match="shared.json: run .*: no finished run at"):
         run_folders(tmp_path / "lean")
@@ -248,7 +254,7 @@ def test_a_packed_run_stores_steps_as_differences_and_reads_older_packs_the_same
     assert once["packed"] == twice["packed"] == 12
     assert (tmp_path / "twice" / "runs.zip").read_bytes() == (tmp_path / "once" / "runs.zip").read_bytes()
 
-    old = tmp_path / "old"  # as packs of 2026-12-17 to 2026-12-20 kept runs
+    old = tmp_path / "old"  # as packs of 2026-12-17 to 2026-12-21 kept runs (before then, no deltas)
     shutil.copytree(tmp_path / "once", old)
     (old / "runs").mkdir()
     for name, data in members(old / "runs.zip").items():

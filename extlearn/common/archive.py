@@ -1,15 +1,19 @@
 """A folder of small files as one zip archive: a pack's runs (``runs.zip``, one member each).
 
 One file per pack, not one per run: on a filesystem of 4 KiB blocks a 2 KiB run costs 4 KiB, and
-the results budget (tests/test_repository.py) counts blocks. Each member is compressed alone, so
-one member is read without the others, and a member that did not change is the same bytes
-inside the archive written again (git stores what changed). Written in one go, byte for byte
-the same for the same members (sorted, no time stamps), atomically; read by exact member name
-only (never extracted: no path in a member name is ever followed), every size capped.
+the results budget (tests/test_repository.py) counts blocks. Each member is a bzip2 stream of its
+own, kept in the zip as it is (stored, not zip-compressed): one member is read without the others,
+a member that did not change is the same bytes when the archive is written again, and the
+decompression is ours, capped (zipfile's own bzip2 reader decompresses a chunk without a limit).
+Written in one go, byte for byte the same for the same members (sorted, no time stamps),
+atomically; read by exact member name only (never extracted: no path in a member name is ever
+followed).
 """
 
 from __future__ import annotations
 
+import bz2
+import functools
 import stat
 import zipfile
 from pathlib import Path
@@ -18,67 +22,92 @@ from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import atomic_path
 
 MAX_ARCHIVE_BYTES = 256 * 2**20
+SUFFIX = ".bz2"  # each member's name: the file it holds, compressed
 _EPOCH = (1980, 1, 1, 0, 0, 0)  # zip's earliest date: no time stamp
+# what a damaged or foreign zip can raise on opening or reading
+_ZIP_ERRORS = (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, EOFError, ValueError, NotImplementedError,
+               RuntimeError)
 
 
-def _open(path: Path, what: str) -> zipfile.ZipFile:
+def _version(path: Path, what: str) -> tuple | None:
+    """The archive's identity on disk (None: not there); a link to a device, a FIFO or a huge file
+    is refused."""
     try:
         st = path.stat()
+    except FileNotFoundError:
+        if path.is_symlink():
+            raise ExtlearnError(f"{path}: not a regular file ({what}; a dangling link)") from None
+        return None
     except OSError as e:
         raise ExtlearnError(f"{path}: unreadable ({e.strerror or e})") from None
     if not stat.S_ISREG(st.st_mode):
         raise ExtlearnError(f"{path}: not a regular file ({what})")
     if st.st_size > MAX_ARCHIVE_BYTES:
         raise ExtlearnError(f"{path}: {st.st_size:,} bytes; at most {MAX_ARCHIVE_BYTES:,} expected ({what})")
+    return st.st_dev, st.st_ino, st.st_mtime_ns, st.st_size
+
+
+# Readers ask for one run's result, config and records one after the other: the archive's index
+# and the last members read are kept while the file on disk is the same (device, inode, time, size).
+@functools.lru_cache(maxsize=16)
+def _index(path: str, version: tuple, what: str) -> dict[str, zipfile.ZipInfo]:
     try:
-        return zipfile.ZipFile(path)
-    except (zipfile.BadZipFile, OSError, ValueError) as e:
+        with zipfile.ZipFile(path) as z:
+            infos = z.infolist()
+    except _ZIP_ERRORS as e:
         raise ExtlearnError(f"{path}: unreadable {what} (not a zip archive: {e})") from None
+    for info in infos:
+        if info.compress_type != zipfile.ZIP_STORED or info.flag_bits & 1 or not info.filename.endswith(SUFFIX):
+            raise ExtlearnError(f"{path}: {info.filename}: expected a stored bzip2 stream, <name>{SUFFIX} "
+                                f"({what}; written by another tool?)")
+    return {i.filename[:-len(SUFFIX)]: i for i in infos}
 
 
-def member_names(path: str | Path, what: str) -> list[str]:
-    """The archive's member names (none where it does not exist)."""
-    path = Path(path)
-    if not path.exists() and not path.is_symlink():
-        return []
-    with _open(path, what) as z:
-        return z.namelist()
-
-
-def has_member(path: str | Path, name: str, what: str) -> bool:
-    return name in member_names(path, what)
-
-
-def read_member(path: str | Path, name: str, cap: int, what: str) -> bytes | None:
-    """Member ``name``'s bytes, decompressed, at most ``cap`` of them (a member that claims less
-    and holds more is refused too); None where the archive or the member is not there."""
-    path = Path(path)
-    if not path.exists() and not path.is_symlink():
+@functools.lru_cache(maxsize=8)
+def _member(path: str, version: tuple, name: str, cap: int, what: str) -> bytes | None:
+    info = _index(path, version, what).get(name)
+    if info is None:
         return None
-    with _open(path, what) as z:
-        try:
-            info = z.getinfo(name)
-        except KeyError:
-            return None
-        if info.file_size > cap:
-            raise ExtlearnError(f"{path}: {name}: {info.file_size:,} bytes; at most {cap:,} expected ({what})")
-        try:
-            with z.open(info) as f:
-                data = f.read(cap + 1)
-        except (zipfile.BadZipFile, OSError, EOFError, ValueError, NotImplementedError) as e:
-            raise ExtlearnError(f"{path}: {name}: unreadable, a damaged archive ({e}; {what})") from None
+    if info.compress_size > cap:
+        raise ExtlearnError(f"{path}: {info.filename}: {info.compress_size:,} bytes; at most {cap:,} expected ({what})")
+    try:
+        with zipfile.ZipFile(path) as z:
+            raw = z.read(info)  # stored: the bytes as they are on disk, CRC checked
+    except _ZIP_ERRORS as e:
+        raise ExtlearnError(f"{path}: {info.filename}: unreadable, a damaged archive ({e}; {what})") from None
+    d = bz2.BZ2Decompressor()
+    try:
+        data = d.decompress(raw, max_length=cap + 1)
+    except (OSError, EOFError, ValueError) as e:
+        raise ExtlearnError(f"{path}: {info.filename}: unreadable, not a bzip2 stream ({e}; {what})") from None
     if len(data) > cap:
-        raise ExtlearnError(f"{path}: {name}: decompresses to more than {cap:,} bytes ({what})")
+        raise ExtlearnError(f"{path}: {info.filename}: decompresses to more than {cap:,} bytes ({what})")
+    if not d.eof:
+        raise ExtlearnError(f"{path}: {info.filename}: unreadable, a bzip2 stream cut short ({what})")
     return data
 
 
+def member_names(path: str | Path, what: str) -> list[str]:
+    """The names of the files the archive holds (none where it does not exist)."""
+    path = Path(path)
+    version = _version(path, what)
+    return [] if version is None else list(_index(str(path), version, what))
+
+
+def read_member(path: str | Path, name: str, cap: int, what: str) -> bytes | None:
+    """File ``name``'s bytes, at most ``cap`` of them; None where the archive or the file is not
+    there."""
+    path = Path(path)
+    version = _version(path, what)
+    return None if version is None else _member(str(path), version, name, cap, what)
+
+
 def write_archive(path: str | Path, members: dict[str, bytes]) -> None:
-    """``path`` holding exactly ``members`` (bzip2, which packs these JSON records about a sixth
-    smaller than gzip), the old archive replaced only once the new one is whole."""
+    """``path`` holding exactly ``members`` (name: bytes), each a bzip2 stream, the old archive
+    replaced only once the new one is whole."""
     path = Path(path)
     with atomic_path(path) as tmp, zipfile.ZipFile(tmp, "w") as z:
         for name in sorted(members):
-            info = zipfile.ZipInfo(name, _EPOCH)
+            info = zipfile.ZipInfo(name + SUFFIX, _EPOCH)
             info.create_system, info.external_attr = 3, 0o644 << 16  # the same bytes on every system
-            info.compress_type = zipfile.ZIP_BZIP2
-            z.writestr(info, members[name], compresslevel=9)
+            z.writestr(info, bz2.compress(members[name], 9), compress_type=zipfile.ZIP_STORED)

@@ -23,6 +23,7 @@ from pathlib import Path
 
 from extlearn.common.archive import write_archive
 from extlearn.common.errors import ExtlearnError
+from extlearn.common.fileio import atomic_write_text
 from extlearn.rl.train import PACK_ARCHIVE, PACKED_SUFFIX, finished_episodes, is_finished, packed_run
 
 
@@ -45,30 +46,40 @@ def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
     for p in share:
         if not (Path(p) / "grid.json").is_file():
             raise ExtlearnError(f"{p}: not a pack (no grid.json); --share takes a committed pack", setting="share")
+        if Path(p).resolve() == out.resolve():  # its runs would be listed as shared with themselves
+            raise ExtlearnError(f"{p}: is the pack being written (--out); --share takes another pack", setting="share")
     theirs = [run_folders(p) for p in share]
     for run in load_runs(grid_dir)[1]:  # every record checked before anything is written
         finished_episodes(run["folder"], run)
         packed_run(run["folder"])
     skipped = sum(1 for run in (grid_dir / "runs").glob("*") if run.is_dir() and not is_finished(run))
-    before = run_folders(out) if (out / "grid.json").is_file() else {}  # what OUT holds stays in it
-    members = {f"{name}.json": packed_run(f) for name, f in before.items() if f.parents[1] == out}
+    ours = run_folders(grid_dir)  # a pack's own shared runs included
+    try:  # what OUT holds and the grid does not stays in it
+        before = {n: f for n, f in run_folders(out).items() if n not in ours} if (out / "grid.json").is_file() else {}
+        members = {f"{name}.json": packed_run(f) for name, f in before.items() if f.parents[1] == out}
+    except ExtlearnError as e:
+        raise ExtlearnError(f"{e} (in {out}, which keeps its runs when packed again: delete it to pack afresh)",
+                            setting="out") from None
     shared = {name: _relative(f, out) for name, f in before.items() if f.parents[1] != out}
+    old_shared = _shared_runs(out)
     packed = 0
-    for name, run in run_folders(grid_dir).items():  # a pack's own shared runs included
+    for name, run in ours.items():
         twin = next((f[name] for f in theirs if name in f and _same_run(run, f[name])), None)
         packed += 1
         if twin is not None:
             shared[name] = _relative(twin, out)
-            members.pop(f"{name}.json", None)
         else:
             members[f"{name}.json"] = packed_run(run)
-            shared.pop(name, None)
     out.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(grid_dir / "grid.json", out / "grid.json")
-    if shared:  # first: each run it names is whole in its other pack already
-        (out / SHARED).write_text(json.dumps({"runs": shared}, indent=1, sort_keys=True) + "\n")
+    # shared.json names both the old and the new shared runs while the archive is replaced (a run
+    # a pack holds itself is read there first), so a pack cut short anywhere still reads every run
+    if shared or old_shared:
+        _write_shared(out, {**old_shared, **shared})
     write_archive(out / PACK_ARCHIVE, members)
-    if not shared:
+    if shared:
+        _write_shared(out, shared)
+    else:
         (out / SHARED).unlink(missing_ok=True)
     _drop_older_layout(out)
     from extlearn.experiments.report import write_report
@@ -81,6 +92,19 @@ def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
 def _same_run(run: Path, twin: Path) -> bool:
     """The same result and episode records (``run`` as a grid holds it, ``twin`` as a pack does)."""
     return packed_run(run) == packed_run(twin)
+
+
+def _shared_runs(out: Path) -> dict[str, str]:
+    from extlearn.experiments.stats import SHARED
+
+    f = out / SHARED
+    return json.loads(f.read_text())["runs"] if f.is_file() else {}  # checked by run_folders(out) above
+
+
+def _write_shared(out: Path, runs: dict[str, str]) -> None:
+    from extlearn.experiments.stats import SHARED
+
+    atomic_write_text(out / SHARED, json.dumps({"runs": runs}, indent=1, sort_keys=True) + "\n")
 
 
 def _relative(run: Path, out: Path) -> str:

@@ -126,7 +126,7 @@ def _copy_finished(todo: list[dict], others: list[Path]) -> list[dict]:
     from extlearn.experiments.stats import run_folders
     from extlearn.rl.train import PACK_ARCHIVE, packed_run, read_result
 
-    left, packed = [], {}
+    left, packed, replaced = [], {}, []
     for args in todo:
         out = Path(args["out"])
         src = next((f for o in others if (f := run_folders(o).get(out.name)) is not None), None)
@@ -135,11 +135,12 @@ def _copy_finished(todo: list[dict], others: list[Path]) -> list[dict]:
             continue
         if read_result(src / "result.json")["identity"] != TrainArgs(**args).identity():
             raise ExtlearnError(f"{src}: its result's identity is not this run's (a damaged or edited record)")
-        if out.exists():
-            shutil.rmtree(out)  # an unfinished attempt of this grid's own
         if not (src / "result.json").is_file():  # a packed run: a member of this grid's archive
             packed[f"{out.name}.json"] = packed_run(src)
+            replaced.append(out)
             continue
+        if out.exists():
+            shutil.rmtree(out)  # an unfinished attempt of this grid's own
         tmp = out.with_name(out.name + ".copy")
         shutil.rmtree(tmp, ignore_errors=True)
         tmp.mkdir(parents=True)
@@ -153,6 +154,8 @@ def _copy_finished(todo: list[dict], others: list[Path]) -> list[dict]:
         held = {m: read_member(archive, m, MAX_RECORDS_BYTES, "a pack's runs")
                 for m in member_names(archive, "a pack's runs")}
         write_archive(archive, {**held, **packed})
+        for out in replaced:  # an unfinished attempt of this grid's own, once the archive holds the run
+            shutil.rmtree(out, ignore_errors=True)
     return left
 
 

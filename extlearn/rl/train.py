@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import time
 from dataclasses import asdict, fields
 from itertools import accumulate, pairwise
@@ -28,7 +29,7 @@ from pathlib import Path
 
 import torch
 
-from extlearn.common.archive import has_member, member_names, read_member
+from extlearn.common.archive import member_names, read_member
 from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import (
     MAX_RECORDS_BYTES,
@@ -76,6 +77,7 @@ def _atomic_json(path: Path, obj) -> None:
 # (the same JSON, gzipped); they are still read, and rewritten as an archive when packed again.
 PACK_ARCHIVE = "runs.zip"
 PACKED_SUFFIX = ".json.gz"
+_RUN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")  # a run id's letters; not ".." nor a path
 
 
 def packed_path(folder: Path) -> Path:
@@ -96,8 +98,12 @@ def member_name(folder: Path) -> str:
 def packed_names(grid_dir: Path) -> list[str]:
     """The run ids a grid folder or pack holds packed, in its archive or (older) as files."""
     grid_dir = Path(grid_dir)
-    names = [m.removesuffix(".json") for m in member_names(grid_dir / PACK_ARCHIVE, "a pack's runs")
-             if m.endswith(".json")]
+    members = member_names(grid_dir / PACK_ARCHIVE, "a pack's runs")
+    bad = next((m for m in members if not (m.endswith(".json") and _RUN_NAME.fullmatch(m[:-5]))), None)
+    if bad is not None:  # a name is a run id, never a path (runs/<id> is where it is read as)
+        raise ExtlearnError(f"{grid_dir / PACK_ARCHIVE}: member {bad!r:.80}: expected a run id, <id>.json "
+                            "(a damaged or foreign archive)")
+    names = [m[:-5] for m in members]
     # a damaged one too (a link, a folder): refused when it is read
     return names + [p.name[:-len(PACKED_SUFFIX)] for p in (grid_dir / "runs").glob(f"*{PACKED_SUFFIX}")]
 
@@ -106,7 +112,7 @@ def is_finished(folder: Path) -> bool:
     """A run folder with its result.json, or a packed run."""
     folder = Path(folder)
     return ((folder / "result.json").is_file() or packed_path(folder).is_file()
-            or has_member(archive_path(folder), member_name(folder), "a pack's runs"))
+            or member_name(folder) in member_names(archive_path(folder), "a pack's runs"))
 
 
 def _packed_bytes(folder: Path) -> tuple[bytes, str] | None:
