@@ -14,12 +14,11 @@ from __future__ import annotations
 
 import bz2
 import functools
-import stat
 import zipfile
 from pathlib import Path
 
 from extlearn.common.errors import ExtlearnError
-from extlearn.common.fileio import atomic_path
+from extlearn.common.fileio import atomic_path, regular_file
 
 MAX_ARCHIVE_BYTES = 256 * 2**20
 SUFFIX = ".bz2"  # each member's name: the file it holds, compressed
@@ -32,19 +31,8 @@ _ZIP_ERRORS = (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, EOFError, Valu
 def _version(path: Path, what: str) -> tuple | None:
     """The archive's identity on disk (None: not there); a link to a device, a FIFO or a huge file
     is refused."""
-    try:
-        st = path.stat()
-    except FileNotFoundError:
-        if path.is_symlink():
-            raise ExtlearnError(f"{path}: not a regular file ({what}; a dangling link)") from None
-        return None
-    except OSError as e:
-        raise ExtlearnError(f"{path}: unreadable ({e.strerror or e})") from None
-    if not stat.S_ISREG(st.st_mode):
-        raise ExtlearnError(f"{path}: not a regular file ({what})")
-    if st.st_size > MAX_ARCHIVE_BYTES:
-        raise ExtlearnError(f"{path}: {st.st_size:,} bytes; at most {MAX_ARCHIVE_BYTES:,} expected ({what})")
-    return st.st_dev, st.st_ino, st.st_mtime_ns, st.st_size
+    st = regular_file(path, MAX_ARCHIVE_BYTES, what)
+    return None if st is None else (st.st_dev, st.st_ino, st.st_mtime_ns, st.st_size)
 
 
 # Readers ask for one run's result, config and records one after the other: the archive's index

@@ -43,21 +43,31 @@ MAX_JSON_BYTES = 64 * 2**20  # a record, config or solution; the largest the pro
 MAX_RECORDS_BYTES = 256 * 2**20  # an episode-record file, decompressed (a 500k-step run's is about 5 MB)
 
 
-def read_bounded(path: str | Path, cap: int, what: str) -> bytes:
-    """The bytes of ``path``, a regular file of at most ``cap`` bytes (a link to /dev/zero, a
-    FIFO or a huge file is one line, not a read until the kernel stops it); a ``.gz`` file is
-    decompressed, and its decompressed size capped too."""
-    path = Path(path)
+def regular_file(path: Path, cap: int, what: str) -> os.stat_result | None:
+    """``path``'s stat where it is a regular file (or a link to one) of at most ``cap`` bytes;
+    None where nothing is there (a dangling link is refused)."""
     try:
         st = path.stat()
     except FileNotFoundError:
-        raise ExtlearnError(f"{path}: missing ({what})") from None
+        if path.is_symlink():
+            raise ExtlearnError(f"{path}: not a regular file ({what}; a dangling link)") from None
+        return None
     except OSError as e:
         raise ExtlearnError(f"{path}: unreadable ({e.strerror or e})") from None
     if not stat.S_ISREG(st.st_mode):
         raise ExtlearnError(f"{path}: not a regular file ({what})")
     if st.st_size > cap:
         raise ExtlearnError(f"{path}: {st.st_size:,} bytes; at most {cap:,} expected ({what})")
+    return st
+
+
+def read_bounded(path: str | Path, cap: int, what: str) -> bytes:
+    """The bytes of ``path``, a regular file of at most ``cap`` bytes (a link to /dev/zero, a
+    FIFO or a huge file is one line, not a read until the kernel stops it); a ``.gz`` file is
+    decompressed, and its decompressed size capped too."""
+    path = Path(path)
+    if regular_file(path, cap, what) is None:
+        raise ExtlearnError(f"{path}: missing ({what})")
     try:
         with open(path, "rb") as f:
             data = f.read(cap + 1)
