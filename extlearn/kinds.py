@@ -18,7 +18,7 @@ from extlearn.common.errors import ExtlearnError
 # the same run whatever they are set to), and a grid hands its runs only the ones they read.
 SHAPING_SETTINGS = ("lam", "form", "phi_floor", "full_window", "lam_fade", "shaping", "milestone_threshold",
                     "milestone_hold", "milestone_fpr", "shaping_obs")
-LANGUAGE_SETTINGS = ("instruction", "text")
+LANGUAGE_SETTINGS = ("instruction", "text", "instruction_task")
 KIND_SETTINGS = ("align_model", *LANGUAGE_SETTINGS, *SHAPING_SETTINGS, "phi_smooth", "model_runtime")
 # How Ext-LEARN's potential runs its model (extlearn.shaping.runtime): PyTorch, or onnxruntime
 # (faster on small batches; P(match) about 1e-6 apart, so another run).

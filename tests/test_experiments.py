@@ -315,3 +315,46 @@ def test_own_words_as_the_instruction(tmp_path, tiny_runs, learn_dir):
         load_spec(_spec(tmp_path, tiny_runs, learn_dir, text='"  "'))
     with pytest.raises(ExtlearnError, match="at most 500"):
         load_spec(_spec(tmp_path, tiny_runs, learn_dir, text='"' + "a" * 501 + '"'))
+
+
+def test_another_tasks_instruction_is_a_control(tmp_path, tiny_runs, learn_dir):
+    """``[instruction_tasks]``: each task's language runs read another task's human instruction
+    (the wrong words for the task); the id says whose, ExtOnly and the hash of a grid without it
+    stay as they were, the run is trained on those words; a table that does not name each task
+    once, a task's own, or a kind that reads none is one line."""
+    from extlearn.experiments.spec import run_id
+    from extlearn.game.tasks import get_task, learn_files, task_instruction
+    from extlearn.rl.args import TrainArgs
+    from extlearn.rl.train import Prepared
+
+    plain_path = _spec(tmp_path, tiny_runs, learn_dir)
+    plain = load_spec(plain_path)
+    swapped_path = tmp_path / "swapped.toml"
+    swapped_path.write_text(plain_path.read_text() + "[instruction_tasks]\n4 = 6\n6 = 4\n")
+    swapped = load_spec(swapped_path)
+    learn = [r for r in swapped.runs() if r.reward == "learn"]
+    assert {(r.task, r.instruction_task) for r in learn} == {(4, 6), (6, 4)}
+    assert run_id(next(r for r in learn if r.task == 4)).startswith("t04-learn-i1of06-s0-")
+    assert {run_id(r) for r in swapped.runs() if r.reward == "none"} == {
+        run_id(r) for r in plain.runs() if r.reward == "none"}
+    assert "instruction_task" not in plain.runs()[1].identity() and "instruction_tasks" not in plain.as_dict()
+    assert swapped.digest() != plain.digest()
+    assert load_spec(plain_path).digest() == plain.digest()
+    run = next(r for r in learn if r.task == 4)
+    words = task_instruction(learn_files(learn_dir)[1], get_task(6), 1)
+    assert Prepared(run, n_envs=1).instruction == words != task_instruction(learn_files(learn_dir)[1], get_task(4), 1)
+    for table, says in (("4 = 6\n", "expected each task of the grid once"), ("4 = 4\n6 = 4\n", "its own task"),
+                        ("4 = 99\n6 = 4\n", "unknown task 99"), ("4 = \"six\"\n6 = 4\n", "expected task id")):
+        swapped_path.write_text(plain_path.read_text() + "[instruction_tasks]\n" + table)
+        with pytest.raises(ExtlearnError, match=says):
+            load_spec(swapped_path)
+    swapped_path.write_text(_spec(tmp_path, tiny_runs, learn_dir, rewards='["none"]').read_text()
+                            + "[instruction_tasks]\n4 = 6\n6 = 4\n")
+    with pytest.raises(ExtlearnError, match="no reward kind of this grid reads an instruction"):
+        load_spec(swapped_path)
+    base = {"task": 4, "out": str(tmp_path / "r"), "learn_dir": str(learn_dir), "steps": 64}
+    for change, says in (({"reward": "none", "instruction_task": 6}, "reward none reads no instruction"),
+                         ({"reward": "learn", "instruction_task": 4}, "the run's own task"),
+                         ({"reward": "learn", "instruction_task": 6, "text": "go left"}, "not both")):
+        with pytest.raises(ExtlearnError, match=says):
+            TrainArgs(**base, **change).check()

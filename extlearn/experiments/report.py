@@ -112,6 +112,14 @@ def plot_phi_traces(spec: dict, runs: list[dict], out: Path) -> tuple[Path | Non
     return plot(traces, out, strip=0), left_out
 
 
+def _whose(spec: dict) -> str:
+    tasks = spec.get("instruction_tasks")
+    if not tasks:
+        return ""
+    pairs = ", ".join(f"task {t} reads task {o}'s" for t, o in sorted((int(t), o) for t, o in tasks.items()))
+    return f" <b>a wrong-instruction control</b>: the language runs of {pairs} instruction;"
+
+
 def _fmt(v: dict, digits: int) -> str:
     if v.get("mean") is None:
         return "-"
@@ -206,7 +214,12 @@ def write_report(grid_dir: str | Path) -> Path:
     vs_none = [[LABELS.get(k, k), v["runs"], v["both"], v["this_only"], v["none_only"], v["neither"],
                 v["on_tasks_none_never"]]
                for k in kinds for v in [s["first_success"][k].get("vs_none")] if v is not None]
-    per_run = [[r["task"], r["reward"], r["instruction"] if KINDS[r["reward"]].language else "-", r["seed"],
+    def words(r: dict) -> str:  # which instruction, and whose (the wrong-instruction control)
+        if not KINDS[r["reward"]].language:
+            return "-"
+        return f"{r['instruction']}" + (f" of task {r['instruction_task']}" if r.get("instruction_task") else "")
+
+    per_run = [[r["task"], r["reward"], words(r), r["seed"],
                 r["steps_done"], f"{r['auc']:.3f}", r["final_successes"]]
                for r in sorted(runs, key=lambda r: (r["task"], r["reward"], r["seed"]))]
 
@@ -221,7 +234,7 @@ def write_report(grid_dir: str | Path) -> Path:
     rewards, steps, eval_steps = ", ".join(spec["rewards"]), spec["steps"], spec["eval_steps"]
     body = f"""<h1>extlearn grid: {html.escape(str(spec.get('name')))}</h1>
 <h2>Against ExtOnly (paired: same task and seed)</h2>{_headline(s)}
-<p>{len(spec['tasks'])} tasks x {rewards} x instructions {spec['instructions']} x seeds {spec['seeds']};
+<p>{len(spec['tasks'])} tasks x {rewards} x instructions {spec['instructions']} x seeds {spec['seeds']};{_whose(spec)}
 {steps:,} steps per run, PPO preset <code>{spec['preset']}</code>, final policy evaluated for {eval_steps:,} steps.
 {sum(s['runs'].values())} of {s['expected_runs']} runs finished{f' (<b>{missing} missing</b>)' if missing else ''}.</p>
 <p>AUC: area under cumulative successful episodes vs. timesteps, divided by the step budget (LEARN's).

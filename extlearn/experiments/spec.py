@@ -16,6 +16,10 @@
     learn = "runs/learn"
     ext-learn = "runs/ext-learn"  # left out: the Ext-LEARN model that ships with extlearn
 
+    [instruction_tasks]       # a control: each task's language runs read another task's instruction
+    4 = 6                     # (every task of the grid named; left out: each reads its own)
+    6 = 11
+
 A run's identity is a stable hash of its arguments (where it is written excluded), so the same
 run in two grids has the same id, and a run already finished is never run again.
 """
@@ -52,6 +56,7 @@ class GridSpec:
     steps: int
     instructions: list[int] = field(default_factory=lambda: [1])
     align_models: dict[str, str] = field(default_factory=dict)
+    instruction_tasks: dict[int, int] = field(default_factory=dict)  # task: the task whose words it reads
     learn_dir: str = ""
     name: str = "grid"
     settings: dict = field(default_factory=dict)  # TrainArgs fields (GRID_SETTINGS) given by the spec
@@ -98,6 +103,15 @@ class GridSpec:
                 raise ExtlearnError(f"reward {r!r} needs align_models.{r} (an alignment run folder; none ships for it)")
         if wrong := [k for k in self.instructions if k not in (1, 2, 3)]:
             raise ExtlearnError(f"instruction {wrong[0]!r} out of range (1..3)")
+        if self.instruction_tasks:
+            if sorted(self.instruction_tasks) != sorted(self.tasks):
+                raise ExtlearnError(f"instruction_tasks names tasks {sorted(self.instruction_tasks)}; expected each "
+                                    f"task of the grid once ({sorted(self.tasks)})")
+            if unknown := [t for t in self.instruction_tasks.values() if t not in TASKS]:
+                raise ExtlearnError(f"instruction_tasks: unknown task {unknown[0]!r} (expected 1..{len(TASKS)})")
+            if not any(KINDS[r].language for r in self.rewards):
+                raise ExtlearnError(f"instruction_tasks: no reward kind of this grid reads an instruction "
+                                    f"({', '.join(self.rewards)})")
 
     def _check_settings(self) -> None:
         check_value(TrainArgs, "steps", self.steps)
@@ -141,22 +155,27 @@ class GridSpec:
                     own = {**common, "text": common["text"] if kind.language else None}
                     if not kind.shapes:  # the grid's shaping form is for the kinds that shape
                         own.update({k: _RUN_DEFAULTS[k] for k in _FORM_SETTINGS})
+                    words_of = self.instruction_tasks.get(task) if kind.language else None
                     for k in (self.instructions if kind.language and own["text"] is None else [None]):
                         out.append(TrainArgs(task=task, out="", reward=reward, align_model=self.align_models.get(reward)
                                              if kind.model else None, instruction=k or 1, steps=self.steps,
-                                             seed=seed, learn_dir=self.learn_dir, **own))
+                                             seed=seed, learn_dir=self.learn_dir, instruction_task=words_of, **own))
         return out
 
     def as_dict(self) -> dict:
         """The spec as its TOML reads, every setting filled in (what grid.json records)."""
         d = {k: v for k, v in asdict(self).items() if k != "settings"}
         d.update({name: self.setting(name) for name in GRID_SETTINGS if name != "steps"})
+        if not d["instruction_tasks"]:  # grids from before it keep their record
+            d.pop("instruction_tasks")
         return d
 
     def digest(self) -> str:
         from extlearn.align.checkpoint import model_digest
 
         d = {k: v for k, v in asdict(self).items() if k not in ("settings", "learn_dir")}
+        if not d["instruction_tasks"]:  # grids from before it keep their hash
+            d.pop("instruction_tasks")
         # the reward models by content (as run ids have them): a model rebuilt with other weights
         # makes another grid, and a packed grid moved to another checkout still resumes
         d["align_models"] = {k: model_digest(v) or v for k, v in self.align_models.items()}
@@ -175,6 +194,8 @@ _FORM_SETTINGS = ("shaping", "milestone_threshold", "milestone_hold", "milestone
 def run_id(args: TrainArgs) -> str:
     ident = args.identity()
     instruction = ("-text" if args.text is not None else f"-i{args.instruction}") if KINDS[args.reward].language else ""
+    if KINDS[args.reward].language and args.instruction_task is not None:
+        instruction += f"of{args.instruction_task:02d}"  # t05-ext-learn-i1of07: task 7's words on task 5
     head = f"t{args.task:02d}-{args.reward}{instruction}-s{args.seed}"
     return head + "-" + hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:10]
 
@@ -210,9 +231,25 @@ def load_spec(path: str | Path) -> GridSpec:
     for key in ("learn_dir", "name"):
         if key in raw and not isinstance(raw[key], str):
             raise ExtlearnError(f"{path}: {key} = {raw[key]!r}: expected a string")
+    raw["instruction_tasks"] = _instruction_tasks(raw.get("instruction_tasks", {}), path)
     here = path.resolve().parent
     raw["align_models"] = {k: str((here / v).resolve()) for k, v in raw.get("align_models", {}).items()}
     learn_dir = raw.get("learn_dir") or os.environ.get("EXTLEARN_LEARN_DIR", "")
     raw["learn_dir"] = str((here / learn_dir).resolve()) if learn_dir else ""
     settings = legacy_settings({k: raw.pop(k) for k in list(raw) if k not in own}, str(path))
     return GridSpec(**raw, settings=settings).validate(str(path)).check_inputs(str(path))
+
+
+def _instruction_tasks(table, path: Path) -> dict[int, int]:
+    """``[instruction_tasks]``: task = the other task whose instruction its language runs read."""
+    if not isinstance(table, dict):
+        raise ExtlearnError(f"{path}: instruction_tasks must be a table of task = another task")
+    out = {}
+    for key, other in table.items():
+        if not key.isdigit() or isinstance(other, bool) or not isinstance(other, int):
+            raise ExtlearnError(f"{path}: instruction_tasks.{key} = {other!r}: expected task id = another task id")
+        if int(key) == other:
+            raise ExtlearnError(f"{path}: instruction_tasks.{key} = {other}: its own task (a control reads "
+                                "another's)")
+        out[int(key)] = other
+    return out

@@ -35,6 +35,9 @@ class TrainArgs:
                                            "ext-learn's default is the model that ships with extlearn")
     instruction: int = option(1, "which of the task's three human instructions (1..3)", choices=(1, 2, 3))
     text: str | None = option(None, "your own instruction, in words (instead of a human one by --instruction)")
+    instruction_task: int | None = option(None, "a control: the human instruction (--instruction) of this other "
+                                                "task instead of the run's own (the wrong words for the task)",
+                                          range=Range(1, 10**3))
     steps: int = option(500_000, "agent steps to train", range=Range(1, MAX_STEPS))
     seed: int = option(0, "seed of PPO and the envs", range=Range(0, 2**32 - 1))
     preset: str = option("learn", "PPO preset: learn (LEARN's settings), default (RL-Zoo's Atari PPO) or fast "
@@ -97,6 +100,15 @@ class TrainArgs:
                    if getattr(self, n) != _DEFAULTS[n]]
         if self.shaping != "milestone" and changed:
             raise ExtlearnError("set for the milestone form only (shaping = milestone)", setting=changed[0])
+        if self.instruction_task is not None and kind is not None and not kind.language:
+            raise ExtlearnError(f"{self.instruction_task}: reward {self.reward} reads no instruction",
+                                setting="instruction_task")
+        if self.instruction_task is not None and self.text is not None:
+            raise ExtlearnError("the instruction is --text's words or another task's, not both",
+                                setting="instruction_task")
+        if self.instruction_task is not None and self.instruction_task == self.task:
+            raise ExtlearnError(f"{self.instruction_task}: is the run's own task (a control reads another's)",
+                                setting="instruction_task")
         if self.milestone_fpr and self.milestone_threshold != _DEFAULTS["milestone_threshold"]:
             raise ExtlearnError("a threshold is set by milestone_threshold or by milestone_fpr, not both",
                                 setting="milestone_fpr")
@@ -138,13 +150,14 @@ class TrainArgs:
 
 # Unread settings written as null rather than left out: ids from before `reads` keep their hash.
 _NONE_WHEN_UNREAD = ("align_model", "instruction", "lam", "form")
-_OMITTED_AT_DEFAULT = ("text", "phi_floor", "full_window", "phi_smooth", "normalize_advantage", "lam_fade", "shaping",
+_OMITTED_AT_DEFAULT = ("text", "instruction_task", "phi_floor", "full_window", "phi_smooth", "normalize_advantage",
+                       "lam_fade", "shaping",
                        "milestone_threshold", "milestone_hold", "milestone_fpr", "model_runtime", "shaping_obs")
 _DEFAULTS = {f.name: f.default for f in fields(TrainArgs)}
 # Settings a grid spec gives for all its runs (the rest are the grid's axes or where it writes).
 GRID_SETTINGS = tuple(f.name for f in fields(TrainArgs)
                       if f.name not in ("task", "out", "reward", "align_model", "instruction", "seed", "learn_dir",
-                                        "checkpoint_every"))
+                                        "checkpoint_every", "instruction_task"))
 
 
 def legacy_settings(d: dict, where: str) -> dict:

@@ -307,7 +307,8 @@ class Prepared:
         if check_text(args.text, args.reward) is not None:
             self.instruction = args.text.strip()
         elif kind.language:
-            self.instruction = task_instruction(instructions, self.task, args.instruction)
+            words_of = get_task(args.instruction_task) if args.instruction_task is not None else self.task
+            self.instruction = task_instruction(instructions, words_of, args.instruction)
         def potential(n):
             return load_potential(args.reward, args.align_model, self.instruction or "", n, args.form,
                                   floor=args.phi_floor, full_window=args.full_window, seed=args.seed,
