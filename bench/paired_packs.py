@@ -19,6 +19,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from extlearn.cli import Parser  # noqa: E402
 from extlearn.experiments.stats import load_runs, paired  # noqa: E402
 
 
@@ -47,21 +48,23 @@ def _ci(ci, unbounded) -> str:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(prog="paired_packs.py", description=__doc__.splitlines()[0])
     ap.add_argument("this", type=side, help="PACK:KIND measured ...")
     ap.add_argument("against", type=side, help="... against PACK:KIND")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
-    if a.this == a.against:
-        sys.exit("error: the same runs on both sides")
-    runs = runs_of(*a.this, "this") + runs_of(*a.against, "against")
+    this, against = runs_of(*a.this, "this"), runs_of(*a.against, "against")
+    if {r["folder"].name for r in this} & {r["folder"].name for r in against}:  # a run shared by two packs
+        sys.exit("error: the same runs on both sides (the same run ids)")
+    runs = this + against
     p = paired(runs, "this", "against")
     if not p["pairs"]:
         sys.exit("error: no task and seed that both sides ran")
-    tasks = sorted({r["task"] for r in runs})
-    per_task = {str(t): {s: sum(r["auc"] for r in rs) / len(rs) if (rs := [r for r in runs if r["task"] == t
+    both = {(r["task"], r["seed"]) for r in this} & {(r["task"], r["seed"]) for r in against}
+    paired_runs = [r for r in runs if (r["task"], r["seed"]) in both and r["final_successes"] is not None]
+    per_task = {str(t): {s: sum(r["auc"] for r in rs) / len(rs) if (rs := [r for r in paired_runs if r["task"] == t
                                                                            and r["reward"] == s]) else None
-                         for s in ("this", "against")} for t in tasks}
+                         for s in ("this", "against")} for t in sorted({t for t, _ in both})}
     out = {"this": f"{a.this[0]}:{a.this[1]}", "against": f"{a.against[0]}:{a.against[1]}", **p,
            "per_task_auc": per_task}
     if a.json:

@@ -344,10 +344,16 @@ def test_another_tasks_instruction_is_a_control(tmp_path, tiny_runs, learn_dir):
     words = task_instruction(learn_files(learn_dir)[1], get_task(6), 1)
     assert Prepared(run, n_envs=1).instruction == words != task_instruction(learn_files(learn_dir)[1], get_task(4), 1)
     for table, says in (("4 = 6\n", "expected each task of the grid once"), ("4 = 4\n6 = 4\n", "its own task"),
-                        ("4 = 99\n6 = 4\n", "unknown task 99"), ("4 = \"six\"\n6 = 4\n", "expected task id")):
+                        ("4 = 99\n6 = 4\n", "unknown task 99"), ("4 = \"six\"\n6 = 4\n", "expected task id"),
+                        ('"\u00b2" = 6\n6 = 4\n', "expected task id"),
+                        ('4 = 6\n"04" = 11\n6 = 4\n', "expected task id")):
         swapped_path.write_text(plain_path.read_text() + "[instruction_tasks]\n" + table)
         with pytest.raises(ExtlearnError, match=says):
             load_spec(swapped_path)
+    swapped_path.write_text(_spec(tmp_path, tiny_runs, learn_dir, text='"go left"').read_text()
+                            + "[instruction_tasks]\n4 = 6\n6 = 4\n")
+    with pytest.raises(ExtlearnError, match="instruction_tasks: not with text"):
+        load_spec(swapped_path)
     swapped_path.write_text(_spec(tmp_path, tiny_runs, learn_dir, rewards='["none"]').read_text()
                             + "[instruction_tasks]\n4 = 6\n6 = 4\n")
     with pytest.raises(ExtlearnError, match="no reward kind of this grid reads an instruction"):
@@ -355,6 +361,6 @@ def test_another_tasks_instruction_is_a_control(tmp_path, tiny_runs, learn_dir):
     base = {"task": 4, "out": str(tmp_path / "r"), "learn_dir": str(learn_dir), "steps": 64}
     for change, says in (({"reward": "none", "instruction_task": 6}, "reward none reads no instruction"),
                          ({"reward": "learn", "instruction_task": 4}, "the run's own task"),
-                         ({"reward": "learn", "instruction_task": 6, "text": "go left"}, "not both")):
+                         ({"reward": "learn", "instruction_task": 6, "text": "go left"}, "not with text")):
         with pytest.raises(ExtlearnError, match=says):
             TrainArgs(**base, **change).check()

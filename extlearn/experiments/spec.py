@@ -19,6 +19,8 @@
     [instruction_tasks]       # a control: each task's language runs read another task's instruction
     4 = 6                     # (every task of the grid named; left out: each reads its own)
     6 = 11
+    11 = 14
+    14 = 4
 
 A run's identity is a stable hash of its arguments (where it is written excluded), so the same
 run in two grids has the same id, and a run already finished is never run again.
@@ -29,6 +31,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import tomllib
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -119,6 +122,8 @@ class GridSpec:
             if name not in GRID_SETTINGS or name == "steps":
                 raise ExtlearnError(f"unknown key {name!r}")
             check_value(TrainArgs, name, value)
+        if self.instruction_tasks and self.setting("text") is not None:
+            raise ExtlearnError("instruction_tasks: not with text (the words are text's or another task's)")
         if self.setting("text") is not None and not any(KINDS[r].language for r in self.rewards):
             raise ExtlearnError(f"text: no reward kind of this grid reads an instruction ({', '.join(self.rewards)})")
         for r in self.rewards:
@@ -246,7 +251,7 @@ def _instruction_tasks(table, path: Path) -> dict[int, int]:
         raise ExtlearnError(f"{path}: instruction_tasks must be a table of task = another task")
     out = {}
     for key, other in table.items():
-        if not key.isdigit() or isinstance(other, bool) or not isinstance(other, int):
+        if not re.fullmatch(r"[1-9][0-9]{0,3}", key) or isinstance(other, bool) or not isinstance(other, int):
             raise ExtlearnError(f"{path}: instruction_tasks.{key} = {other!r}: expected task id = another task id")
         if int(key) == other:
             raise ExtlearnError(f"{path}: instruction_tasks.{key} = {other}: its own task (a control reads "

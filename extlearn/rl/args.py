@@ -104,8 +104,7 @@ class TrainArgs:
             raise ExtlearnError(f"{self.instruction_task}: reward {self.reward} reads no instruction",
                                 setting="instruction_task")
         if self.instruction_task is not None and self.text is not None:
-            raise ExtlearnError("the instruction is --text's words or another task's, not both",
-                                setting="instruction_task")
+            raise ExtlearnError("is another task's human instruction; not with text", setting="instruction_task")
         if self.instruction_task is not None and self.instruction_task == self.task:
             raise ExtlearnError(f"{self.instruction_task}: is the run's own task (a control reads another's)",
                                 setting="instruction_task")
