@@ -32,8 +32,9 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from extlearn.common.archive import member_names, read_member, write_archive
 from extlearn.common.errors import ExtlearnError, first_line
-from extlearn.common.fileio import atomic_write_text, check_output, claim_folder, exclusive
+from extlearn.common.fileio import MAX_RECORDS_BYTES, atomic_write_text, check_output, claim_folder, exclusive
 from extlearn.experiments.spec import GridSpec, run_id
 from extlearn.rl.args import TrainArgs
 from extlearn.rl.train import args_from_dict, is_finished
@@ -121,8 +122,6 @@ def _copy_finished(todo: list[dict], others: list[Path]) -> list[dict]:
     """The runs of ``todo`` that no grid in ``others`` has finished; those it has are copied in
     (a packed run into this grid's archive, all at once; a run folder's configs and episode
     records, result last: a copy cut short is an unfinished run)."""
-    from extlearn.common.archive import member_names, read_member, write_archive
-    from extlearn.common.fileio import MAX_RECORDS_BYTES
     from extlearn.experiments.stats import run_folders
     from extlearn.rl.train import PACK_ARCHIVE, packed_run, read_result
 
