@@ -221,6 +221,12 @@ def test_a_pack_shares_runs_with_another_pack_and_reads_them_back(tmp_path):
     assert {p.name: p.read_bytes() for p in (tmp_path / "lean").iterdir()} == before
     again = pack_grid(tmp_path / "whole", tmp_path / "lean", share=(results / "tune-50k" / "base",))
     assert again["packed"] == 12 and {p.name: p.read_bytes() for p in (tmp_path / "lean").iterdir()} == before
+    # a pack that shares lean's runs back: lean's own runs are not twins of themselves
+    pack_grid(tmp_path / "whole", tmp_path / "back", share=(tmp_path / "lean",))
+    assert set(json.loads((tmp_path / "back" / "shared.json").read_text())["runs"]) == set(run_folders(pack))
+    circular = pack_grid(tmp_path / "whole", tmp_path / "lean",
+                         share=(results / "tune-50k" / "base", tmp_path / "back"))
+    assert circular["packed"] == 12 and {p.name: p.read_bytes() for p in (tmp_path / "lean").iterdir()} == before
     (tmp_path / "lean" / "shared.json").write_text(json.dumps({"runs": {next(iter(shared)): "../nowhere"}}))
     with pytest.raises(ExtlearnError, match="shared.json: run .*: no finished run at"):
         run_folders(tmp_path / "lean")

@@ -48,7 +48,9 @@ def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
             raise ExtlearnError(f"{p}: not a pack (no grid.json); --share takes a committed pack", setting="share")
         if Path(p).resolve() == out.resolve():  # its runs would be listed as shared with themselves
             raise ExtlearnError(f"{p}: is the pack being written (--out); --share takes another pack", setting="share")
-    theirs = [run_folders(p) for p in share]
+    # a shared pack may itself share runs this pack holds (two grids, each with the other's
+    # baseline): those are ours, not a twin elsewhere, or they would be shared with themselves
+    theirs = [{n: f for n, f in run_folders(p).items() if f.parents[1].resolve() != out.resolve()} for p in share]
     for run in load_runs(grid_dir)[1]:  # every record checked before anything is written
         finished_episodes(run["folder"], run)
         packed_run(run["folder"])
