@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 from conftest import SHARED
-from packs import members, rewrite_packed
+from packs import members, rewrite_packed, run_ids
 
 from extlearn.cli import main
 from extlearn.common.archive import write_archive
@@ -278,6 +278,22 @@ def test_a_pack_inside_its_own_grid_is_refused(grid, capsys):
     refused(capsys, ["experiments", "pack", str(grid), "--out", str(grid / "runs" / "packed")], grid,
             names="inside the grid it packs")
     assert not (grid / "runs" / "packed").exists()
+
+
+def test_a_pack_of_another_grid_is_refused_and_of_the_same_grid_taken(grid, packed, tmp_path, capsys):
+    """The pack's folder must hold this grid's pack: the same hash (not the same bytes: a later
+    version's grid.json names settings added since, at their defaults)."""
+    record = json.loads((grid / "grid.json").read_text())
+    other = json.loads(json.dumps(record))
+    other["digest"], other["spec"]["name"] = "0123456789abcdef", "another"
+    (packed / "grid.json").write_text(json.dumps(other))
+    refused(capsys, ["experiments", "pack", str(grid), "--out", str(packed)], grid, packed,
+            names="holds another grid's pack ('another', hash 0123456789abcdef")
+    (packed / "grid.json").write_text(json.dumps(record, indent=2))  # as written before shaping_obs existed
+    (grid / "grid.json").write_text(json.dumps({**record, "spec": {**record["spec"], "shaping_obs": False}}))
+    assert main(["experiments", "pack", str(grid), "--out", str(packed)]) == 0
+    assert (packed / "grid.json").read_bytes() == (grid / "grid.json").read_bytes()
+    assert run_ids(packed) == sorted(RUNS)
 
 
 @pytest.mark.parametrize("run", ["../../x", "..", "a/b"])

@@ -38,10 +38,15 @@ def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
                             setting="out")
     if out.exists() and any(out.iterdir()) and not (out / "grid.json").is_file():
         raise ExtlearnError(f"{out}: a folder that is not a packed grid; choose another")
-    if (out / "grid.json").is_file() and (out / "grid.json").read_bytes() != (grid_dir / "grid.json").read_bytes():
-        raise ExtlearnError(f"{out}: holds another grid's pack; choose another folder")
+    from extlearn.experiments.stats import SHARED, load_runs, read_grid_record, run_folders
 
-    from extlearn.experiments.stats import SHARED, load_runs, run_folders
+    # the same grid is the same hash, as the runner has it: a record written by a later version
+    # names settings added since at their defaults (which leave the hash alone), and replaces it
+    if (out / "grid.json").is_file():
+        theirs, ours = read_grid_record(out / "grid.json"), read_grid_record(grid_dir / "grid.json")
+        if theirs["digest"] != ours["digest"]:
+            raise ExtlearnError(f"{out}: holds another grid's pack ({theirs['spec']['name']!r}, hash "
+                                f"{theirs['digest']}; this grid's is {ours['digest']}); choose another folder")
 
     for p in share:
         if not (Path(p) / "grid.json").is_file():
