@@ -43,10 +43,10 @@ def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
     # the same grid is the same hash, as the runner has it: a record written by a later version
     # names settings added since at their defaults (which leave the hash alone), and replaces it
     if (out / "grid.json").is_file():
-        theirs, ours = read_grid_record(out / "grid.json"), read_grid_record(grid_dir / "grid.json")
-        if theirs["digest"] != ours["digest"]:
-            raise ExtlearnError(f"{out}: holds another grid's pack ({theirs['spec']['name']!r}, hash "
-                                f"{theirs['digest']}; this grid's is {ours['digest']}); choose another folder")
+        held, packing = read_grid_record(out / "grid.json"), read_grid_record(grid_dir / "grid.json")
+        if held["digest"] != packing["digest"]:
+            raise ExtlearnError(f"{out}: holds another grid's pack ({held['spec']['name']!r}, hash "
+                                f"{held['digest']}; this grid's is {packing['digest']}); choose another folder")
 
     for p in share:
         if not (Path(p) / "grid.json").is_file():
@@ -55,7 +55,8 @@ def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
             raise ExtlearnError(f"{p}: is the pack being written (--out); --share takes another pack", setting="share")
     # a shared pack may itself share runs this pack holds (two grids, each with the other's
     # baseline): those are ours, not a twin elsewhere, or they would be shared with themselves
-    theirs = [{n: f for n, f in run_folders(p).items() if f.parents[1].resolve() != out.resolve()} for p in share]
+    here = out.resolve()
+    theirs = [{n: f for n, f in run_folders(p).items() if f.parents[1].resolve() != here} for p in share]
     for run in load_runs(grid_dir)[1]:  # every record checked before anything is written
         finished_episodes(run["folder"], run)
         packed_run(run["folder"])
