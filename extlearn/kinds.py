@@ -17,7 +17,7 @@ from extlearn.common.errors import ExtlearnError
 # `reads` names those it reads; a run's identity leaves the others out (so a run of a kind is
 # the same run whatever they are set to), and a grid hands its runs only the ones they read.
 SHAPING_SETTINGS = ("lam", "form", "phi_floor", "full_window", "lam_fade", "shaping", "milestone_threshold",
-                    "milestone_hold", "milestone_fpr", "shaping_obs")
+                    "milestone_hold", "milestone_fpr", "shaping_obs", "death_cost")
 LANGUAGE_SETTINGS = ("instruction", "text", "instruction_task")
 KIND_SETTINGS = ("align_model", *LANGUAGE_SETTINGS, *SHAPING_SETTINGS, "phi_smooth", "model_runtime")
 # How Ext-LEARN's potential runs its model (extlearn.shaping.runtime): PyTorch, or onnxruntime
@@ -79,10 +79,13 @@ DEFAULT_FORM = "prob"  # measured: bench/potential_form.py (LEARN's form pays fo
 #   potential  lambda * (gamma * phi_t - phi_{t-1}), phi = 0 at a terminal step: an episode's terms
 #              telescope, the optimal policy is unchanged (Ng et al., 1999)
 #   kept       the same, phi not zeroed at termination (LEARN's choice; not policy-invariant)
+#   arrive     the same, phi kept when the episode ends at the goal or the time limit and zeroed (or set
+#              to -death_cost) when it ends in a lost life: an episode's terms sum to about lambda * phi_T
+#              for a success and to about 0 (or -lambda * death_cost) for a death (not policy-invariant)
 #   ratchet    lambda * (new episode high of phi - the previous high), never negative and never
 #              paid back: a success pays its full +1 (not potential-based)
 #   milestone  a one-off bonus lambda, once per episode, when phi stays >= milestone_threshold for
 #              milestone_hold consecutive steps (not potential-based)
-SHAPINGS = ("potential", "kept", "ratchet", "milestone")
+SHAPINGS = ("potential", "kept", "arrive", "ratchet", "milestone")
 DEFAULT_SHAPING = "potential"
 MAX_SMOOTH = 64  # Ext-LEARN's phi_smooth: at most this many windows (640 emulator frames)

@@ -104,8 +104,54 @@ def test_forms_on_a_made_up_phi():
 
 
 @pytest.mark.unit
+def test_arrive_keeps_phi_at_the_goal_and_the_time_limit_and_pays_it_back_at_a_death():
+    """The arrive form: kept's terms at a success or a truncation, potential's (or -death_cost) at
+    a lost life; so a success sums to about lambda * phi_T and a death to about -lambda * cost."""
+
+    class Given:
+        n_envs, needs_screens = 1, False
+
+        def __init__(self, values):
+            self.values = iter(values)
+
+        def reset(self, i):
+            pass
+
+        def step(self, actions, infos):
+            return np.array([next(self.values)], dtype=np.float32)
+
+    phis = [0.2, 0.6, 0.4, 0.8]
+    g, lam = 0.99, 2.0
+
+    def run(cfg, how):  # how the episode ends: success, death or time (a truncation)
+        s = _Shaper(Given(phis), cfg)
+        s.reset(0)
+        n = len(phis)
+        out = [s.step([float(how == "success" and k == n - 1)], [how != "time" and k == n - 1],
+                      [how == "time" and k == n - 1], [0], [{"success": how == "success" and k == n - 1}])[0]
+               for k in range(n)]
+        return np.array(out) - np.array([0.0] * (n - 1) + [float(how == "success")])  # the language term alone
+
+    kept = {h: run(ShapingConfig(lam, g, "kept"), h) for h in ("success", "death", "time")}
+    arrive = {h: run(ShapingConfig(lam, g, "arrive"), h) for h in ("success", "death", "time")}
+    np.testing.assert_allclose(arrive["success"], kept["success"], rtol=1e-6)
+    np.testing.assert_allclose(arrive["time"], kept["time"], rtol=1e-6)
+    np.testing.assert_allclose(arrive["death"][:-1], kept["death"][:-1], rtol=1e-6)
+    assert arrive["death"][-1] == pytest.approx(lam * (0 - 0.4))  # everything banked is paid back
+    assert arrive["success"].sum() == pytest.approx(lam * 0.8, abs=0.05)
+    assert abs(arrive["death"].sum()) < 0.05 and kept["death"].sum() == pytest.approx(lam * 0.8, abs=0.05)
+    cost = run(ShapingConfig(lam, g, "arrive", death_cost=0.25), "death")
+    assert cost[-1] == pytest.approx(lam * (g * -0.25 - 0.4))
+    np.testing.assert_allclose(run(ShapingConfig(lam, g, "arrive", death_cost=0.25), "success"), kept["success"],
+                               rtol=1e-6)
+
+
+@pytest.mark.unit
 @pytest.mark.parametrize("bad, match", [
     ({"shaping": "sparse"}, "shaping form 'sparse'"),
+    ({"lam": -1.0}, "lam must be >= 0"),
+    ({"shaping": "arrive", "death_cost": 1.5}, r"death_cost must be in \[0, 1\]"),
+    ({"shaping": "kept", "death_cost": 0.1}, "death_cost is for the arrive form"),
     ({"milestone_threshold": 0.0}, "milestone_threshold must be in"),
     ({"milestone_threshold": float("nan")}, "milestone_threshold must be a finite"),
     ({"milestone_hold": 0}, "milestone_hold must be a whole number"),
@@ -146,6 +192,10 @@ def test_kept_form_is_the_old_zero_at_termination_false():
     ({"reward": "random", "shaping": "milestone", "milestone_fpr": 0.05, "milestone_threshold": 0.9}, "not both"),
     ({"reward": "random", "shaping": "milestone", "milestone_fpr": 1.0}, r"milestone_fpr"),
     ({"reward": "none", "shaping_obs": True}, "shaping_obs is for a reward that shapes: reward none adds no"),
+    ({"reward": "none", "shaping": "arrive"}, "reward none adds no shaping term"),
+    ({"reward": "oracle-progress", "shaping": "kept", "death_cost": 0.1}, "death_cost set for the arrive form only"),
+    ({"reward": "oracle-progress", "shaping": "arrive", "death_cost": 2.0}, r"death_cost"),
+    ({"reward": "oracle-progress", "shaping": "arrive", "death_cost": -0.1}, r"death_cost"),
 ])
 def test_bad_form_settings_are_one_line(bad, match):
     from extlearn.rl.args import TrainArgs, check_text
@@ -161,6 +211,9 @@ def test_cli_refuses_a_bad_form_and_writes_nothing(learn_dir, tmp_path):
 
     out = tmp_path / "never"
     for extra in (["--reward", "none", "--shaping", "milestone"], ["--reward", "random", "--milestone-threshold", "2"],
+                  ["--reward", "none", "--shaping", "arrive"],
+                  ["--reward", "oracle-progress", "--shaping", "arrive", "--death-cost", "3"],
+                  ["--reward", "oracle-progress", "--shaping", "kept", "--death-cost", "0.1"],
                   ["--reward", "oracle-progress", "--align-model", str(tmp_path)]):
         p = subprocess.run([sys.executable, "-m", "extlearn", "rl", "train", "--task", "4", "--out", str(out),
                             "--learn-dir", str(learn_dir), *extra], capture_output=True, text=True)

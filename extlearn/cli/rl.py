@@ -56,11 +56,11 @@ def cmd_shaping_trace(args) -> int:
     ckpt, instructions = learn_files(learn_dir)
     text = check_text(args.text, kind, "--text") or task_instruction(instructions, task, args.instruction)
     pot = load_potential(kind, args.align_model, text, 1, args.form)
-    shaping = ShapingConfig(lam=args.lam)
+    shaping = ShapingConfig(lam=args.lam, shaping=args.shaping)
     sol = solution_trace(task.id, ckpt, pot, shaping=shaping)
     rnd = play(task.id, ckpt, pot, None, seed=args.seed, max_steps=args.random_steps, shaping=shaping,
                title=f"task {task.id}: random actions (seed {args.seed})")
-    path = plot([sol, rnd], args.out, heading=f'{kind} potential ({args.form} form) for "{text}"')
+    path = plot([sol, rnd], args.out, heading=f'{kind} potential ({args.form} form, {args.shaping} shaping) for "{text}"')
     print(f"{path}: phi rise along the solution {rise(sol.phi):+.3f}, along the random episode {rise(rnd.phi):+.3f}")
     return 0
 

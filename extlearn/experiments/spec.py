@@ -193,7 +193,7 @@ class GridSpec:
 
 
 _RUN_DEFAULTS = {f.name: f.default for f in fields(TrainArgs)}
-_FORM_SETTINGS = ("shaping", "milestone_threshold", "milestone_hold", "milestone_fpr", "shaping_obs")
+_FORM_SETTINGS = ("shaping", "milestone_threshold", "milestone_hold", "milestone_fpr", "shaping_obs", "death_cost")
 
 
 def run_id(args: TrainArgs) -> str:

@@ -59,9 +59,12 @@ class TrainArgs:
                                          "or onnx (onnxruntime, faster; P(match) about 1e-6 apart, so another run)",
                                 choices=MODEL_RUNTIMES)
     shaping: str = option(DEFAULT_SHAPING, "shaping form: potential (lambda (gamma phi' - phi), phi = 0 at "
-                                           "termination), kept (the same, phi kept at termination: LEARN's), ratchet "
-                                           "(lambda x each new episode high of phi) or milestone (a one-off bonus "
-                                           "lambda)", choices=SHAPINGS)
+                                           "termination), kept (the same, phi kept at termination: LEARN's), arrive "
+                                           "(the same, phi kept at the goal and the time limit, zeroed at a lost "
+                                           "life), ratchet (lambda x each new episode high of phi) or milestone (a "
+                                           "one-off bonus lambda)", choices=SHAPINGS)
+    death_cost: float = option(0.0, "arrive form: phi at a lost life is -C instead of 0, so a death costs lambda * C "
+                                    "beyond paying back what was banked (in [0, 1]; 0: off)", range=Range(0, 1))
     milestone_threshold: float = option(0.5, "milestone form: phi at or above this (in (0, 1]) ...",
                                         range=Range(0, 1, low_open=True))
     milestone_hold: int = option(1, "... for this many consecutive steps pays the bonus, once per episode",
@@ -71,7 +74,7 @@ class TrainArgs:
                                        "(no goal knowledge; 0: --milestone-threshold)",
                                   range=Range(0, 1, high_open=True))
     shaping_obs: bool = option(False, "the policy and its critic also see the shaping form's own state beside the "
-                                      "screen: phi of the step before (potential, kept), the episode's high "
+                                      "screen: phi of the step before (potential, kept, arrive), the episode's high "
                                       "(ratchet), the hold done and the bonus paid (milestone)")
     normalize_advantage: bool = option(True, "PPO's per-minibatch advantage normalisation")
     learn_dir: str = option("", "LEARN's data folder (game_state_ckpts/, test_lang_data.pkl)", flag=False)
@@ -100,6 +103,9 @@ class TrainArgs:
                    if getattr(self, n) != _DEFAULTS[n]]
         if self.shaping != "milestone" and changed:
             raise ExtlearnError("set for the milestone form only (shaping = milestone)", setting=changed[0])
+        if self.death_cost and self.shaping != "arrive":
+            raise ExtlearnError(f"set for the arrive form only (shaping = arrive), not {self.shaping}",
+                                setting="death_cost")
         if self.instruction_task is not None and kind is not None and not kind.language:
             raise ExtlearnError(f"{self.instruction_task}: reward {self.reward} reads no instruction",
                                 setting="instruction_task")
@@ -151,7 +157,8 @@ class TrainArgs:
 _NONE_WHEN_UNREAD = ("align_model", "instruction", "lam", "form")
 _OMITTED_AT_DEFAULT = ("text", "instruction_task", "phi_floor", "full_window", "phi_smooth", "normalize_advantage",
                        "lam_fade", "shaping",
-                       "milestone_threshold", "milestone_hold", "milestone_fpr", "model_runtime", "shaping_obs")
+                       "milestone_threshold", "milestone_hold", "milestone_fpr", "model_runtime", "shaping_obs",
+                       "death_cost")
 _DEFAULTS = {f.name: f.default for f in fields(TrainArgs)}
 # Settings a grid spec gives for all its runs (the rest are the grid's axes or where it writes).
 GRID_SETTINGS = tuple(f.name for f in fields(TrainArgs)

@@ -324,7 +324,8 @@ class Prepared:
             self.milestone_threshold = play_threshold(make_env(self.task.id, self.ckpt_dir, self.ppo.env_preset),
                                                       potential(1), args.milestone_fpr, seed=args.seed)
         self.shaping = ShapingConfig(lam=args.lam, gamma=self.ppo.gamma, shaping=args.shaping, fade=args.lam_fade,
-                                     milestone_threshold=self.milestone_threshold, milestone_hold=args.milestone_hold)
+                                     milestone_threshold=self.milestone_threshold, milestone_hold=args.milestone_hold,
+                                     death_cost=args.death_cost)
 
     def make_venv(self, seed: int):
         from stable_baselines3.common.vec_env import DummyVecEnv

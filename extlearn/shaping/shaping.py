@@ -7,6 +7,11 @@ The forms (``ShapingConfig.shaping``; extlearn.kinds.SHAPINGS):
   of an episode telescope and the optimal policy is unchanged (Ng et al., 1999);
 * ``kept`` — the same with phi not zeroed at termination (LEARN's choice): a success keeps the
   potential it reached, so the episode's terms sum to about +lambda * phi_T. Not policy-invariant;
+  a lost life keeps it too, so an agent can bank phi and die;
+* ``arrive`` — the same, with phi kept when the episode ends at the goal (a success) or at the
+  time limit, and zeroed when it ends in a lost life (set to ``-death_cost``, 0 by default): a
+  success's terms sum to about +lambda * phi_T, a death's to about -lambda * death_cost. Not
+  policy-invariant: it still pays for getting near the goal and staying alive until the time limit;
 * ``ratchet`` — lambda * (the episode's new high of phi - its previous high): never negative,
   never paid back, so a success pays its full +1. Not potential-based: it pays for reaching
   states, not for the difference between them, and can make a detour that reaches a high phi
@@ -64,12 +69,17 @@ class ShapingConfig:
     fade: int = 0
     milestone_threshold: float = 0.5  # the milestone form: phi at or above this ...
     milestone_hold: int = 1  # ... for this many consecutive steps pays the bonus
+    # The arrive form: phi at a lost life's terminal step is -death_cost (in phi's units, so the
+    # death costs lambda * death_cost beyond paying back what was banked). 0: phi is zeroed.
+    death_cost: float = 0.0
 
     def __post_init__(self):
-        for name in ("lam", "gamma", "milestone_threshold"):
+        for name in ("lam", "gamma", "milestone_threshold", "death_cost"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ExtlearnError(f"shaping {name} must be a finite number, not {v!r}")
+        if self.lam < 0:
+            raise ExtlearnError(f"shaping lam must be >= 0, not {self.lam}")
         if not 0.0 <= self.gamma <= 1.0:
             raise ExtlearnError(f"shaping gamma must be in [0, 1], not {self.gamma}")
         if self.shaping not in SHAPINGS:
@@ -78,6 +88,10 @@ class ShapingConfig:
             raise ExtlearnError(f"shaping fade must be a whole number of successful episodes >= 0, not {self.fade!r}")
         if not 0.0 < self.milestone_threshold <= 1.0:
             raise ExtlearnError(f"shaping milestone_threshold must be in (0, 1], not {self.milestone_threshold}")
+        if not 0.0 <= self.death_cost <= 1.0:
+            raise ExtlearnError(f"shaping death_cost must be in [0, 1] (phi's units), not {self.death_cost}")
+        if self.death_cost and self.shaping != "arrive":
+            raise ExtlearnError(f"shaping death_cost is for the arrive form, not {self.shaping}")
         h = self.milestone_hold
         if isinstance(h, bool) or not isinstance(h, int) or not 1 <= h <= MAX_HOLD:
             raise ExtlearnError(f"shaping milestone_hold must be a whole number of steps in 1..{MAX_HOLD}, not {h!r}")
@@ -89,7 +103,7 @@ class _Shaper:
     def __init__(self, potential, config: ShapingConfig):
         self.potential, self.cfg = potential, config
         n = potential.n_envs
-        self.prev = np.zeros(n, dtype=np.float64)  # phi of the step before (potential, kept)
+        self.prev = np.zeros(n, dtype=np.float64)  # phi of the step before (potential, kept, arrive)
         self.high = np.zeros(n, dtype=np.float64)  # the episode's highest phi so far (ratchet)
         self.held = np.zeros(n, dtype=np.int64)  # consecutive steps at or above the threshold (milestone)
         self.paid = np.zeros(n, dtype=bool)  # the episode's milestone bonus paid (milestone)
@@ -129,7 +143,7 @@ class _Shaper:
 
     def state(self) -> np.ndarray:
         """What the form's next language reward depends on beside phi: phi of the step before
-        (potential, kept), the episode's high (ratchet), the share of the hold done and 1 once the
+        (potential, kept, arrive), the episode's high (ratchet), the share of the hold done and 1 once the
         bonus is paid (milestone); 0 at an episode's start."""
         if self.cfg.shaping == "ratchet":
             return self.high.copy()
@@ -141,8 +155,12 @@ class _Shaper:
         """Shaped rewards; writes env_reward, lang_reward, phi, shaping_state (and episode_returns)
         into infos."""
         phi = self.potential.step(actions, infos).astype(np.float64)
+        terminated = np.asarray(terminated, dtype=bool)
         if self.cfg.shaping == "potential":
             phi = np.where(terminated, 0.0, phi)
+        elif self.cfg.shaping == "arrive":  # a terminal step that is not a success is a lost life
+            died = terminated & ~np.array([bool(info.get("success", False)) for info in infos])
+            phi = np.where(died, -self.cfg.death_cost, phi)
         lang = self._language(phi)
         state = self.state()  # before an ended episode's reset below: the state its last observation shows
         rewards = np.asarray(rewards, dtype=np.float64)

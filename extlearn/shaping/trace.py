@@ -12,7 +12,7 @@ import numpy as np
 from extlearn.common.config import Range, check_value, option
 from extlearn.game.env import make_env, replay_preset
 from extlearn.game.solutions import load_solution
-from extlearn.kinds import DEFAULT_FORM, FORMS
+from extlearn.kinds import DEFAULT_FORM, DEFAULT_SHAPING, FORMS, SHAPINGS
 
 if TYPE_CHECKING:
     from extlearn.shaping.shaping import ShapingConfig
@@ -30,6 +30,8 @@ class TraceArgs:
     text: str | None = option(None, "your own instruction, in words (instead of --instruction)")
     lam: float = option(1.0, "language reward weight lambda", range=Range(0, 1000))
     form: str = option(DEFAULT_FORM, "potential: prob (p) or learn (2p - 1)", choices=FORMS)
+    shaping: str = option(DEFAULT_SHAPING, "shaping form the language reward is drawn under (as rl train's "
+                                           "--shaping)", choices=SHAPINGS)
     seed: int = option(0, "seed of the random episode", range=Range(0, 2**32 - 1))
     random_steps: int = option(200, "agent steps of the random episode",
                                range=Range(1, 100_000, "a number of agent steps"))
@@ -43,8 +45,8 @@ class TraceArgs:
 @dataclass
 class Trace:
     title: str
-    phi: np.ndarray  # after each agent step (0 at a terminal step)
-    lang: np.ndarray  # lambda * (gamma * phi_t - phi_{t-1})
+    phi: np.ndarray  # after each agent step (at a terminal step as the shaping form sets it)
+    lang: np.ndarray  # the language reward of each step under the shaping form
     frames: list  # RGB screen after each agent step
     success: bool
 
