@@ -1,7 +1,13 @@
 """How a grid's agents spend their episodes, per reward kind and task, from the training records:
 episodes, their pooled mean length in agent steps, the share that end within --short steps (a
 lost life soon after the start: the signature of an agent that banks a kept potential and dies),
-the mean language return per episode, successes, and the runs that ever succeed.
+the shares that end in a lost life and at the time limit, the mean language return per episode,
+successes, and the runs that ever succeed.
+
+An episode without success ended at the time limit when its length is at least the shortest a
+truncated episode can have (extlearn.game.tasks.MAX_EPISODE_STEPS less the env preset's most
+set-up NOOPs: 962 agent steps under preset fast); every other one without success lost a life.
+The records do not say which, so a death in that last stretch is counted at the time limit.
 
     python bench/episode_profile.py GRID [--short 8] [--last 0.25] [--json]
 
@@ -20,7 +26,16 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from extlearn.experiments.stats import load_runs  # noqa: E402
+from extlearn.game.env import get_preset  # noqa: E402
+from extlearn.game.tasks import MAX_EPISODE_STEPS  # noqa: E402
+from extlearn.rl.presets import get_ppo_preset  # noqa: E402
 from extlearn.rl.train import finished_episodes  # noqa: E402
+
+
+def time_limit_length(ppo_preset: str) -> int:
+    """The fewest agent steps a truncated episode has under this PPO preset."""
+    env = get_preset(get_ppo_preset(ppo_preset).env_preset)
+    return MAX_EPISODE_STEPS - env.noops - env.random_noops
 
 
 def profile(grid: str, short: int, last: float) -> list[dict]:
@@ -34,7 +49,9 @@ def profile(grid: str, short: int, last: float) -> list[dict]:
         for part in ("all", "last"):
             eps = []
             for run in mine:
-                recs = finished_episodes(run["folder"], run)
+                cap = time_limit_length(run["preset"])
+                recs = [{**e, "time_limit": not e["success"] and e["length"] >= cap}
+                        for e in finished_episodes(run["folder"], run)]
                 if part == "last":
                     recs = [e for e in recs if e["step"] > (1 - last) * run["steps_done"]]
                 eps += recs
@@ -43,6 +60,9 @@ def profile(grid: str, short: int, last: float) -> list[dict]:
             n = len(eps)
             row[part] = {"episodes": n, "mean_length": round(sum(e["length"] for e in eps) / n, 1) if n else None,
                          "short_share": round(sum(e["length"] <= short for e in eps) / n, 3) if n else None,
+                         "death_share": round(sum(not e["success"] and not e["time_limit"] for e in eps) / n, 3)
+                         if n else None,
+                         "time_limit_share": round(sum(e["time_limit"] for e in eps) / n, 3) if n else None,
                          "language_per_episode": round(sum(e["language_return"] for e in eps) / n, 3) if n else None,
                          "successes": sum(e["success"] for e in eps)}
         rows.append(row)
@@ -61,13 +81,15 @@ def main() -> None:
         print(json.dumps(rows))
         return
     print(f"{'reward':>16} {'task':>4} {'runs':>4} {'ever':>4} | {'episodes':>8} {'length':>7} {'short':>6} "
-          f"{'lang/ep':>7} {'succ':>5} | last {a.last:g}: {'length':>7} {'short':>6} {'succ':>5}")
+          f"{'died':>6} {'t-lim':>6} {'lang/ep':>7} {'succ':>5} | last {a.last:g}: {'length':>7} {'short':>6} "
+          f"{'died':>6} {'t-lim':>6} {'succ':>5}")
     for r in rows:
         al, la = r["all"], r["last"]
         print(f"{r['reward']:>16} {r['task']:>4} {r['runs']:>4} {r['ever_succeed']:>4} | {al['episodes']:>8} "
-              f"{al['mean_length']!s:>7} {al['short_share']!s:>6} {al['language_per_episode']!s:>7} "
+              f"{al['mean_length']!s:>7} {al['short_share']!s:>6} {al['death_share']!s:>6} "
+              f"{al['time_limit_share']!s:>6} {al['language_per_episode']!s:>7} "
               f"{al['successes']:>5} | {'':>{len(f'last {a.last:g}:')}} {la['mean_length']!s:>7} "
-              f"{la['short_share']!s:>6} {la['successes']:>5}")
+              f"{la['short_share']!s:>6} {la['death_share']!s:>6} {la['time_limit_share']!s:>6} {la['successes']:>5}")
     print(json.dumps(rows))
 
 

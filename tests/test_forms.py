@@ -61,6 +61,27 @@ def test_ratchet_pays_each_new_high_once_and_keeps_the_success(ckpt_dir):
     assert info["episode_returns"]["language"] == pytest.approx(lang.sum())
 
 
+def test_arrive_on_the_emulator_keeps_a_success_and_pays_back_a_fall(ckpt_dir):
+    """With the RAM oracle: along task 7's stored solution arrive pays what kept pays; on task 14,
+    where a random player falls from the ledge through the goal's height and dies, kept pays about
+    +0.9 for the fall and arrive about nothing."""
+    from extlearn.shaping.trace import play
+
+    _, kept, _ = _solution_phi("oracle-progress", ckpt_dir, shaping="kept")
+    _, arrive, info = _solution_phi("oracle-progress", ckpt_dir, shaping="arrive")
+    assert info["success"]
+    np.testing.assert_allclose(arrive, kept)
+
+    def fall(form):
+        pot = load_potential("oracle-progress", None, "", task=14, ckpt_dir=ckpt_dir)
+        return play(14, ckpt_dir, pot, None, seed=0, max_steps=300, shaping=ShapingConfig(shaping=form))
+
+    k, a = fall("kept"), fall("arrive")
+    assert not k.success and len(k.phi) < 300  # a lost life ended it
+    assert k.lang.sum() > 0.8 and abs(a.lang.sum()) < 0.1
+    np.testing.assert_allclose(a.lang[:-1], k.lang[:-1])
+
+
 @pytest.mark.unit
 def test_forms_on_a_made_up_phi():
     """Each form, step by step, on one env whose phi is given: potential and kept differ only at
@@ -177,6 +198,10 @@ def test_kept_form_is_the_old_zero_at_termination_false():
     assert "shaping" not in TrainArgs(task=4, out="", reward="random").identity()
     rat = TrainArgs(task=4, out="", reward="oracle-progress", shaping="ratchet")
     assert rat.identity()["shaping"] == "ratchet" and run_id(rat) != run_id(kept)
+    arr = TrainArgs(task=4, out="", reward="oracle-progress", shaping="arrive")
+    assert arr.identity()["shaping"] == "arrive" and "death_cost" not in arr.identity()
+    cost = TrainArgs(task=4, out="", reward="oracle-progress", shaping="arrive", death_cost=0.1)
+    assert cost.identity()["death_cost"] == 0.1 and run_id(cost) != run_id(arr)
     with pytest.raises(ExtlearnError, match="kept form"):
         args_from_dict({"task": 4, "out": "", "zero_at_termination": False, "shaping": "ratchet"})
 

@@ -60,7 +60,8 @@ def cmd_shaping_trace(args) -> int:
     sol = solution_trace(task.id, ckpt, pot, shaping=shaping)
     rnd = play(task.id, ckpt, pot, None, seed=args.seed, max_steps=args.random_steps, shaping=shaping,
                title=f"task {task.id}: random actions (seed {args.seed})")
-    path = plot([sol, rnd], args.out, heading=f'{kind} potential ({args.form} form, {args.shaping} shaping) for "{text}"')
+    heading = f'{kind} potential ({args.form} form, {args.shaping} shaping) for "{text}"'
+    path = plot([sol, rnd], args.out, heading=heading)
     print(f"{path}: phi rise along the solution {rise(sol.phi):+.3f}, along the random episode {rise(rnd.phi):+.3f}")
     return 0
 

@@ -294,7 +294,8 @@ class Prepared:
                 raise ExtlearnError(f"{name} must be a positive integer, not {getattr(args, name)!r}")
         self.ppo = get_ppo_preset(args.preset)
         ShapingConfig(lam=args.lam, gamma=self.ppo.gamma, shaping=args.shaping, fade=args.lam_fade,
-                      milestone_threshold=args.milestone_threshold, milestone_hold=args.milestone_hold)  # checked early
+                      milestone_threshold=args.milestone_threshold, milestone_hold=args.milestone_hold,
+                      death_cost=args.death_cost)  # checked early
         learn_dir = Path(args.learn_dir) if args.learn_dir else None
         if learn_dir is None or not learn_dir.is_dir():
             raise ExtlearnError(f"learn_dir {args.learn_dir or '(not given)'}: expected LEARN's data folder "

@@ -61,7 +61,7 @@ MAX_HOLD = 1000  # milestone_hold: steps (an episode's length at most)
 class ShapingConfig:
     lam: float = 1.0  # weight of the language term (LEARN's lang_coeff); the milestone form's bonus
     gamma: float = 0.99  # should equal the agent's discount
-    shaping: str = DEFAULT_SHAPING  # the shaping form: potential, kept, ratchet or milestone
+    shaping: str = DEFAULT_SHAPING  # the shaping form: potential, kept, arrive, ratchet or milestone
     # The language term fades out over the first `fade` successful episodes: an episode begun
     # after n successes is shaped with lam * max(0, 1 - n / fade). Shaping's job is to find the
     # goal; once the task's own reward comes, the model's noise only competes with it. lam is
