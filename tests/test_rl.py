@@ -47,10 +47,12 @@ def test_short_ppo_run_writes_records_and_result(tiny_runs, learn_dir, tmp_path)
 
 
 def test_killed_run_resumes_its_step_count(learn_dir, tmp_path):
+    """As the README types it: --out a one-part folder relative to the current one (its parent is
+    ".", which once broke the resume)."""
     out = tmp_path / "run"
     cmd = [sys.executable, "-m", "extlearn", "rl", "train", "--task", "6", "--steps", "1280", "--seed", "3",
-           "--out", str(out), "--checkpoint-every", "128", "--eval-steps", "0", "--json", "--learn-dir", str(learn_dir)]
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+           "--out", "run", "--checkpoint-every", "128", "--eval-steps", "0", "--json", "--learn-dir", str(learn_dir)]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             env={**os.environ, "OMP_NUM_THREADS": "1"})
     state = out / "checkpoint" / "state.json"
     deadline = time.time() + 240
@@ -63,8 +65,9 @@ def test_killed_run_resumes_its_step_count(learn_dir, tmp_path):
     proc.wait()
     saved = json.loads(state.read_text())
     assert not (out / "result.json").exists() and 256 <= saved["steps"] < 1280
-    r = train(TrainArgs(task=6, out=str(out), steps=1280, seed=3, checkpoint_every=128, eval_steps=0,
-                        learn_dir=str(learn_dir)), progress=False)
+    done = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert done.returncode == 0, done.stderr[-2000:]
+    r = json.loads(done.stdout.strip().splitlines()[-1])
     assert r["steps"] == 1280
     eps = read_episodes(out / "episodes.jsonl")
     steps = [e["step"] for e in eps]

@@ -88,7 +88,8 @@ def packed_path(folder: Path) -> Path:
 
 def archive_path(folder: Path) -> Path:
     """The archive that holds the packed run of ``runs/<id>``: ``runs.zip`` beside ``runs/``."""
-    return Path(folder).parent.with_name(PACK_ARCHIVE)
+    # absolute first: a one-part relative folder ("run") has "." for a parent, which has no name
+    return Path(folder).absolute().parent.parent / PACK_ARCHIVE
 
 
 def member_name(folder: Path) -> str:
