@@ -11,6 +11,10 @@
 #    reported beside it, never used to choose.
 # 2. arrive's lambda is the one of {0.3, 1, 3} with the highest score. kept's best is the highest
 #    of kept at {0.3, 1 (2.107, results/tune-forms/kept), 3}.
+# 2b. Added 2026-12-24 after the three arrive arms were read (0.3: 1.001, 1: 0.994, 3: 1.300), before
+#    any other run: a best lambda at the grid's edge extends the grid by one arm at lambda 10
+#    (specs/tune-forms-arrive-lam10.toml), which joins rule 2 as a fourth lambda. kept gets the same:
+#    if its best of 0.3 / 1 / 3 is at 3, specs/tune-forms-kept-lam10.toml runs and joins it.
 # 3. "arrive beats kept on the screen" iff arrive's best score is above kept's best score.
 # 4. Control: random phi (reward `random`) under arrive at the chosen lambda, same tasks, seeds and
 #    steps (specs/tune-forms-arrive-random.toml, written with that lambda and committed before its
