@@ -640,3 +640,14 @@ def test_span_pairs_reach_the_model_as_frames_gathered_over_consecutive_clips(ti
     assert cfg["span_pairs"] == 0.25 and cfg["max_span"] == 3
     with pytest.raises(ExtlearnError, match="span_pairs 0.5: LEARN reads action frequencies"):
         quick_cfg(model="learn", span_pairs=0.5).check()
+
+
+def test_calibrate_checks_where_it_writes_before_it_fits(tiny, tmp_path, capsys):
+    """A calibration.json that is a folder is named before the fit, not after it (issue 45)."""
+    _, ds, _ = tiny
+    run = tmp_path / "run"
+    train(ds.path, run, quick_cfg(epochs=1), TINY, log=lambda m: None)
+    (run / "calibration.json").mkdir()
+    assert main(["align", "calibrate", str(run), "--method", "temperature", "--data", str(tmp_path / "nowhere")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "calibration.json" in err[0] and "a folder, not a file" in err[0], err

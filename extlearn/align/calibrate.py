@@ -46,7 +46,7 @@ from extlearn.align.config import CALIBRATION_METHODS
 from extlearn.align.metrics import calibration, pair_logits
 from extlearn.align.run import AlignmentRun
 from extlearn.common.errors import ExtlearnError
-from extlearn.common.fileio import atomic_write_text, read_json
+from extlearn.common.fileio import atomic_write_text, check_output, read_json
 from extlearn.data.pairs import PairSampler
 
 FIT_SEED = {"same-room": 20_101, "trajectory": 20_102}  # not metrics.DRAW_SEED: the judged draws
@@ -117,6 +117,7 @@ def calibrate(run_dir: str | Path, data: str | Path | None = None, pairs: int | 
     if not state_path.is_file() or read_json(state_path, "an alignment run's state").get("done") is not True:
         raise ExtlearnError(f"{run_dir}: not a finished run (its best weights may still change); finish "
                             "`extlearn align train` first")
+    check_output(run_dir / CALIBRATION_FILE, "run")  # writable, before the fit (not a temp file's error after it)
     model, _ = load_model(run_dir, calibrated=False)
     run = AlignmentRun(run_dir, cfg, model)
     tc = run.train_config

@@ -16,7 +16,7 @@ from extlearn.common.fileio import check_output
 from extlearn.data.store import load_dataset
 from extlearn.encoders.cache import frame_features, text_features
 from extlearn.encoders.registry import DEFAULT_IMAGE_FEATURES, IMAGE_ENCODERS
-from extlearn.game.tasks import REPORT_TASKS, TASKS, TUNING_TASKS
+from extlearn.game.tasks import REPORT_TASKS, TASKS, TUNING_TASKS, learn_files
 from extlearn.shaping.diagnose import on_play, summarize
 
 
@@ -70,12 +70,15 @@ def cmd_align_eval(args) -> int:
     if args.select_only and args.reliability:
         raise ExtlearnError("--reliability draws the test rooms too: not with --select-only")
     splits = ("select",) if args.select_only else ("test", "select")
+    # its options and LEARN's files checked before the evaluation, not after it
+    play_settings = phi_on_play_settings(args, learn_dir) if args.phi_on_play else None
     # --select-only reads no test room, report task or human instruction of another task: for choices
     result = evaluate(args.run, None if args.select_only else learn_dir, args.data, splits=splits)
     if args.reliability:
         plot_reliability(result, args.reliability)
     if args.phi_on_play:
-        result["phi_on_play"] = phi_on_play(args, learn_dir, TUNING_TASKS if args.select_only else TASKS)
+        result["phi_on_play"] = phi_on_play(args, learn_dir, play_settings,
+                                            TUNING_TASKS if args.select_only else TASKS)
     if args.json:
         print(json.dumps(result))
     else:
@@ -88,14 +91,22 @@ def cmd_align_eval(args) -> int:
     return 0
 
 
-def phi_on_play(args, learn_dir, tasks=TASKS) -> dict:
+def phi_on_play_settings(args, learn_dir):
+    """--phi-on-play's settings, and the LEARN folder it plays from, checked."""
+    if learn_dir is None:
+        raise ExtlearnError(f"--phi-on-play needs --learn-dir (or {LEARN_DIR_ENV}): it plays LEARN's tasks")
+    ckpt_dir, instructions = learn_files(learn_dir)
+    if not ckpt_dir.is_dir() or not instructions.is_file():
+        raise ExtlearnError(f"{learn_dir}: expected LEARN's game_state_ckpts/ and test_lang_data.pkl",
+                            setting="learn_dir")
+    return diagnose_settings(args)
+
+
+def phi_on_play(args, learn_dir, settings, tasks=TASKS) -> dict:
     """`shaping diagnose` of the run over ``tasks`` (default every task), by the RL task split:
     the tuning tasks are for choices, the report tasks are read once."""
     from extlearn.align.checkpoint import read_config
 
-    if learn_dir is None:
-        raise ExtlearnError(f"--phi-on-play needs --learn-dir (or {LEARN_DIR_ENV}): it plays LEARN's tasks")
-    settings = diagnose_settings(args)
     rows = on_play(read_config(args.run)["model"], args.run, learn_dir, list(tasks), settings)
     by_task = {r["task"]: r for r in rows}
     groups = {"tuning": TUNING_TASKS, "report": REPORT_TASKS,

@@ -23,6 +23,7 @@ from extlearn.common.config import option
 from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import check_output, claim_folder
 from extlearn.data.build import BuildConfig, build
+from extlearn.data.demo import load_demo
 from extlearn.data.sources import STRIDE
 from extlearn.experiments.spec import load_spec
 from extlearn.game.tasks import TASKS, get_task, learn_files, load_instructions, start_ram
@@ -94,6 +95,7 @@ def run_demo(demo_path: str | Path, learn_dir: str | Path, out: str | Path, cfg:
     for task in cfg.tasks:  # what stage 3 reads, checked in the first second
         start_ram(get_task(task), ckpt_dir)
     load_instructions(instructions)
+    load_demo(demo_path, cfg.demo_frames)  # the demo's own checks, and --demo-frames against its length
     claim_folder(out, "a demo's", leftovers=_OURS)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
