@@ -30,18 +30,24 @@
 # 7. specs/tune-forms-arrive-lam1-cost01.toml (arrive with death_cost 0.1) is optional: run last,
 #    if the compute allows; it enters rule 2 as a fourth arrive arm only if all six runs finished.
 #
-# Order (compute: 2 cores): arrive at 1, 0.3, 3; the random control; kept at 0.3, 3; the hard tasks;
-# the death cost. Each grid resumes where it stopped; each is packed as it completes.
+# Order (compute: 2 cores): arrive at 1, 0.3, 3 (then 10, rule 2b); kept at 0.3, 3; the random
+# control; the hard tasks; the death cost. Each grid resumes where it stopped; each is packed as it
+# completes. Run it from a worktree of a commit, so that no edit in progress reaches a run:
+#   git worktree add ../wt HEAD && cd ../wt
+#   EXTLEARN=/path/to/extlearn-wrapper RESULTS=/path/to/main/results bash specs/tune-forms-arrive.sh SPEC...
+# (the wrapper runs `python -m extlearn` of the venv with the worktree as its current folder; RESULTS:
+# where packs are written and read, the main checkout's results/).
 #   bash specs/tune-forms-arrive.sh specs/tune-forms-arrive-lam1.toml [SPEC ...]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 exp=${EXP:-../exp}
 bin=${EXTLEARN:-.venv/bin/extlearn}
+res=${RESULTS:-results}
 for spec in "$@"; do
   name=$(basename "$spec" .toml)
   case $name in
-    verify-hard-*) reuse=results/verify-hard; dest=results/$name ;;
-    *) reuse=results/tune-50k/base; dest=results/tune-forms/${name#tune-forms-} ;;
+    verify-hard-*) reuse=$res/verify-hard; dest=$res/$name ;;
+    *) reuse=$res/tune-50k/base; dest=$res/tune-forms/${name#tune-forms-} ;;
   esac
   "$bin" experiments run "$spec" --out "$exp/$name" --workers 2 --reuse "$reuse" --no-report
   "$bin" experiments pack "$exp/$name" --out "$dest" --share "$reuse"
