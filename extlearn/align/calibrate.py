@@ -42,11 +42,11 @@ from scipy.optimize import isotonic_regression, minimize_scalar
 from scipy.special import expit
 
 from extlearn.align.checkpoint import CALIBRATION_FILE, MonotoneLogit, load_model, model_digest, read_config
-from extlearn.align.config import CALIBRATION_METHODS
+from extlearn.align.config import CALIBRATION_METHODS, MAX_CALIBRATION_PAIRS
 from extlearn.align.metrics import calibration, pair_logits
 from extlearn.align.run import AlignmentRun
 from extlearn.common.errors import ExtlearnError
-from extlearn.common.fileio import atomic_write_text, check_output, read_json
+from extlearn.common.fileio import MAX_JSON_BYTES, atomic_write_text, check_output, read_json, regular_file
 from extlearn.data.pairs import PairSampler
 
 FIT_SEED = {"same-room": 20_101, "trajectory": 20_102}  # not metrics.DRAW_SEED: the judged draws
@@ -111,13 +111,19 @@ def calibrate(run_dir: str | Path, data: str | Path | None = None, pairs: int | 
     """Fits and writes the run's calibration; returns what ``calibration.json`` holds."""
     if method not in CALIBRATION_METHODS:
         raise ExtlearnError(f"--method {method!r}: expected one of {', '.join(CALIBRATION_METHODS)}")
+    if pairs is not None and (isinstance(pairs, bool) or not isinstance(pairs, int)
+                              or not 100 <= pairs <= MAX_CALIBRATION_PAIRS):  # drawn at once: bounded
+        raise ExtlearnError(f"{pairs!r}: expected 100..{MAX_CALIBRATION_PAIRS:,} pairs per negative scheme",
+                            setting="pairs")
     run_dir = Path(run_dir)
     cfg = read_config(run_dir)
     state_path = run_dir / "state.json"
-    if not state_path.is_file() or read_json(state_path, "an alignment run's state").get("done") is not True:
+    if (regular_file(state_path, MAX_JSON_BYTES, "an alignment run's state") is None
+            or read_json(state_path, "an alignment run's state").get("done") is not True):
         raise ExtlearnError(f"{run_dir}: not a finished run (its best weights may still change); finish "
                             "`extlearn align train` first")
     check_output(run_dir / CALIBRATION_FILE, "run")  # writable, before the fit (not a temp file's error after it)
+    regular_file(run_dir / CALIBRATION_FILE, MAX_JSON_BYTES, "a run's calibration")  # a link or FIFO: never replaced
     model, _ = load_model(run_dir, calibrated=False)
     run = AlignmentRun(run_dir, cfg, model)
     tc = run.train_config

@@ -14,7 +14,7 @@ from safetensors.torch import load_file, save_file
 
 from extlearn.align.config import CALIBRATION_METHODS, TrainConfig
 from extlearn.common.errors import ExtlearnError, first_line
-from extlearn.common.fileio import atomic_path, check_record, read_json
+from extlearn.common.fileio import MAX_JSON_BYTES, atomic_path, check_record, read_json, regular_file
 from extlearn.models import MODELS
 
 RUN_VERSION = 1
@@ -92,8 +92,8 @@ def read_calibration(run_dir: str | Path) -> dict | None:
     where the file was fit to other weights (the run trained again since), so a stale map never
     applies. A file without ``method`` is a temperature (as written before isotonic existed)."""
     path = Path(run_dir) / CALIBRATION_FILE
-    if not path.is_file():
-        return None
+    if regular_file(path, MAX_JSON_BYTES, "a run's calibration") is None:  # a link, FIFO or folder: refused, not
+        return None  # taken for an uncalibrated run (that is another reward)
     cal = read_json(path, "a run's calibration")
     check_record(cal, path, fit_to="str")
     method = cal.get("method", "temperature")

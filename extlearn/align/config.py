@@ -15,6 +15,7 @@ POSITIVE = Range(1, 10**9, says="a positive integer")
 LOSSES = ("bce", "bce+nce")  # what align.train implements; each model kind takes some (ModelKind.losses)
 
 CALIBRATION_METHODS = ("temperature", "isotonic")  # align calibrate --method: extlearn.align.calibrate
+MAX_CALIBRATION_PAIRS = 10**6  # align calibrate --pairs, per negative scheme (drawn at once; the default is 40,000)
 
 
 @dataclass

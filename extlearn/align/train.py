@@ -21,6 +21,7 @@ from extlearn.align.features import Inputs, batch_inputs
 from extlearn.align.metrics import judge, judged_draws
 from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import (
+    MAX_JSON_BYTES,
     atomic_path,
     atomic_write_text,
     check_output,
@@ -28,6 +29,7 @@ from extlearn.common.fileio import (
     damaged,
     exclusive,
     read_json,
+    regular_file,
 )
 from extlearn.data.counterfactual import counterfactual_descriptions
 from extlearn.data.pairs import SCHEMES as PAIR_SCHEMES
@@ -133,7 +135,8 @@ def _resume(out: Path, model, opt, config: dict, log) -> dict:
     and data only), or a fresh one with the config written."""
     state_path = out / "state.json"
     state = {"epoch": 0, "best_select_accuracy": -1.0, "best_epoch": 0, "history": [], "done": False}
-    if state_path.is_file():
+    # a state.json that is a link, FIFO or folder is refused, not taken for a fresh run and overwritten
+    if regular_file(state_path, MAX_JSON_BYTES, "an alignment run's state") is not None:
         old = read_config(out)
         same_data = (old["data"].get("created") == config["data"]["created"]
                      and Path(old["data"].get("path", "")).resolve() == Path(config["data"]["path"]))

@@ -14,8 +14,36 @@ from extlearn.common.errors import ExtlearnError, first_line
 GROUPS = ("tasks", "data", "align", "rl", "experiments", "demo")  # extlearn/cli/<group>.py
 
 
+_GIVEN = "_options_given"  # the values each one-value option was given on this command line
+
+
+def _said(values) -> str:
+    return " ".join(map(str, values)) if isinstance(values, list) else str(values)
+
+
+class _StoreOnce(argparse._StoreAction):
+    """Every option that takes a value (or a list of them), given twice with different values,
+    is a usage mistake, not the last one silently winning (``rl train --task 4 --task 6`` would
+    train task 6; ``--instruction-task 6 --instruction-task 7`` read task 7's words). The same
+    value twice is taken; options meant to repeat (``--reuse``, ``--share``) append instead."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        given = namespace.__dict__.setdefault(_GIVEN, {})
+        if option_string is not None and self.dest in given and given[self.dest] != values:
+            parser.error(f"{option_string} given twice ({_said(given[self.dest])}, then {_said(values)}): "
+                         "give it once")
+        given[self.dest] = values
+        super().__call__(parser, namespace, values, option_string)
+
+
 class Parser(argparse.ArgumentParser):
-    """Usage mistakes are one line too (the full usage is one --help away)."""
+    """Usage mistakes are one line too (the full usage is one --help away); an option given
+    twice with different values is one (:class:`_StoreOnce`, every parser's default action)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.register("action", None, _StoreOnce)
+        self.register("action", "store", _StoreOnce)
 
     def error(self, message: str):
         self.exit(2, f"error: {self.prog}: {message} (see {self.prog} --help)\n")

@@ -6,9 +6,9 @@ import json
 import os
 import sys
 
-from extlearn.align.config import CALIBRATION_METHODS, TrainConfig
+from extlearn.align.config import CALIBRATION_METHODS, MAX_CALIBRATION_PAIRS, TrainConfig
 from extlearn.align.config import TrainConfig as AlignTrainConfig
-from extlearn.cli.common import LEARN_DIR_ENV, one_thread
+from extlearn.cli.common import LEARN_DIR_ENV, MAX_WORKERS, one_thread
 from extlearn.cli.rl import add_diagnose_options, diagnose_settings
 from extlearn.common.config import add_arguments, from_namespace
 from extlearn.common.errors import ExtlearnError
@@ -21,8 +21,8 @@ from extlearn.shaping.diagnose import on_play, summarize
 
 
 def cmd_align_features(args) -> int:
-    if args.workers is not None and args.workers < 1:
-        raise ExtlearnError(f"--workers {args.workers}: expected at least 1")
+    if args.workers is not None and not 1 <= args.workers <= MAX_WORKERS:
+        raise ExtlearnError(f"--workers {args.workers}: expected 1..{MAX_WORKERS} encoding processes")
 
     unknown = [n.strip() for n in args.image_encoder.split(",") if n.strip() not in IMAGE_ENCODERS]
     if unknown:  # a typo fails here, not after the text features
@@ -123,8 +123,8 @@ def cmd_align_calibrate(args) -> int:
     from extlearn.align.calibrate import calibrate
 
     one_thread()
-    if args.pairs is not None and args.pairs < 100:
-        raise ExtlearnError(f"--pairs {args.pairs}: expected at least 100 pairs per negative scheme")
+    if args.pairs is not None and not 100 <= args.pairs <= MAX_CALIBRATION_PAIRS:  # drawn at once: bounded
+        raise ExtlearnError(f"--pairs {args.pairs}: expected 100..{MAX_CALIBRATION_PAIRS:,} pairs per negative scheme")
     print(json.dumps(calibrate(args.run, args.data, args.pairs, args.method)))
     return 0
 
@@ -147,7 +147,7 @@ def add_commands(sub) -> None:
                    help=f"image encoder(s), comma-separated (default {DEFAULT_IMAGE_FEATURES})")
     q.add_argument("--text-encoder", default="minilm",
                    help="'minilm' (offline default), a Hugging Face name or a local folder")
-    q.add_argument("--workers", type=int, help="encoding processes (default: all cores)")
+    q.add_argument("--workers", type=int, help=f"encoding processes, 1..{MAX_WORKERS} (default: all cores)")
     q.set_defaults(func=cmd_align_features)
     q = asub.add_parser("train", help="train Ext-LEARN or LEARN on a data set")
     q.add_argument("--data", required=True)
@@ -178,7 +178,8 @@ def add_commands(sub) -> None:
                         "two directions; chosen on select-room ECE, specs/align-v3-calibration.sh); temperature: one "
                         "number, sigmoid(logit / T) (default: isotonic)")
     q.add_argument("--data", help="the data set (default: the one the run was trained on)")
-    q.add_argument("--pairs", type=int, help="select-room pairs per negative scheme (default: the run's eval_pairs)")
+    q.add_argument("--pairs", type=int, help=f"select-room pairs per negative scheme, 100..{MAX_CALIBRATION_PAIRS:,} "
+                                             "(default: the run's eval_pairs)")
     q.set_defaults(func=cmd_align_calibrate)
     q = asub.add_parser("score", help="match probabilities of your own (demo clip, instruction) pairs")
     q.add_argument("run")

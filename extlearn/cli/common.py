@@ -10,6 +10,7 @@ from extlearn.game.solutions import SOLUTIONS_DIR
 from extlearn.game.tasks import TASKS, get_task, learn_files, load_instructions
 
 LEARN_DIR_ENV = "EXTLEARN_LEARN_DIR"
+MAX_WORKERS = 256  # --workers: processes started at once (a million would fork until the kernel stops)
 
 
 def args_learn_dir(args) -> Path:

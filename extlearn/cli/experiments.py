@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+from extlearn.cli.common import MAX_WORKERS
 from extlearn.common.errors import ExtlearnError
 from extlearn.experiments.rerun import rerun
 from extlearn.experiments.spec import load_spec
@@ -12,8 +13,8 @@ from extlearn.experiments.spec import load_spec
 def cmd_experiments_run(args) -> int:
     from extlearn.experiments.runner import run_grid
 
-    if args.workers is not None and args.workers < 1:
-        raise ExtlearnError(f"--workers {args.workers}: expected at least 1")
+    if args.workers is not None and not 1 <= args.workers <= MAX_WORKERS:
+        raise ExtlearnError(f"--workers {args.workers}: expected 1..{MAX_WORKERS} parallel runs")
     spec = load_spec(args.spec)
     counts = run_grid(spec, args.out, backend=args.backend, workers=args.workers, address=args.address,
                       reuse=tuple(args.reuse))
@@ -69,7 +70,8 @@ def add_commands(sub) -> None:
     q.add_argument("spec", help="grid spec (TOML; see extlearn/experiments/spec.py)")
     q.add_argument("--out", required=True, help="grid folder (resumed if it holds this grid)")
     q.add_argument("--backend", default="local", help="local (process pool, default) or ray")
-    q.add_argument("--workers", type=int, help="parallel runs (default: all cores; one torch thread each)")
+    q.add_argument("--workers", type=int, help=f"parallel runs, 1..{MAX_WORKERS} (default: all cores; one torch thread "
+                                               "each)")
     q.add_argument("--address", help="Ray cluster address (e.g. 10.0.0.1:6379 or 'auto'); default: a local Ray")
     q.add_argument("--reuse", action="append", default=[], metavar="GRID",
                    help="another grid folder or pack whose finished runs with the same ids are copied, not run "

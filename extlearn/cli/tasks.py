@@ -57,11 +57,14 @@ def cmd_tasks_show(args) -> int:
     check_output(args.out, "out")
     if args.solutions and not Path(args.solutions).is_dir():  # a folder asked for by name must be there
         raise ExtlearnError(f"{args.solutions}: no such folder of solutions", setting="solutions")
-    goal_frame = None
-    if solution_path(task.id, args_solutions_dir(args)).is_file():
-        rep = replay_solution(task, load_solution(task.id, args_solutions_dir(args)), ckpt, keep_frames=True)
-        goal_frame = rep.frames[-1] if rep.success else None
-    out = save_png(task_picture(task, ckpt, goal_frame), args.out)
+    # the goal frame is the picture's point: a folder without the task's solution, or a solution
+    # that no longer reaches the goal, is one line, not a picture drawn without it
+    sol_dir = args_solutions_dir(args)
+    rep = replay_solution(task, load_solution(task.id, sol_dir), ckpt, keep_frames=True)
+    if not rep.success:
+        raise ExtlearnError(f"{solution_path(task.id, sol_dir)}: does not reach task {task.id}'s goal in "
+                            f"{rep.steps} steps; no goal frame to draw (`extlearn tasks verify --task {task.id}`)")
+    out = save_png(task_picture(task, ckpt, rep.frames[-1]), args.out)
     print(f"wrote {out}")
     return 0
 

@@ -46,8 +46,14 @@ def _index(path: str, version: tuple, what: str) -> dict[str, zipfile.ZipInfo]:
         raise ExtlearnError(f"{path}: unreadable {what} (not a zip archive: {e})") from None
     for info in infos:
         if info.compress_type != zipfile.ZIP_STORED or info.flag_bits & 1 or not info.filename.endswith(SUFFIX):
-            raise ExtlearnError(f"{path}: {info.filename}: expected a stored bzip2 stream, <name>{SUFFIX} "
+            raise ExtlearnError(f"{path}: {info.filename!r:.80}: expected a stored bzip2 stream, <name>{SUFFIX} "
                                 f"({what}; written by another tool?)")
+    seen = set()
+    for info in infos:  # never "the later one wins": a second member of one name is another tool's
+        if info.filename in seen:
+            raise ExtlearnError(f"{path}: {info.filename!r:.80}: in the archive twice (a damaged or foreign "
+                                f"archive; {what})")
+        seen.add(info.filename)
     return {i.filename[:-len(SUFFIX)]: i for i in infos}
 
 

@@ -13,6 +13,9 @@ import tempfile
 import zlib
 from pathlib import Path
 
+import numpy as np
+from numpy.lib import format as npy
+
 from extlearn.common.errors import ExtlearnError, first_line
 
 
@@ -209,3 +212,56 @@ def check_output(path: str | Path, flag: str, folder: bool = False, inside: str 
     if not os.access(probe, os.W_OK | os.X_OK):
         raise ExtlearnError(f"{path}: {probe} is not writable", setting=flag)
     return path
+
+
+MAX_NPY_BYTES = 64 * 2**30  # an array file extlearn reads (a data set's RAM trace, a feature cache)
+
+
+def _array_text(dtype, shape: tuple) -> str:
+    """``a 1-d uint8 array``, ``uint8 of shape (6, 150)``; ``N``: any length on that axis."""
+    if all(n is None for n in shape):
+        return f"a {len(shape)}-d {dtype} array"
+    axes = ", ".join("N" if n is None else str(n) for n in shape)
+    return f"{dtype} of shape ({axes}{',' if len(shape) == 1 else ''})"
+
+
+def read_npy(path: str | Path, what: str, dtype, shape: tuple, cap: int = MAX_NPY_BYTES, mmap_mode: str | None = None):
+    """The array in the ``.npy`` file ``path``, its header read and checked before any byte of
+    data is allocated or mapped: a regular file of at most ``cap`` bytes (so a read allocates at
+    most that), a format numpy writes, of ``dtype`` (never an object array: nothing is unpickled)
+    and ``shape`` (``None``: any length on that axis), holding exactly the data bytes its header
+    declares (a header that claims 10 GB of a 1 kB file is one line, not a MemoryError).
+    ``mmap_mode`` as ``np.load``'s. The one reader of every ``.npy`` file: start states, data
+    sets, feature caches."""
+    path = Path(path)
+    st = regular_file(path, cap, what)
+    if st is None:
+        raise ExtlearnError(f"{path}: missing ({what})")
+    want = np.dtype(dtype)
+    try:
+        with open(path, "rb") as f:
+            version = npy.read_magic(f)
+            if version == (1, 0):
+                found, _, got = npy.read_array_header_1_0(f)
+            elif version == (2, 0):
+                found, _, got = npy.read_array_header_2_0(f)
+            else:
+                raise ValueError(f"format version {version[0]}.{version[1]}, not one extlearn writes")
+            offset = f.tell()
+    except (ValueError, OSError, EOFError) as e:
+        raise ExtlearnError(f"{path}: not a readable .npy array ({what}: {first_line(e, 120)})") from None
+    if got.hasobject:
+        raise ExtlearnError(f"{path}: not a readable .npy array ({what}: an object array, which only a pickle "
+                            "reads; refused)")
+    fits = len(found) == len(shape) and all(n is None or m == n for m, n in zip(found, shape, strict=True))
+    if got != want or not fits:
+        raise ExtlearnError(f"{path}: expected {_array_text(want, shape)}, found {got} of shape {tuple(found)} "
+                            f"({what})")
+    declared = math.prod(found) * got.itemsize
+    if offset + declared != st.st_size:
+        raise ExtlearnError(f"{path}: its header declares {declared:,} bytes of data, the file holds "
+                            f"{st.st_size - offset:,} (a truncated or foreign array; {what})")
+    try:
+        return np.load(path, mmap_mode=mmap_mode, allow_pickle=False)
+    except (ValueError, OSError, EOFError) as e:
+        raise ExtlearnError(f"{path}: not a readable .npy array ({what}: {first_line(e, 120)})") from None

@@ -26,7 +26,7 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from extlearn.common.errors import ExtlearnError
-from extlearn.common.fileio import check_output, claim_folder, read_json
+from extlearn.common.fileio import check_output, claim_folder, read_json, read_npy
 from extlearn.data.splits import SPLITS
 
 FORMAT = "extlearn-dataset"
@@ -217,18 +217,8 @@ def load_dataset(path: str | Path) -> Dataset:
         raise ExtlearnError(f"{path / 'descriptions.parquet'}: row {_first(empty)}: text is empty, expected words")
     arrays = {}
     for name, shape in ARRAYS.items():
-        f = path / f"{name}.npy"
-        if f.exists() and not f.is_file():  # a FIFO would block np.load, a device stream forever
-            raise ExtlearnError(f"{f}: not a regular file")
-        try:
-            arr = np.load(f, mmap_mode="r", allow_pickle=False)
-        except FileNotFoundError:
-            raise ExtlearnError(f"{f}: missing array") from None
-        except (ValueError, OSError, EOFError) as e:  # an empty file is an EOFError
-            raise ExtlearnError(f"{f}: corrupt array ({type(e).__name__}: {e})") from None
-        if arr.shape != (n, *shape) or arr.dtype != np.uint8:
-            raise ExtlearnError(f"{f}: expected uint8 of shape {(n, *shape)}, found {arr.dtype} {arr.shape}")
-        arrays[name] = arr
+        # header, dtype, shape and size checked before it is mapped; a FIFO or a device is refused
+        arrays[name] = read_npy(path / f"{name}.npy", "a data set's array", np.uint8, (n, *shape), mmap_mode="r")
     bad = arrays["actions"].max(axis=1, initial=0) >= N_ACTIONS
     if bad.any():
         row = _first(bad)

@@ -24,11 +24,21 @@ import numpy as np
 from tqdm import tqdm
 
 from extlearn.common.errors import ExtlearnError
+from extlearn.common.fileio import MAX_JSON_BYTES, MAX_NPY_BYTES, read_npy, regular_file
 from extlearn.data.clip import FRAME_INDICES, MOTION_GAP, ClipPlayer
 from extlearn.data.store import Dataset
 from extlearn.encoders.registry import make_image_encoder, make_text_encoder
 
 CHUNK = 16  # clips per work item
+CACHED = {"frames.npy": (np.float16, 3), "tokens.npy": (np.float16, 3), "mask.npy": (np.bool_, 2),
+          "pooled.npy": (np.float16, 2)}  # each cached array's dtype and dimensions (rows first)
+_WHAT = "a feature cache"
+
+
+def _read(folder: Path, name: str, rows: int, mmap_mode: str | None = "r") -> np.ndarray:
+    """A cached array, its header checked (dtype, rows, size) before it is mapped or read."""
+    dtype, ndim = CACHED[name]
+    return read_npy(folder / name, _WHAT, dtype, (rows, *[None] * (ndim - 1)), mmap_mode=mmap_mode)
 
 
 def _folder(ds: Dataset, encoder_name: str) -> Path:
@@ -37,9 +47,10 @@ def _folder(ds: Dataset, encoder_name: str) -> Path:
 
 def _complete(folder: Path, ds: Dataset, arrays: dict[str, int]) -> bool:
     """A finished cache of this data set whose arrays all load with their row counts; a
-    damaged one (a truncated or foreign file) counts as missing, so it is built again."""
+    damaged one (a truncated or foreign file) counts as missing, so it is built again; one that
+    is not a regular file (a link to /dev/zero, a FIFO, a folder) is refused, never replaced."""
     meta = folder / "meta.json"
-    if not meta.is_file():
+    if regular_file(meta, MAX_JSON_BYTES, _WHAT) is None:
         return False
     try:
         m = json.loads(meta.read_text())
@@ -48,10 +59,11 @@ def _complete(folder: Path, ds: Dataset, arrays: dict[str, int]) -> bool:
     if not isinstance(m, dict) or m.get("dataset_created") != ds.card.get("created"):
         return False
     for name, rows in arrays.items():
+        if regular_file(folder / name, MAX_NPY_BYTES, _WHAT) is None:
+            return False
         try:
-            if np.load(folder / name, mmap_mode="r", allow_pickle=False).shape[0] != rows:
-                return False
-        except (OSError, ValueError, EOFError, IndexError):
+            _read(folder, name, rows)
+        except ExtlearnError:
             return False
     return True
 
@@ -101,7 +113,7 @@ def frame_features(ds: Dataset, image_name: str = "efficientnet-lite0", workers:
             raise ExtlearnError(f"{ds.path}: no frame features for {encoder.name}, or damaged ones "
                                 f"(run `extlearn align features --data {ds.path}`: it builds them again)")
         _build_frames(ds, image_name, encoder, folder, workers)
-    return np.load(folder / "frames.npy", mmap_mode="r"), encoder.name
+    return _read(folder, "frames.npy", len(ds)), encoder.name
 
 
 def _build_frames(ds, image_name, encoder, folder: Path, workers):
@@ -119,9 +131,17 @@ def _build_frames(ds, image_name, encoder, folder: Path, workers):
         _write_meta(folder, ds, encoder.name, n)
         return
     path, done_path = folder / "frames.npy", folder / "done.npy"
-    feats = (np.lib.format.open_memmap(path, mode="r+") if path.is_file()
-             else np.lib.format.open_memmap(path, mode="w+", dtype=np.float16, shape=(n, T, encoder.dim)))
-    done = np.load(done_path) if done_path.is_file() else np.zeros(n, dtype=bool)
+    feats = done = None
+    # a killed build's arrays go on, checked first (a link is refused, never written through)
+    if all(regular_file(f, MAX_NPY_BYTES, _WHAT) is not None for f in (path, done_path)):
+        try:
+            feats = read_npy(path, _WHAT, np.float16, (n, T, encoder.dim), mmap_mode="r+")
+            done = read_npy(done_path, _WHAT, np.bool_, (n,))
+        except ExtlearnError:  # damaged: the build starts again
+            feats = done = None
+    if feats is None:
+        feats = np.lib.format.open_memmap(path, mode="w+", dtype=np.float16, shape=(n, T, encoder.dim))
+        done = np.zeros(n, dtype=bool)
     todo = np.nonzero(~done)[0].tolist()
     chunks = [todo[i : i + CHUNK] for i in range(0, len(todo), CHUNK)]
     workers = workers or max(1, min(os.cpu_count() or 1, 8))
@@ -185,5 +205,5 @@ def _text_cache(ds: Dataset, encoder, folder: Path, texts: list[str], build: boo
         np.save(folder / "mask.npy", mask)
         np.save(folder / "pooled.npy", pooled)
         _write_meta(folder, ds, encoder.name, len(texts), digest)
-    return (np.load(folder / "tokens.npy", mmap_mode="r"), np.load(folder / "mask.npy"),
-            np.load(folder / "pooled.npy"))
+    return (_read(folder, "tokens.npy", rows), _read(folder, "mask.npy", rows, None),
+            _read(folder, "pooled.npy", rows, None))

@@ -48,11 +48,7 @@ def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
             raise ExtlearnError(f"{out}: holds another grid's pack ({held['spec']['name']!r}, hash "
                                 f"{held['digest']}; this grid's is {packing['digest']}); choose another folder")
 
-    for p in share:
-        if not (Path(p) / "grid.json").is_file():
-            raise ExtlearnError(f"{p}: not a pack (no grid.json); --share takes a committed pack", setting="share")
-        if Path(p).resolve() == out.resolve():  # its runs would be listed as shared with themselves
-            raise ExtlearnError(f"{p}: is the pack being written (--out); --share takes another pack", setting="share")
+    _check_share(grid_dir, out, share)
     # a shared pack may itself share runs this pack holds (two grids, each with the other's
     # baseline): those are ours, not a twin elsewhere, or they would be shared with themselves
     here = out.resolve()
@@ -95,6 +91,18 @@ def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
     write_report(out)
     size = sum(p.stat().st_size for p in out.rglob("*") if p.is_file())
     return {"packed": packed, "unfinished": skipped, "bytes": size}
+
+
+def _check_share(grid_dir: Path, out: Path, share: tuple) -> None:
+    for p in share:
+        if Path(p).resolve() == grid_dir.resolve() or grid_dir.resolve() in Path(p).resolve().parents:
+            # a pack of 0 runs pointing back into the grid: deleting the grid, the usual next step, loses them
+            raise ExtlearnError(f"{p}: is the grid being packed, or inside it ({grid_dir}); --share takes another, "
+                                "committed pack", setting="share")
+        if not (Path(p) / "grid.json").is_file():
+            raise ExtlearnError(f"{p}: not a pack (no grid.json); --share takes a committed pack", setting="share")
+        if Path(p).resolve() == out.resolve():  # its runs would be listed as shared with themselves
+            raise ExtlearnError(f"{p}: is the pack being written (--out); --share takes another pack", setting="share")
 
 
 def _same_run(run: Path, twin: Path) -> bool:

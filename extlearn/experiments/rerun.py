@@ -38,21 +38,38 @@ def rerun(grid_dir: str | Path, run: str, out: str | Path, learn_dir: str | None
           align_model: str | None = None, progress: bool = True) -> dict:
     """Train ``run`` of ``grid_dir`` again into ``out``; returns ``{"differences": [...],
     "episodes": n}`` (an empty list: the same run, figure for figure and episode for episode)."""
-    from extlearn.rl.train import args_from_dict, is_finished, read_config, read_episodes, read_result, train
+    from extlearn.rl.train import (
+        RUN_NAME,
+        args_from_dict,
+        check_run_name,
+        is_finished,
+        read_config,
+        read_episodes,
+        read_result,
+        train,
+    )
 
-    if not run or run in (".", "..") or "/" in run or "\\" in run or "\0" in run:
-        raise ExtlearnError(f"{run!r}: expected a run id (a folder name under {Path(grid_dir) / 'runs'})",
-                            setting="run")
+    if not RUN_NAME.fullmatch(run):  # repr: a control character is never written to the terminal as it is
+        raise ExtlearnError(f"{run!r:.80}: expected a run id (letters, digits, '_', '.', '-': a folder name "
+                            f"under {Path(grid_dir) / 'runs'})", setting="run")
+    out, grid = Path(out), Path(grid_dir).resolve()
+    if out.resolve() == grid or grid in out.resolve().parents:  # the grid's report would count it twice
+        raise ExtlearnError(f"{out}: inside the grid ({grid_dir}); a re-run goes into a folder outside it",
+                            setting="out")
     from extlearn.experiments.stats import run_folders
 
-    folder = run_folders(grid_dir).get(run, Path(grid_dir) / "runs" / run)
+    own = Path(grid_dir) / "runs" / run
+    if own.is_symlink():  # a link to a run elsewhere is not this grid's run
+        raise ExtlearnError(f"{own}: a symbolic link; expected the grid's own run folder (named for its id)",
+                            setting="run")
+    folder = run_folders(grid_dir).get(run, own)
     if not is_finished(folder):
         raise ExtlearnError(f"{folder}: no finished run there (no result.json); "
                             f"the runs are in {Path(grid_dir) / 'runs'}", setting="run")
-    out = Path(out)
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise ExtlearnError(f"{out}: exists; a re-run goes into a new folder", setting="out")
     stored = read_result(folder / "result.json")
+    check_run_name(stored["identity"], run, folder / "result.json")  # a folder named for another run
     config = read_config(folder)
     args = args_from_dict(config["args"])
     args = replace(args, out=str(out), learn_dir=learn_dir or args.learn_dir,

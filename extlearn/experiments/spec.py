@@ -23,7 +23,8 @@
     14 = 4
 
 A run's identity is a stable hash of its arguments (where it is written excluded), so the same
-run in two grids has the same id, and a run already finished is never run again.
+run in two grids has the same id, and a run already finished is never run again. A grid holds
+at most 100,000 runs (``MAX_RUNS``), checked from the axes' lengths before anything else.
 """
 
 from __future__ import annotations
@@ -40,13 +41,14 @@ from extlearn.align.shipped import default_run
 from extlearn.common.config import check_value
 from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import MAX_JSON_BYTES, read_bounded
-from extlearn.game.tasks import TASKS
+from extlearn.game.tasks import TASKS, start_ram
 from extlearn.kinds import KINDS, REWARD_KINDS
-from extlearn.rl.args import GRID_SETTINGS, TrainArgs, check_text, legacy_settings
+from extlearn.rl.args import GRID_SETTINGS, TrainArgs, check_text, identity_run_id, legacy_settings
 
 # The spec's own keys: its axes, where its inputs are, and its name. Every other key is a
 # setting of all its runs: a field of TrainArgs (GRID_SETTINGS), default and check from there.
 _AXES = ("tasks", "rewards", "seeds", "instructions")
+MAX_RUNS = 100_000  # runs of one grid (tasks x kinds x instructions x seeds); the committed ones hold at most 80
 # Written into the hash whatever their value (grids from before other settings keep their hash).
 _ALWAYS_HASHED = ("preset", "eval_steps", "lam", "form")
 
@@ -87,7 +89,21 @@ class GridSpec:
             raise ExtlearnError(f"{where}: {e}") from None
         return self
 
+    def size(self) -> int:
+        """The runs the grid holds, as :meth:`runs` counts them, from its axes' lengths alone."""
+        text = self.setting("text") if isinstance(self.settings, dict) else None
+
+        def words(r) -> int:
+            kind = KINDS.get(r) if isinstance(r, str) else None
+            return len(self.instructions) if kind is not None and kind.language and text is None else 1
+
+        return len(self.seeds) * len(self.tasks) * sum(words(r) for r in self.rewards)
+
     def _check_axes(self) -> None:
+        # the size first, from the lengths alone: a spec of 10^6 seeds is refused at once, not
+        # after minutes of checking each run
+        if all(isinstance(getattr(self, n), list) for n in _AXES) and (n := self.size()) > MAX_RUNS:
+            raise ExtlearnError(f"{n:,} runs; a grid holds at most {MAX_RUNS:,} (split it into several grids)")
         for name in _AXES:
             values = getattr(self, name)
             if not isinstance(values, list) or not values:
@@ -142,6 +158,8 @@ class GridSpec:
             fail("learn_dir is not set (LEARN's data folder; or set $EXTLEARN_LEARN_DIR)")
         if not (Path(self.learn_dir) / "game_state_ckpts").is_dir():
             fail(f"learn_dir {self.learn_dir}: no game_state_ckpts/ (expected LEARN's data folder)")
+        for t in self.tasks:  # each task's start state once, header checked (not a traceback in each run)
+            start_ram(TASKS[t], Path(self.learn_dir) / "game_state_ckpts")
         for r in self.rewards:
             if KINDS[r].model:
                 _, cfg = load_model(self.align_models[r])
@@ -197,12 +215,7 @@ _FORM_SETTINGS = ("shaping", "milestone_threshold", "milestone_hold", "milestone
 
 
 def run_id(args: TrainArgs) -> str:
-    ident = args.identity()
-    instruction = ("-text" if args.text is not None else f"-i{args.instruction}") if KINDS[args.reward].language else ""
-    if KINDS[args.reward].language and args.instruction_task is not None:
-        instruction += f"of{args.instruction_task:02d}"  # t05-ext-learn-i1of07: task 7's words on task 5
-    head = f"t{args.task:02d}-{args.reward}{instruction}-s{args.seed}"
-    return head + "-" + hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:10]
+    return identity_run_id(args.identity())
 
 
 def load_spec(path: str | Path) -> GridSpec:

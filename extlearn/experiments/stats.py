@@ -27,7 +27,7 @@ from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import check_record, read_json
 from extlearn.kinds import KINDS, REWARD_KINDS
 from extlearn.rl.metrics import cumulative_successes
-from extlearn.rl.train import finished_episodes, is_finished, packed_names, read_result
+from extlearn.rl.train import RUN_NAME, finished_episodes, is_finished, packed_names, read_result
 
 METRICS = ("auc", "final_successes")
 
@@ -40,7 +40,8 @@ def read_grid_record(path: Path) -> dict:
 
 
 # A pack's runs that are another committed pack's (the same ids and bytes), kept there once:
-# {"runs": {"<run id>": "<that pack's folder, relative to this one>"}} (`experiments pack --share`).
+# {"runs": {"<run id>": "<that pack's folder, relative to this one>"}} (`experiments pack --share`), a
+# folder inside the results tree or beside this pack (checked when read: ``_shared_inside``).
 SHARED = "shared.json"
 
 
@@ -54,14 +55,37 @@ def run_folders(grid_dir: str | Path) -> dict[str, Path]:
     for name in packed_names(grid_dir):
         out.setdefault(name, runs / name)
     shared = grid_dir / SHARED
-    if shared.is_file():
+    if shared.exists() or shared.is_symlink():  # a link to /dev/zero, a FIFO, a folder: refused, never skipped
         for rid, where in check_record(read_json(shared, "a pack's shared runs"), shared, runs="dict")["runs"].items():
-            folder = grid_dir / str(where) / "runs" / rid
-            if not isinstance(where, str) or Path(where).is_absolute() or not is_finished(folder):
+            if not RUN_NAME.fullmatch(rid):
+                raise ExtlearnError(f"{shared}: run {rid!r:.80}: expected a run id")
+            if not isinstance(where, str) or not where or "\0" in where or Path(where).is_absolute():
+                raise ExtlearnError(f"{shared}: run {rid}: {where!r:.80}: expected a pack's path relative to this one")
+            folder = grid_dir / where / "runs" / rid
+            if not _shared_inside(grid_dir, where):
+                raise ExtlearnError(f"{shared}: run {rid}: {where!r:.80} leads out of the results tree (expected a "
+                                    "pack under results/ or beside this one, so the pack can be moved)")
+            if not is_finished(folder):
                 raise ExtlearnError(f"{shared}: run {rid}: no finished run at {folder} (expected a pack's path "
                                     "relative to this one)")
             out.setdefault(rid, folder)
     return dict(sorted(out.items()))
+
+
+def _shared_inside(grid_dir: Path, where: str) -> bool:
+    """``where`` (relative to the pack ``grid_dir``) is inside a results/ folder above the pack, or
+    this checkout's results/, or beside the pack (under its parent): the committed packs' paths
+    ("../../verify-100k", "../oracle") are; one climbing with ../../../.. out of them is not."""
+    try:
+        here = grid_dir.resolve()
+        target = (here / where).resolve()
+    except (OSError, RuntimeError):  # a link loop: leads nowhere
+        return False
+    roots = [here.parent, *(a for a in here.parents if a.name == "results"), _RESULTS.resolve()]
+    return any(root in target.parents for root in roots)
+
+
+_RESULTS = Path(__file__).resolve().parents[2] / "results"  # this checkout's committed packs
 
 
 def load_runs(grid_dir: str | Path) -> tuple[dict, list[dict]]:

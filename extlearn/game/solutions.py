@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from extlearn.common.errors import ExtlearnError
-from extlearn.common.fileio import MAX_JSON_BYTES, atomic_write_text, read_bounded
+from extlearn.common.fileio import MAX_JSON_BYTES, atomic_write_text, read_bounded, regular_file
 from extlearn.game.env import make_env, replay_preset
 from extlearn.game.tasks import MAX_EPISODE_STEPS, Task
 
@@ -39,7 +39,7 @@ def load_solution(task_id: int, directory: Path = SOLUTIONS_DIR) -> dict:
     """A stored solution, checked before any replay: a hand-edited value would otherwise be
     rounded (12.9), read as a number (true, "0123") or fail deep in the environment."""
     path = solution_path(task_id, directory)
-    if not path.is_file():
+    if regular_file(path, MAX_JSON_BYTES, "a solution") is None:  # a link, FIFO or folder: refused by name
         raise ExtlearnError(f"{path}: no stored solution for task {task_id} "
                             f"(run `extlearn tasks solve --task {task_id}`)")
 

@@ -15,9 +15,11 @@ from pathlib import Path
 import numpy as np
 
 from extlearn.common.errors import ExtlearnError
+from extlearn.common.fileio import read_npy
 
 _TAG = b"M6532"
 RAM_SIZE = 128
+MAX_STATE_BYTES = 2**20  # a state file: LEARN's are 1,165 bytes
 
 
 def ram_from_serialized(blob: bytes, source: str = "state") -> np.ndarray:
@@ -40,13 +42,9 @@ def ram_from_serialized(blob: bytes, source: str = "state") -> np.ndarray:
 def load_state_file(path: str | Path) -> np.ndarray:
     """RAM bytes from a LEARN ``ckpt-*.npy`` file (a uint8 array holding a serialized state)."""
     path = Path(path)
-    if not path.is_file():
+    if not path.exists() and not path.is_symlink():
         raise ExtlearnError(f"{path}: no such state file")
-    try:
-        # allow_pickle=False: a .npy with an object array is refused rather than unpickled.
-        arr = np.load(path, allow_pickle=False)
-    except (ValueError, OSError, EOFError) as e:
-        raise ExtlearnError(f"{path}: not a readable .npy array ({e})") from None
-    if arr.dtype != np.uint8 or arr.ndim != 1:
-        raise ExtlearnError(f"{path}: expected a 1-d uint8 array, got {arr.dtype} of shape {arr.shape}")
+    # its header checked before the data is read: a 10 GB claim, an object array (a pickle), a
+    # link to /dev/zero or a FIFO is one line
+    arr = read_npy(path, "a serialized emulator state", np.uint8, (None,), cap=MAX_STATE_BYTES)
     return ram_from_serialized(arr.tobytes(), source=str(path))

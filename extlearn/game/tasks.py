@@ -121,7 +121,7 @@ def start_ram(task: Task, ckpt_dir: str | Path) -> np.ndarray:
             f"--ckpt-dir {ckpt_dir}: not a directory (expected LEARN's game_state_ckpts, from {CKPT_SOURCE})"
         )
     path = ckpt_dir / f"{task.start_file}.npy"
-    if not path.is_file():
+    if not path.exists() and not path.is_symlink():  # a link to /dev/zero, a FIFO: refused by its reader
         raise ExtlearnError(f"{path}: missing start state for task {task.id} (expected LEARN's {task.start_file}.npy)")
     ram = load_state_file(path)
     if int(ram[R.ROOM]) != task.start_room:

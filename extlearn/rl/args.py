@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 from dataclasses import asdict, dataclass, fields
 
 from extlearn.align.shipped import default_run
@@ -192,3 +194,15 @@ def check_text(text: str | None, reward: str, where: str = "text") -> str | None
     if not KINDS[reward].language:
         raise ExtlearnError(f"{where}: reward {reward} reads no instruction")
     return text
+
+
+def identity_run_id(ident: dict) -> str:
+    """A run's id from its identity alone (``TrainArgs.identity()``, as every record stores it):
+    task, kind, words and seed, then the identity's hash. So a record proves its own name: a pack's
+    member or a run folder named for another run is told apart (``extlearn.rl.train.check_run_name``)."""
+    language = KINDS[ident["reward"]].language
+    instruction = ("-text" if ident.get("text") is not None else f"-i{ident.get('instruction')}") if language else ""
+    if language and ident.get("instruction_task") is not None:
+        instruction += f"of{ident['instruction_task']:02d}"  # t05-ext-learn-i1of07: task 7's words on task 5
+    head = f"t{ident['task']:02d}-{ident['reward']}{instruction}-s{ident['seed']}"
+    return head + "-" + hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:10]

@@ -32,6 +32,7 @@ import torch
 from extlearn.common.archive import member_names, read_member
 from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import (
+    MAX_JSON_BYTES,
     MAX_RECORDS_BYTES,
     atomic_path,
     atomic_write_text,
@@ -43,11 +44,12 @@ from extlearn.common.fileio import (
     parse_json,
     read_bounded,
     read_json,
+    regular_file,
 )
 from extlearn.game.env import make_env
 from extlearn.game.tasks import get_task, learn_files, start_ram, task_instruction
 from extlearn.kinds import KINDS, reward_kind
-from extlearn.rl.args import TrainArgs, check_text, legacy_settings
+from extlearn.rl.args import TrainArgs, check_text, identity_run_id, legacy_settings
 from extlearn.rl.metrics import auc
 from extlearn.rl.presets import get_ppo_preset
 from extlearn.shaping.capture import CaptureClipScreens
@@ -77,7 +79,7 @@ def _atomic_json(path: Path, obj) -> None:
 # (the same JSON, gzipped); they are still read, and rewritten as an archive when packed again.
 PACK_ARCHIVE = "runs.zip"
 PACKED_SUFFIX = ".json.gz"
-_RUN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")  # a run id's letters; not ".." nor a path
+RUN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")  # a run id's letters; not ".." nor a path
 
 
 def packed_path(folder: Path) -> Path:
@@ -100,7 +102,7 @@ def packed_names(grid_dir: Path) -> list[str]:
     """The run ids a grid folder or pack holds packed, in its archive or (older) as files."""
     grid_dir = Path(grid_dir)
     members = member_names(grid_dir / PACK_ARCHIVE, "a pack's runs")
-    bad = next((m for m in members if not (m.endswith(".json") and _RUN_NAME.fullmatch(m[:-5]))), None)
+    bad = next((m for m in members if not (m.endswith(".json") and RUN_NAME.fullmatch(m[:-5]))), None)
     if bad is not None:  # a name is a run id, never a path (runs/<id> is where it is read as)
         raise ExtlearnError(f"{grid_dir / PACK_ARCHIVE}: member {bad!r:.80}: expected a run id, <id>.json "
                             "(a damaged or foreign archive)")
@@ -109,10 +111,16 @@ def packed_names(grid_dir: Path) -> list[str]:
     return names + [p.name[:-len(PACKED_SUFFIX)] for p in (grid_dir / "runs").glob(f"*{PACKED_SUFFIX}")]
 
 
+def has_result(folder: Path) -> bool:
+    """Whether the run folder holds its result.json; one there that is not a regular file (a link
+    to /dev/zero, a FIFO, a folder) is refused, never taken for an unfinished run and replaced."""
+    return regular_file(Path(folder) / "result.json", MAX_JSON_BYTES, "a PPO run's result") is not None
+
+
 def is_finished(folder: Path) -> bool:
     """A run folder with its result.json, or a packed run."""
     folder = Path(folder)
-    return ((folder / "result.json").is_file() or packed_path(folder).is_file()
+    return (has_result(folder) or packed_path(folder).is_file()
             or member_name(folder) in member_names(archive_path(folder), "a pack's runs"))
 
 
@@ -157,7 +165,24 @@ def _read_packed(folder: Path) -> tuple[dict, str] | None:
             raise ExtlearnError(f"{path}: episode {bad}: {key} = {cols[key][bad - 1]!r:.60}: expected a whole number "
                                 "(stored as the difference from the episode before; a damaged file)")
         cols[key] = list(accumulate(cols[key]))
+    check_run_name(run["identity"], Path(folder).name, path)  # a member named for one run holds that run
     return run, path
+
+
+def check_run_name(identity: dict, name: str, where) -> None:
+    """A record found under ``name`` (a pack's member ``<name>.json``, a folder ``runs/<name>``) is
+    that run: its identity gives the same id (``extlearn.rl.args.identity_run_id``; every run
+    packed under results/ does). One named for another task, kind or seed would be counted there."""
+    ident = check_record(identity, f"{where}: identity", task="int", reward="str", seed="int")
+    if ident["reward"] not in KINDS:
+        raise ExtlearnError(f"{where}: identity reward {ident['reward']!r}: expected one of {', '.join(KINDS)}")
+    try:
+        want = identity_run_id(ident)
+    except (TypeError, ValueError):  # a field of the id of another type (instruction_task "x")
+        raise ExtlearnError(f"{where}: identity: not a run's identity (a damaged or foreign record)") from None
+    if want != name:
+        raise ExtlearnError(f"{where}: its record is run {want!r:.120}, not {name!r:.80} (stored under another run's "
+                            "name: a damaged or edited pack)")
 
 
 def read_result(path: Path) -> dict:
@@ -218,7 +243,9 @@ def packed_run(folder: Path) -> bytes:
     config = read_config(folder)
     if (config["version"], config["identity"]) != (result["version"], result["identity"]):
         raise ExtlearnError(f"{folder}: its config and result name different runs (a damaged or edited record)")
-    packed = _read_packed(folder)
+    packed = _read_packed(folder)  # a packed run's name is checked as it is read
+    if packed is None:
+        check_run_name(result["identity"], folder.name, folder / "result.json")
     raw = packed[0] if packed is not None else read_json(folder / "result.json", "a PPO run's result")
     eps = finished_episodes(folder, result)
     fields_ = list(dict.fromkeys(k for e in eps for k in e))
@@ -456,11 +483,11 @@ def train(args: TrainArgs, progress: bool = True) -> dict:
     at a time per run folder."""
     out = check_output(args.out, "out", folder=True)
     identity = args.identity()
-    if (out / "config.json").is_file() or (out / "result.json").is_file():
+    if (out / "config.json").is_file() or has_result(out):
         old = read_config(out)
         if old["identity"] != identity:
             raise ExtlearnError(f"{out}: holds a different run ({old.get('identity')}); choose another folder")
-        if (out / "result.json").is_file():
+        if has_result(out):
             return read_result(out / "result.json")
     prepared = Prepared(args)  # all checks before any training
     claim_folder(out, "a PPO run", ours=lambda d: (d / "config.json").is_file(), leftovers=(".lock", "error.txt"))
