@@ -46,9 +46,10 @@ res=${RESULTS:-results}
 for spec in "$@"; do
   name=$(basename "$spec" .toml)
   case $name in
-    verify-hard-*) reuse=$res/verify-hard; dest=$res/$name ;;
-    *) reuse=$res/tune-50k/base; dest=$res/tune-forms/${name#tune-forms-} ;;
+    verify-hard-*) reuse=("$res/verify-hard"); dest=$res/$name ;;
+    verify-report-*) reuse=("$res/verify-report/oracle" "$res/verify-100k"); dest=$res/verify-report/${name#verify-report-} ;;
+    *) reuse=("$res/tune-50k/base"); dest=$res/tune-forms/${name#tune-forms-} ;;
   esac
-  "$bin" experiments run "$spec" --out "$exp/$name" --workers 2 --reuse "$reuse" --no-report
-  "$bin" experiments pack "$exp/$name" --out "$dest" --share "$reuse"
+  "$bin" experiments run "$spec" --out "$exp/$name" --workers 2 "${reuse[@]/#/--reuse=}" --no-report
+  "$bin" experiments pack "$exp/$name" --out "$dest" "${reuse[@]/#/--share=}"
 done
