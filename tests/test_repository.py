@@ -1,8 +1,8 @@
 """The repository's size rules, checked on what a clone holds (``git ls-files``): no tracked file
 over 2 MiB (weights ship as float16 for it; frames and checkpoints are never committed) and the
-committed results at most 5 MiB on disk, as ``du -sk results`` counts them on a fresh clone: each
-file rounded up to whole 4 KiB blocks, and a block per folder. (A small file costs a whole block,
-so the budget is not the files' bytes: a pack keeps its runs in one archive for it.)"""
+committed results at most 16 MiB on disk (DEVELOPERS.md's budget), as ``du -sk results`` counts
+them on a fresh clone: each file rounded up to whole 4 KiB blocks, and a block per folder. (A
+small file costs a whole block, so the budget is not the files' bytes: a pack keeps its runs in one archive for it.)"""
 
 import subprocess
 from pathlib import Path
@@ -11,7 +11,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 MAX_FILE = 2 * 1024 * 1024
-MAX_RESULTS = 5 * 1024 * 1024
+MAX_RESULTS = 16 * 1024 * 1024  # the budget DEVELOPERS.md gives results/ (it was 5 MiB until 2026-12-24)
 BLOCK = 4096
 
 
@@ -41,7 +41,7 @@ def test_disk_usage_counts_blocks_and_folders():
     assert disk_usage(sizes, "results") == (1 + 2 + 0) * BLOCK + 4 * BLOCK  # results, a, b, b/c
 
 
-def test_committed_results_stay_under_5_mib():
+def test_committed_results_stay_under_16_mib():
     total = disk_usage(tracked_sizes(), "results")
     assert total > 0, "no results tracked: the README's figures are recomputed from results/"
     assert total <= MAX_RESULTS, (f"results/ takes {total / 1024:,.0f} KiB on disk (du -sk), over the budget's "
