@@ -651,3 +651,53 @@ def test_calibrate_checks_where_it_writes_before_it_fits(tiny, tmp_path, capsys)
     assert main(["align", "calibrate", str(run), "--method", "temperature", "--data", str(tmp_path / "nowhere")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "calibration.json" in err[0] and "a folder, not a file" in err[0], err
+
+
+@pytest.mark.parametrize("form", ["run", "./run", "deeper/still/run", "absolute"])
+def test_align_train_resumes_with_paths_as_users_type_them(tiny, tmp_path, monkeypatch, capsys, form):
+    """From a temporary current folder, ``--data`` relative and ``--out`` as a one-part folder, ``./NAME``,
+    a deeper relative path or an absolute one: a run killed in epoch 2 resumes after epoch 1; a
+    damaged checkpoint is one line naming the folder; ``align calibrate`` writes into the run."""
+    import os
+    from pathlib import Path
+
+    _, ds, _ = tiny
+    monkeypatch.chdir(tmp_path)
+    out = str(tmp_path / "run") if form == "absolute" else form
+    argv = ["align", "train", "--data", os.path.relpath(ds.path, tmp_path), "--out", out, "--model", "learn",
+            "--epochs", "2", "--pairs-per-epoch", "512", "--eval-pairs", "256", "--batch", "64", "--loss", "bce"]
+    real = metrics_mod.score_pairs
+    calls = {"n": 0}
+
+    def killed_in_epoch_2(*a, **k):
+        calls["n"] += 1
+        if calls["n"] == 3:  # epoch 2's first judged draw (each epoch judges two)
+            raise KeyboardInterrupt
+        return real(*a, **k)
+
+    monkeypatch.setattr(metrics_mod, "score_pairs", killed_in_epoch_2)
+    assert main(argv) == 130
+    monkeypatch.setattr(metrics_mod, "score_pairs", real)
+    state = Path(out) / "state.json"
+    assert json.loads(state.read_text())["epoch"] == 1
+    optim = Path(out) / "last_optim.pt"
+    kept = optim.read_bytes()
+    optim.write_bytes(b"\x80\x04 not a checkpoint")
+    capsys.readouterr()
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{Path(out)}: damaged checkpoint" in err[0] and "unexpected" not in err[0], err
+    optim.write_bytes(kept)
+    assert main(argv) == 0
+    assert [h["epoch"] for h in json.loads(state.read_text())["history"]] == [1, 2]
+    assert main(["align", "calibrate", out, "--method", "temperature", "--pairs", "100"]) == 0
+    assert (Path(out) / "calibration.json").is_file()
+
+
+def test_a_run_config_without_its_data_sets_date_is_one_line(tiny, tiny_runs, capsys):
+    """A config that names no ``created`` of its data set (foreign, or made by hand) is one line naming
+    it, not a KeyError on the last-resort net (found by tests/test_flag_sweep.py)."""
+    _, ds, _ = tiny
+    assert main(["align", "eval", str(tiny_runs["learn"]), "--data", str(ds.path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "config.json: data: no 'created'" in err[0] and "unexpected" not in err[0], err

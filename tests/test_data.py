@@ -495,3 +495,26 @@ def test_span_pairs_hold_the_anchor_when_true_and_never_reach_it_when_false(smal
     assert joined.frames_at.shape == (3010, 15) and (joined.frames_at[:10] // 15 == joined.clip[:10, None]).all()
     with pytest.raises(ExtlearnError, match="learn scheme"):
         PairSampler(ds, "train", "learn").sample_spans(10)
+
+
+@pytest.mark.parametrize("form", ["ds", "./ds", "deeper/still/ds", "absolute"])
+def test_data_build_with_out_as_users_type_it(tmp_path, monkeypatch, capsys, form):
+    """From a temporary current folder, ``--out`` as a one-part folder (its parent is "."), ``./NAME``,
+    a deeper relative path or an absolute one: built, refused in one line the second time, replaced
+    with --force, and nothing left beside it but its lock file (no partial or old folder)."""
+    from pathlib import Path
+
+    from extlearn.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    out = str(tmp_path / "ds") if form == "absolute" else form
+    argv = ["data", "build", "--demo", str(DEMO), "--out", out, "--explore", "10", "--explore-train", "0",
+            "--demo-frames", "800"]
+    assert main(argv) == 0
+    card = (Path(out) / "dataset.json").read_bytes()
+    capsys.readouterr()
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "already exists (force replaces it)" in err[0], err
+    assert main([*argv, "--force"]) == 0 and load_dataset(out).card["counts"] == json.loads(card)["counts"]
+    assert sorted(p.name for p in Path(out).parent.iterdir()) == [".ds.lock", "ds"]  # the lock: see exclusive()

@@ -364,3 +364,63 @@ def test_another_tasks_instruction_is_a_control(tmp_path, tiny_runs, learn_dir):
                          ({"reward": "learn", "instruction_task": 6, "text": "go left"}, "not with text")):
         with pytest.raises(ExtlearnError, match=says):
             TrainArgs(**base, **change).check()
+
+
+@pytest.mark.parametrize("form", ["g", "./g", "deeper/still/g", "absolute"])
+def test_a_grid_resumes_with_out_as_users_type_it(tmp_path, learn_dir, monkeypatch, capsys, form):
+    """From a temporary current folder, ``--out`` as a one-part folder (its parent is "."), ``./NAME``,
+    a deeper relative path and an absolute one: a grid killed after one run's last checkpoint (its
+    result.json not yet written) resumes that run only; then report, pack, --reuse of the pack and
+    rerun, every path typed the same way."""
+    from extlearn.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    out = str(tmp_path / "g") if form == "absolute" else form
+    (tmp_path / "s.toml").write_text(f'name = "paths"\ntasks = [4]\nrewards = ["none"]\nseeds = [0, 1]\nsteps = 128\n'
+                                     f'preset = "learn"\neval_steps = 0\nlearn_dir = "{learn_dir}"\n')
+    run = ["experiments", "run", "s.toml", "--out", out, "--workers", "1", "--no-report"]
+    assert main(run) == 0, capsys.readouterr().err
+    first, second = sorted((Path(out) / "runs").iterdir())
+    kept = (first / "result.json").stat().st_mtime_ns
+    (second / "result.json").unlink()  # killed after its last checkpoint
+    capsys.readouterr()
+    assert main(run) == 0
+    assert "2/2 runs done, 0 failed (ran 1 this time)" in capsys.readouterr().out
+    assert (first / "result.json").stat().st_mtime_ns == kept
+    assert json.loads((second / "result.json").read_text())["steps"] == 128
+    assert main(["experiments", "report", out]) == 0 and (Path(out) / "report.html").is_file()
+    assert main(["experiments", "pack", out, "--out", out + "-pack"]) == 0
+    assert run_ids(out + "-pack") == [first.name, second.name]
+    assert main([*run[:4], out + "-again", "--reuse", out + "-pack", "--no-report"]) == 0
+    assert run_ids(out + "-again") == [first.name, second.name]
+    capsys.readouterr()
+    assert main(["experiments", "rerun", out + "-pack", first.name, "--out", out + "-rerun"]) == 0
+    assert "reproduced" in capsys.readouterr().out
+
+
+def test_a_damaged_grid_checkpoint_under_a_relative_out_is_named(tmp_path, learn_dir, monkeypatch, capsys):
+    """``--out g`` from the current folder: a run whose checkpoint was damaged fails with one line
+    naming the checkpoint and what to delete; deleting it, as the line says, lets the grid finish."""
+    import shutil
+
+    from extlearn.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "s.toml").write_text(f'name = "paths"\ntasks = [4]\nrewards = ["none"]\nseeds = [0]\nsteps = 128\n'
+                                     f'preset = "learn"\neval_steps = 0\nlearn_dir = "{learn_dir}"\n')
+    run = ["experiments", "run", "s.toml", "--out", "g", "--workers", "1", "--no-report"]
+    assert main(run) == 0
+    (folder,) = (tmp_path / "g" / "runs").iterdir()
+    (folder / "result.json").unlink()
+    (folder / "checkpoint" / "policy.safetensors").write_bytes(b"junk")
+    capsys.readouterr()
+    assert main(run) == 1
+    out, err = capsys.readouterr()
+    assert "1/1 runs done" not in out and "1 failed" in out and "unexpected" not in err
+    said = (folder / "error.txt").read_text().strip()
+    assert said == (f"g/runs/{folder.name}/checkpoint: damaged checkpoint (SafetensorError: Error while deserializing "
+                    "header: header too small); delete that folder to train this run again from step 0")
+    assert not (folder / "result.json").exists()
+    shutil.rmtree(folder / "checkpoint")
+    assert main(run) == 0 and json.loads((folder / "result.json").read_text())["steps"] == 128
+    assert not (folder / "error.txt").exists()

@@ -73,7 +73,11 @@ class AlignmentRun:
         that one), the features checked to be the ones it was trained on, before any number."""
         tc = self.train_config
         ds = load_dataset(self.data_path(data))
-        if ds.card["created"] != self.cfg["data"]["created"]:
+        created = self.cfg["data"].get("created")
+        if not isinstance(created, str):  # a run align train wrote names its data set's; a foreign config may not
+            raise ExtlearnError(f"{self.path / 'config.json'}: data: no 'created' of the data set it was trained on (a "
+                                f"damaged or foreign config): cannot tell whether {ds.path} is that data set")
+        if ds.card["created"] != created:
             raise ExtlearnError(f"{ds.path}: not the data set {self.path} was trained on (rebuilt since?)")
         inp = Inputs.load(ds, tc.image_encoder, tc.text_encoder, need_frames="image" in self.kind.features, build=False)
         self.check_features(inp)
@@ -84,7 +88,11 @@ class AlignmentRun:
         relative path is tried from the working directory, then from the run's folder."""
         if given is not None:
             return Path(given)
-        stored = Path(self.cfg["data"]["path"])
+        stored = self.cfg["data"].get("path")
+        if not isinstance(stored, str) or not stored:
+            raise ExtlearnError(f"{self.path}: its config names no data set it was trained on; give the data-set "
+                                "folder explicitly")
+        stored = Path(stored)
         for p in ([stored] if stored.is_absolute() else [stored, self.path / stored]):
             if p.is_dir():
                 return p

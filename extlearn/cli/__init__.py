@@ -58,11 +58,40 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _leaf(parser: argparse.ArgumentParser, args) -> argparse.ArgumentParser:
+    """The (sub)parser of the command ``args`` was parsed for."""
+    for name in ("group", "command"):
+        subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+        if not subs or getattr(args, name, None) not in subs[0].choices:
+            break
+        parser = subs[0].choices[getattr(args, name)]
+    return parser
+
+
+def _check_utf8(parser: argparse.ArgumentParser, args) -> None:
+    """A value that is not UTF-8 text (a byte such as 0xff from the shell, which Python keeps as a
+    lone surrogate) is one line naming its option, before any command writes it into a record or
+    prints it (it would fail there, on the last-resort net)."""
+    for action in _leaf(parser, args)._actions:
+        value = getattr(args, action.dest, None)
+        for v in value if isinstance(value, list) else [value]:
+            if isinstance(v, str):
+                try:
+                    v.encode("utf-8")
+                except UnicodeEncodeError as e:
+                    name = next((o for o in action.option_strings if o.startswith("--")),
+                                (action.option_strings or [action.metavar or action.dest.upper()])[0])
+                    raise ExtlearnError(f"{name} {ascii(v)[:80]}: not UTF-8 text (a byte the terminal's encoding "
+                                        f"does not map, at character {e.start}); give it in UTF-8") from None
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
     try:
         if getattr(args, "out", None) == "":  # "" is the working directory to pathlib: never meant
             raise ExtlearnError("--out: expected a path, not an empty string")
+        _check_utf8(parser, args)
         return args.func(args)
     except ExtlearnError as e:
         print(f"error: {e.for_command_line()}", file=sys.stderr)

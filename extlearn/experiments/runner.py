@@ -36,7 +36,6 @@ from extlearn.common.archive import member_names, read_member, write_archive
 from extlearn.common.errors import ExtlearnError, first_line
 from extlearn.common.fileio import MAX_RECORDS_BYTES, atomic_write_text, check_output, claim_folder, exclusive
 from extlearn.experiments.spec import GridSpec, run_id
-from extlearn.rl.args import TrainArgs
 from extlearn.rl.train import args_from_dict, is_finished
 
 BACKENDS = ("local", "ray")
@@ -114,28 +113,52 @@ def run_grid(spec: GridSpec, grid_dir: str | Path, backend: str = "local", worke
             raise ExtlearnError(f"{other}: is this grid's own folder", setting="reuse")
     if grid_dir.is_dir() and not (grid_dir / "grid.json").is_file() and any(grid_dir.iterdir()):
         prepare_grid(spec, grid_dir)  # the one-line refusal, before a lock file is left in someone's folder
+    found = _reusable(spec, grid_dir, reuse)  # read and checked before the grid's folder is written
     with exclusive(grid_dir / ".lock", str(grid_dir)):
-        return _run_grid(spec, grid_dir, backend, workers, address, progress, reuse)
+        return _run_grid(spec, grid_dir, backend, workers, address, progress, found)
 
 
-def _copy_finished(todo: list[dict], others: list[Path]) -> list[dict]:
-    """The runs of ``todo`` that no grid in ``others`` has finished; those it has are copied in
-    (a packed run into this grid's archive, all at once; a run folder's configs and episode
-    records, result last: a copy cut short is an unfinished run)."""
+def _reusable(spec: GridSpec, grid_dir: Path, others: list[Path]) -> dict[str, tuple[Path, bytes | None]]:
+    """The runs of ``spec`` that ``grid_dir`` has not finished and a grid or pack in ``others`` has,
+    by run id: where each is, and a packed one's record as this grid's archive will keep it. Each is
+    read and checked in full (result, config, episode records: ``packed_run``) before anything of
+    this grid is written, so a damaged source or a bzip2 bomb in a pack is one line and no grid
+    folder is left behind."""
+    if not others:
+        return {}
     from extlearn.experiments.stats import run_folders
-    from extlearn.rl.train import PACK_ARCHIVE, packed_run, read_result
+    from extlearn.rl.train import packed_run, read_result
+
+    held = [run_folders(o) for o in others]
+    found = {}
+    for args in spec.runs():
+        rid = run_id(args)
+        src = next((h[rid] for h in held if rid in h), None)
+        if src is None or is_finished(grid_dir / "runs" / rid):
+            continue
+        if read_result(src / "result.json")["identity"] != args.identity():
+            raise ExtlearnError(f"{src}: its result's identity is not this run's (a damaged or edited record)",
+                                setting="reuse")
+        data = packed_run(src)  # every record of it checked, not only the result
+        found[rid] = (src, None if (src / "result.json").is_file() else data)
+    return found
+
+
+def _copy_finished(todo: list[dict], found: dict[str, tuple[Path, bytes | None]]) -> list[dict]:
+    """The runs of ``todo`` that are not in ``found`` (``_reusable``: read and checked already);
+    those that are are copied in (a packed run into this grid's archive, all at once; a run
+    folder's configs and episode records, result last: a copy cut short is an unfinished run)."""
+    from extlearn.rl.train import PACK_ARCHIVE
 
     left, packed, replaced = [], {}, []
     for args in todo:
         out = Path(args["out"])
-        src = next((f for o in others if (f := run_folders(o).get(out.name)) is not None), None)
-        if src is None:
+        if out.name not in found:
             left.append(args)
             continue
-        if read_result(src / "result.json")["identity"] != TrainArgs(**args).identity():
-            raise ExtlearnError(f"{src}: its result's identity is not this run's (a damaged or edited record)")
-        if not (src / "result.json").is_file():  # a packed run: a member of this grid's archive
-            packed[f"{out.name}.json"] = packed_run(src)
+        src, data = found[out.name]
+        if data is not None:  # a packed run: a member of this grid's archive
+            packed[f"{out.name}.json"] = data
             replaced.append(out)
             continue
         if out.exists():
@@ -158,11 +181,11 @@ def _copy_finished(todo: list[dict], others: list[Path]) -> list[dict]:
     return left
 
 
-def _run_grid(spec, grid_dir, backend, workers, address, progress, reuse=()) -> dict:
+def _run_grid(spec, grid_dir, backend, workers, address, progress, found=None) -> dict:
     todo = prepare_grid(spec, grid_dir)
     waiting = len(todo)
-    if reuse:
-        todo = _copy_finished(todo, reuse)
+    if found:
+        todo = _copy_finished(todo, found)
     total = len(spec.runs())
     bar = _progress(total, total - len(todo)) if progress else None
     failed = []

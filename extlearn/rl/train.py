@@ -85,13 +85,16 @@ RUN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")  # a run id's letters; not 
 def packed_path(folder: Path) -> Path:
     """Where a pack of 2026-12-17 to 2026-12-21 keeps the run of ``runs/<id>``: one file."""
     folder = Path(folder)
+    if folder.name in ("", ".."):  # `--out .` (no name) or `..` (a name, but not the folder's own)
+        folder = Path(os.path.abspath(folder))
     return folder.with_name(folder.name + PACKED_SUFFIX)
 
 
 def archive_path(folder: Path) -> Path:
     """The archive that holds the packed run of ``runs/<id>``: ``runs.zip`` beside ``runs/``."""
-    # absolute first: a one-part relative folder ("run") has "." for a parent, which has no name
-    return Path(folder).absolute().parent.parent / PACK_ARCHIVE
+    # absolute first: a one-part relative folder ("run") has "." for a parent, which has no name;
+    # abspath, not Path.absolute: "..", as a folder, is its parent's own ("/a/b/.." is "/a")
+    return Path(os.path.abspath(folder)).parent.parent / PACK_ARCHIVE
 
 
 def member_name(folder: Path) -> str:
