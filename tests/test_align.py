@@ -104,19 +104,24 @@ def test_mask_ignores_padding(tiny):
         assert not torch.allclose(model(frames, tokens, mask), model(frames, changed, mask))
 
 
+def _killed_in_epoch_2(real):
+    """score_pairs, interrupted at epoch 2's first judged draw (each epoch judges two)."""
+    calls = {"n": 0}
+
+    def scored(*a, **k):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return real(*a, **k)
+
+    return scored
+
+
 def test_train_save_load_identical_and_resume(tiny, tmp_path, monkeypatch):
     root, ds, inp = tiny
     cfg = quick_cfg(epochs=3)
     real = metrics_mod.score_pairs
-    calls = {"n": 0}
-
-    def killed_in_epoch_2(*a, **k):
-        calls["n"] += 1
-        if calls["n"] == 3:  # epoch 2's first judged draw (each epoch judges two)
-            raise KeyboardInterrupt
-        return real(*a, **k)
-
-    monkeypatch.setattr(metrics_mod, "score_pairs", killed_in_epoch_2)
+    monkeypatch.setattr(metrics_mod, "score_pairs", _killed_in_epoch_2(real))
     with pytest.raises(KeyboardInterrupt):
         train(ds.path, tmp_path / "run", cfg, TINY, log=lambda m: None)
     assert json.loads((tmp_path / "run" / "state.json").read_text())["epoch"] == 1
@@ -667,15 +672,7 @@ def test_align_train_resumes_with_paths_as_users_type_them(tiny, tmp_path, monke
     argv = ["align", "train", "--data", os.path.relpath(ds.path, tmp_path), "--out", out, "--model", "learn",
             "--epochs", "2", "--pairs-per-epoch", "512", "--eval-pairs", "256", "--batch", "64", "--loss", "bce"]
     real = metrics_mod.score_pairs
-    calls = {"n": 0}
-
-    def killed_in_epoch_2(*a, **k):
-        calls["n"] += 1
-        if calls["n"] == 3:  # epoch 2's first judged draw (each epoch judges two)
-            raise KeyboardInterrupt
-        return real(*a, **k)
-
-    monkeypatch.setattr(metrics_mod, "score_pairs", killed_in_epoch_2)
+    monkeypatch.setattr(metrics_mod, "score_pairs", _killed_in_epoch_2(real))
     assert main(argv) == 130
     monkeypatch.setattr(metrics_mod, "score_pairs", real)
     state = Path(out) / "state.json"

@@ -13,6 +13,21 @@ from extlearn.shaping import LanguageShaping, ShapingConfig, load_potential
 from extlearn.shaping.shaping import _Shaper
 
 
+class Given:
+    """A potential for one env whose phi, step by step, is given."""
+
+    n_envs, needs_screens = 1, False
+
+    def __init__(self, values):
+        self.values = iter(values)
+
+    def reset(self, i):
+        pass
+
+    def step(self, actions, infos):
+        return np.array([next(self.values)], dtype=np.float32)
+
+
 def _solution_phi(kind, ckpt_dir, task=7, shaping="potential", lam=1.0):
     pot = load_potential(kind, None, "", task=task, ckpt_dir=ckpt_dir)
     rec = load_solution(task)
@@ -88,18 +103,6 @@ def test_forms_on_a_made_up_phi():
     the terminal step; ratchet pays rises above the episode's high; milestone pays lambda once
     per episode after `hold` steps at or above the threshold."""
 
-    class Given:
-        n_envs, needs_screens = 1, False
-
-        def __init__(self, values):
-            self.values = iter(values)
-
-        def reset(self, i):
-            pass
-
-        def step(self, actions, infos):
-            return np.array([next(self.values)], dtype=np.float32)
-
     phis = [0.2, 0.6, 0.4, 0.7, 0.7, 0.3, 0.8]
     end = [False] * 6 + [True]
 
@@ -128,18 +131,6 @@ def test_forms_on_a_made_up_phi():
 def test_arrive_keeps_phi_at_the_goal_and_the_time_limit_and_pays_it_back_at_a_death():
     """The arrive form: kept's terms at a success or a truncation, potential's (or -death_cost) at
     a lost life; so a success sums to about lambda * phi_T and a death to about -lambda * cost."""
-
-    class Given:
-        n_envs, needs_screens = 1, False
-
-        def __init__(self, values):
-            self.values = iter(values)
-
-        def reset(self, i):
-            pass
-
-        def step(self, actions, infos):
-            return np.array([next(self.values)], dtype=np.float32)
 
     phis = [0.2, 0.6, 0.4, 0.8]
     g, lam = 0.99, 2.0
