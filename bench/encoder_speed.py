@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
-from extlearn.encoders.image import ImageFeatures  # noqa: E402
+from extlearn.encoders.features import ImageFeatures  # noqa: E402
 from extlearn.game.emulator import make_ale, write_ram  # noqa: E402
 from extlearn.game.tasks import TASKS, start_ram  # noqa: E402
 

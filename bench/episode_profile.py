@@ -29,7 +29,7 @@ from extlearn.experiments.stats import load_runs  # noqa: E402
 from extlearn.game.env import get_preset  # noqa: E402
 from extlearn.game.tasks import MAX_EPISODE_STEPS  # noqa: E402
 from extlearn.rl.presets import get_ppo_preset  # noqa: E402
-from extlearn.rl.train import finished_episodes  # noqa: E402
+from extlearn.rl.records import finished_episodes  # noqa: E402
 
 
 def time_limit_length(ppo_preset: str) -> int:

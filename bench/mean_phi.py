@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from extlearn.experiments.stats import run_folders  # noqa: E402
 from extlearn.kinds import KINDS  # noqa: E402
-from extlearn.rl.train import read_episodes, read_result  # noqa: E402
+from extlearn.rl.records import read_episodes, read_result  # noqa: E402
 
 
 def main() -> None:

@@ -15,7 +15,8 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from extlearn.rl.train import TrainArgs, train  # noqa: E402
+from extlearn.rl.args import TrainArgs  # noqa: E402
+from extlearn.rl.train import train  # noqa: E402
 
 
 def main() -> None:

@@ -27,7 +27,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from extlearn.align.shipped import default_run  # noqa: E402
 from extlearn.encoders import agent  # noqa: E402
-from extlearn.rl.train import TrainArgs, train  # noqa: E402
+from extlearn.rl.args import TrainArgs  # noqa: E402
+from extlearn.rl.train import train  # noqa: E402
 
 
 def main() -> None:

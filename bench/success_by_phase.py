@@ -24,7 +24,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from extlearn.experiments.stats import load_runs  # noqa: E402
-from extlearn.rl.train import read_episodes, read_result  # noqa: E402
+from extlearn.rl.records import read_episodes, read_result  # noqa: E402
 
 
 def main() -> None:

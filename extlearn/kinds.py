@@ -1,4 +1,4 @@
-"""Reward kinds and potential forms: the names every layer shares (light: the command line
+"""Reward kinds and phi's scales: the names every layer shares (light: the command line
 imports this without torch).
 
 A reward kind is one entry of ``KINDS``: what it needs (an alignment run of which model, an
@@ -16,7 +16,7 @@ from extlearn.common.errors import ExtlearnError
 # The run settings (extlearn.rl.args.TrainArgs fields) that only some kinds read. A kind's
 # `reads` names those it reads; a run's identity leaves the others out (so a run of a kind is
 # the same run whatever they are set to), and a grid hands its runs only the ones they read.
-SHAPING_SETTINGS = ("lam", "form", "phi_floor", "full_window", "lam_fade", "shaping", "milestone_threshold",
+SHAPING_SETTINGS = ("lam", "phi_scale", "phi_floor", "full_window", "lam_fade", "shaping", "milestone_threshold",
                     "milestone_hold", "milestone_fpr", "shaping_obs", "death_cost")
 LANGUAGE_SETTINGS = ("instruction", "text", "instruction_task")
 KIND_SETTINGS = ("align_model", *LANGUAGE_SETTINGS, *SHAPING_SETTINGS, "phi_smooth", "model_runtime")
@@ -72,20 +72,8 @@ def reward_kind(name: str) -> RewardKind:
         raise ExtlearnError(f"reward kind {name!r}: expected one of {', '.join(REWARD_KINDS)}") from None
 
 
-# Potential forms: phi = P(match), or LEARN's p_related - p_unrelated = 2P - 1.
-FORMS = ("learn", "prob")
-DEFAULT_FORM = "prob"  # measured: bench/potential_form.py (LEARN's form pays for losing a life)
-# Shaping forms: how phi becomes the language reward (extlearn.shaping.shaping).
-#   potential  lambda * (gamma * phi_t - phi_{t-1}), phi = 0 at a terminal step: an episode's terms
-#              telescope, the optimal policy is unchanged (Ng et al., 1999)
-#   kept       the same, phi not zeroed at termination (LEARN's choice; not policy-invariant)
-#   arrive     the same, phi kept when the episode ends at the goal or the time limit and zeroed (or set
-#              to -death_cost) when it ends in a lost life: an episode's terms sum to about lambda * phi_T
-#              for a success and to about 0 (or -lambda * death_cost) for a death (not policy-invariant)
-#   ratchet    lambda * (new episode high of phi - the previous high), never negative and never
-#              paid back: a success pays its full +1 (not potential-based)
-#   milestone  a one-off bonus lambda, once per episode, when phi stays >= milestone_threshold for
-#              milestone_hold consecutive steps (not potential-based)
-SHAPINGS = ("potential", "kept", "arrive", "ratchet", "milestone")
-DEFAULT_SHAPING = "potential"
+# Phi's scales: phi = P(match) (prob), or LEARN's p_related - p_unrelated = 2P - 1 (learn). Named
+# "form" before 2026-12-24 (run identities and old specs still say form).
+PHI_SCALES = ("learn", "prob")
+DEFAULT_PHI_SCALE = "prob"  # measured: bench/potential_form.py (LEARN's scale pays for losing a life)
 MAX_SMOOTH = 64  # Ext-LEARN's phi_smooth: at most this many windows (640 emulator frames)

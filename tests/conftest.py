@@ -55,7 +55,7 @@ def tiny_runs(tmp_path_factory):
 
     from extlearn.align.checkpoint import run_config, save_weights
     from extlearn.align.train import TrainConfig
-    from extlearn.encoders.image import ImageFeatures
+    from extlearn.encoders.features import ImageFeatures
     from extlearn.encoders.registry import DEFAULT_IMAGE_FEATURES, make_text_encoder
     from extlearn.models import MODELS
 

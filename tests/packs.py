@@ -4,7 +4,7 @@ import json
 from pathlib import Path
 
 from extlearn.common.archive import member_names, read_member, write_archive
-from extlearn.rl.train import archive_path, member_name
+from extlearn.rl.records import archive_path, member_name
 
 
 def members(archive: Path) -> dict[str, bytes]:

@@ -6,7 +6,7 @@ import pytest
 
 from extlearn.data.clip import ClipPlayer
 from extlearn.encoders.agent import CROP, crops
-from extlearn.encoders.image import ImageFeatures
+from extlearn.encoders.features import ImageFeatures
 from extlearn.encoders.locator import HEAD, PLAY_TOP, locate, ram_position
 from extlearn.game.emulator import make_ale, write_ram
 from extlearn.game.tasks import get_task, start_ram

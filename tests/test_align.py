@@ -55,7 +55,7 @@ def test_features_are_cached(tiny):
 def test_cached_features_match_on_the_fly_encoding(tiny):
     from extlearn.data.clip import ClipPlayer
     from extlearn.encoders.cache import frame_features
-    from extlearn.encoders.image import ImageFeatures
+    from extlearn.encoders.features import ImageFeatures
 
     _, ds, inp = tiny
     spec = "efficientnet-lite0,efficientnet-lite0-motion"
@@ -452,7 +452,7 @@ def test_oracle_track_is_where_the_locator_sees_the_player(tiny):
     """The RAM oracle (a diagnostic) and the pixel agent track agree on position and motion
     wherever the locator sees the player: the oracle differs only in what perception misses."""
     from extlearn.encoders.cache import frame_features
-    from extlearn.encoders.image import ImageFeatures
+    from extlearn.encoders.features import ImageFeatures
 
     _, ds, _ = tiny
     oracle = np.asarray(frame_features(ds, "oracle-track")[0], dtype=np.float32)

@@ -117,7 +117,7 @@ def test_grid_killed_and_resumed_runs_everything_once_and_reports(tmp_path, tiny
     assert run_ids(packed) == sorted(f.name for f in (grid / "runs").iterdir()), "one archive, a member per run"
     assert summarize(packed) == s, "the packed copy alone gives every figure"
     # one member per run: result, arguments and episode records, read through the run's folder path
-    from extlearn.rl.train import read_config, read_episodes
+    from extlearn.rl.records import read_config, read_episodes
 
     assert not list(packed.rglob("config.json"))
     for folder in (grid / "runs").iterdir():
@@ -265,6 +265,7 @@ def test_spec_settings_reach_every_run_and_old_grids_keep_their_hash(tmp_path, t
              "milestone_threshold", "milestone_hold", "milestone_fpr", "normalize_advantage", "model_runtime",
              "shaping_obs", "death_cost")
     old = {k: v for k, v in plain.as_dict().items() if k not in later}
+    old["form"] = old.pop("phi_scale")  # phi_scale's old name, which grid hashes keep
     old["align_models"] = {"learn": model_digest(tiny_runs["learn"])}
     assert old["align_models"]["learn"].startswith("sha256:")
     assert plain.digest() == hashlib.sha256(json.dumps(old, sort_keys=True).encode()).hexdigest()[:16]

@@ -160,13 +160,17 @@ def test_arrive_keeps_phi_at_the_goal_and_the_time_limit_and_pays_it_back_at_a_d
 
 @pytest.mark.unit
 @pytest.mark.parametrize("bad, match", [
-    ({"shaping": "sparse"}, "shaping form 'sparse'"),
-    ({"lam": -1.0}, "lam must be >= 0"),
-    ({"shaping": "arrive", "death_cost": 1.5}, r"death_cost must be in \[0, 1\]"),
-    ({"shaping": "kept", "death_cost": 0.1}, "death_cost is for the arrive form"),
-    ({"milestone_threshold": 0.0}, "milestone_threshold must be in"),
-    ({"milestone_threshold": float("nan")}, "milestone_threshold must be a finite"),
-    ({"milestone_hold": 0}, "milestone_hold must be a whole number"),
+    ({"shaping": "sparse"}, "shaping 'sparse': expected one of potential, kept, arrive"),
+    ({"lam": -1.0}, r"lam -1.0: expected a number in 0..1000"),
+    ({"lam": 1e6}, r"lam 1000000.0: expected a number in 0..1000"),  # the range rl train and specs give lambda
+    ({"lam": float("nan")}, "lam must be a finite number"),
+    ({"shaping": "arrive", "death_cost": 1.5}, r"death_cost 1.5: expected a number in 0..1"),
+    ({"shaping": "kept", "death_cost": 0.1}, r"death_cost set for the arrive form only \(shaping = arrive\), not kept"),
+    ({"milestone_hold": 3}, "milestone_hold set for the milestone form only"),
+    ({"shaping": "milestone", "milestone_threshold": 0.0}, r"milestone_threshold 0.0: expected a number in \(0, 1\]"),
+    ({"shaping": "milestone", "milestone_threshold": float("nan")}, "milestone_threshold must be a finite"),
+    ({"shaping": "milestone", "milestone_hold": 0}, "milestone_hold 0: expected a whole number of steps"),
+    ({"fade": -1}, "fade -1: expected"),
 ])
 def test_bad_shaping_configs_are_refused(bad, match):
     with pytest.raises(ExtlearnError, match=match):
@@ -179,7 +183,7 @@ def test_kept_form_is_the_old_zero_at_termination_false():
     old records and specs still read."""
     from extlearn.experiments.spec import run_id
     from extlearn.rl.args import TrainArgs
-    from extlearn.rl.train import args_from_dict
+    from extlearn.rl.records import args_from_dict
 
     kept = TrainArgs(task=4, out="", reward="random", shaping="kept")
     assert kept.identity()["zero_at_termination"] is False and "shaping" not in kept.identity()
@@ -361,7 +365,7 @@ def test_the_shaping_state_beside_the_observation(ckpt_dir):
     det = replay_preset()
     rec = load_solution(4)  # along the stored solution phi climbs to 1: every state is seen to change
     for form in ("kept", "ratchet", "milestone"):
-        config = ShapingConfig(shaping=form, milestone_threshold=0.5, milestone_hold=3)
+        config = ShapingConfig(shaping=form, **({"milestone_hold": 3} if form == "milestone" else {}))
         solution_env = make_env(4, ckpt_dir, replay_preset(rec["frameskip"], rec["noops"]))
         pot = load_potential("oracle-progress", None, "", task=4, ckpt_dir=ckpt_dir)
         env = AddShapingObservation(LanguageShaping(solution_env, pot, config))

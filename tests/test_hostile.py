@@ -49,7 +49,7 @@ def grid(tmp_path):
     """Two finished ExtOnly runs of the committed tuning pack, as a grid folder of run folders
     (``result.json`` with the arguments, ``episodes.jsonl.gz``: how packs kept runs until
     2026-12-17, and still read)."""
-    from extlearn.rl.train import read_config, read_episodes, read_result
+    from extlearn.rl.records import read_config, read_episodes, read_result
 
     g = tmp_path / "grid"
     (g / "runs").mkdir(parents=True)

@@ -74,7 +74,7 @@ def test_rl_train_into_the_current_folder_resumes_without_reaching_the_net(tmp_p
     import json
 
     from extlearn.cli import main
-    from extlearn.rl.train import archive_path, packed_path
+    from extlearn.rl.records import archive_path, packed_path
 
     monkeypatch.chdir(tmp_path)
     argv = ["rl", "train", "--task", "4", "--steps", "64", "--eval-steps", "0", "--preset", "learn",

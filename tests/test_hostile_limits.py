@@ -100,7 +100,7 @@ def _run_folder(folder: Path, learn_dir) -> list[str]:
     """A PPO run folder with its config (as `rl train` writes it first) and the command that
     resumes it."""
     from extlearn.rl.args import TrainArgs
-    from extlearn.rl.train import RESULT_VERSION
+    from extlearn.rl.records import RESULT_VERSION
 
     args = TrainArgs(task=4, out=str(folder), steps=64, eval_steps=0, preset="fast", learn_dir=str(learn_dir))
     folder.mkdir(parents=True)

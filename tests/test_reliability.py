@@ -371,7 +371,7 @@ def _corpus(w) -> list[tuple[list[str], str]]:
         (["shaping", "trace", "--align-model", str(f / "nowhere"), "--task", "4", "--out", str(out / "t.png"),
           "--learn-dir", L], "not a run folder"),
         (trace + ["--out", str(out / "t.png"), "--random-steps", "-1"], "--random-steps -1"),
-        (trace + ["--out", str(out / "t.png"), "--form", "odd"], "argument --form: invalid choice: 'odd'"),
+        (trace + ["--out", str(out / "t.png"), "--phi-scale", "odd"], "argument --phi-scale: invalid choice: 'odd'"),
         (trace + ["--out", str(out / "t.png"), "--text", " "], "expected words"),
         (["experiments", "run", str(f / "empty.toml"), "--out", str(out / "g1")], "missing key"),
         (["experiments", "run", str(f / "broken.toml"), "--out", str(out / "g2")], "not valid TOML"),

@@ -53,3 +53,29 @@ def test_regenerable_report_files_are_not_tracked():
     regenerable = [n for n in tracked_sizes() if n.startswith("results/")
                    and (n.endswith("/report.html") or Path(n).name.startswith("fig_"))]
     assert not regenerable, f"regenerable report files tracked: {regenerable}"
+
+
+# A path as a machine writes it: /work/..., /home/..., C:\... (a clone elsewhere has none of them).
+ABSOLUTE = __import__("re").compile(r"""(?<![\w.:/])(/(home|work|tmp|root|Users|mnt|opt|var|srv)/|[A-Za-z]:\\)""")
+
+
+def absolute_paths(text: str) -> list[str]:
+    return [m.group(0) for m in ABSOLUTE.finditer(text)]
+
+
+def test_absolute_path_finder_sees_a_machines_path():
+    assert absolute_paths('{"data": {"path": "/work/exp/mr30k"}}') == ["/work/"]
+    assert absolute_paths(r'"C:\Users\me\run"') == ["C:\\"]
+    assert not absolute_paths('{"name": "mr30k", "url": "https://example.org/home/x", "rel": "runs/work/x"}')
+
+
+def test_no_shipped_file_holds_an_absolute_path():
+    """What ships inside the package (the reward models' configs, the solutions) is read on other
+    machines: a path of the machine that built it means nothing there."""
+    found = {}
+    for path in sorted((ROOT / "extlearn").rglob("*")):
+        if path.is_file() and path.suffix in (".json", ".toml", ".txt", ".cfg", ".yaml"):
+            hits = absolute_paths(path.read_text(errors="replace"))
+            if hits:
+                found[str(path.relative_to(ROOT))] = hits
+    assert not found, f"shipped files with a machine's path: {found}"

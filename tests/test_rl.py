@@ -11,8 +11,10 @@ from pathlib import Path
 import pytest
 
 from extlearn.common.errors import ExtlearnError
+from extlearn.rl.args import TrainArgs
 from extlearn.rl.metrics import auc, cumulative_successes
-from extlearn.rl.train import TrainArgs, read_episodes, train
+from extlearn.rl.records import read_episodes
+from extlearn.rl.train import train
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -51,7 +53,8 @@ def test_killed_run_resumes_its_step_count(learn_dir, tmp_path):
     ".", which once broke the resume)."""
     out = tmp_path / "run"
     cmd = [sys.executable, "-m", "extlearn", "rl", "train", "--task", "6", "--steps", "1280", "--seed", "3",
-           "--out", "run", "--checkpoint-every", "128", "--eval-steps", "0", "--json", "--learn-dir", str(learn_dir)]
+           "--recipe", "bare", "--out", "run", "--checkpoint-every", "128", "--eval-steps", "0", "--json",
+           "--learn-dir", str(learn_dir)]
     proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             env={**os.environ, "OMP_NUM_THREADS": "1"})
     state = out / "checkpoint" / "state.json"
@@ -115,8 +118,9 @@ def test_every_run_setting_is_a_cli_option_with_the_dataclass_default(tiny_runs,
     from extlearn.cli import build_parser
     from extlearn.cli.rl import train_args
 
-    ns = build_parser().parse_args(["rl", "train", "--task", "4", "--out", "o"])
-    args = train_args(ns)
+    ns = build_parser().parse_args(["rl", "train", "--task", "4", "--out", "o", "--recipe", "bare"])
+    recipe, args = train_args(ns)  # bare: no recipe's settings over the defaults
+    assert recipe.name == "bare"
     for f in fields(TrainArgs):
         if f.name not in ("task", "out", "learn_dir"):
             assert getattr(args, f.name) == f.default, f.name
@@ -151,11 +155,12 @@ def test_cli_trains_on_own_words(tiny_runs, learn_dir, tmp_path):
     p = subprocess.run(base + ["--out", str(tmp_path / "bad"), "--text", words], cwd=ROOT, capture_output=True,
                        text=True)
     assert p.returncode == 2 and p.stderr.strip().splitlines() == ["error: text: reward none reads no instruction"]
-    # no --align-model: Ext-LEARN reads the model that ships with extlearn (named by its pinned digest)
-    from extlearn.align.shipped import SHIPPED
+    # no --align-model: Ext-LEARN reads the default recipe's model, which ships with extlearn (named by
+    # its pinned digest)
+    from extlearn.align.shipped import MODEL_3
 
     p = subprocess.run(base + ["--out", str(tmp_path / "shipped"), "--reward", "ext-learn", "--text", words],
                        cwd=ROOT, capture_output=True, text=True)
     assert p.returncode == 0, p.stderr[-2000:]
     config = json.loads((tmp_path / "shipped" / "config.json").read_text())
-    assert config["identity"]["align_model"] == SHIPPED["ext-learn"][1]
+    assert config["identity"]["align_model"] == MODEL_3[1]

@@ -157,8 +157,8 @@ def test_bad_input_is_a_clear_error(tiny_runs, tmp_path):
 
 def test_potential_forms(tiny_runs, ckpt_dir):
     acts = [3] * 30
-    p = _play_single(load_potential("ext-learn", tiny_runs["ext-learn"], TEXT, form="prob"), ckpt_dir, acts)
-    q = _play_single(load_potential("ext-learn", tiny_runs["ext-learn"], TEXT, form="learn"), ckpt_dir, acts)
+    p = _play_single(load_potential("ext-learn", tiny_runs["ext-learn"], TEXT, phi_scale="prob"), ckpt_dir, acts)
+    q = _play_single(load_potential("ext-learn", tiny_runs["ext-learn"], TEXT, phi_scale="learn"), ckpt_dir, acts)
     np.testing.assert_allclose(2 * np.array(p) - 1, q, atol=1e-6)
     assert all(0 <= x <= 1 for x in p)
 
@@ -178,7 +178,7 @@ def test_confident_floor_and_full_window(tiny_runs, ckpt_dir):
     assert full > 0 and (w[:full] == 0).all() and pot.count[0] >= 15
     np.testing.assert_allclose(w[full:], p[full:], atol=1e-6)  # the same model on the same full windows
     with pytest.raises(ExtlearnError, match="prob form only"):
-        load_potential("ext-learn", tiny_runs["ext-learn"], TEXT, form="learn", floor=0.5)
+        load_potential("ext-learn", tiny_runs["ext-learn"], TEXT, phi_scale="learn", floor=0.5)
     with pytest.raises(ExtlearnError, match=r"in \[0, 1\)"):
         load_potential("learn", tiny_runs["learn"], TEXT, floor=1.0)
 
@@ -215,7 +215,7 @@ def test_random_control_potential():
     np.testing.assert_array_equal(xs, [b.step([0] * 4, [{}] * 4) for _ in range(500)])
     assert xs.shape == (500, 4) and 0 <= xs.min() < 0.01 and 0.99 < xs.max() <= 1 and abs(xs.mean() - 0.5) < 0.02
     assert not np.array_equal(xs[0], load_potential("random", None, "", n_envs=4, seed=4).step([0] * 4, [{}] * 4))
-    learn = load_potential("random", None, "", n_envs=4, form="learn", seed=3).step([0] * 4, [{}] * 4)
+    learn = load_potential("random", None, "", n_envs=4, phi_scale="learn", seed=3).step([0] * 4, [{}] * 4)
     np.testing.assert_allclose(learn, 2 * xs[0] - 1, atol=1e-6)
     floored = load_potential("random", None, "", n_envs=4, floor=0.5, seed=3).step([0] * 4, [{}] * 4)
     np.testing.assert_allclose(floored, np.maximum(0, (xs[0] - 0.5) / 0.5), atol=1e-6)

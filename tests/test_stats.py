@@ -245,7 +245,7 @@ def test_a_packed_run_stores_steps_as_differences_and_reads_older_packs_the_same
 
     from extlearn.experiments.pack import pack_grid
     from extlearn.experiments.stats import summarize
-    from extlearn.rl.train import read_episodes
+    from extlearn.rl.records import read_episodes
 
     pack = Path(__file__).resolve().parents[1] / "results" / "tune-forms" / "ratchet"
     run = pack / "runs" / run_ids(pack)[0]

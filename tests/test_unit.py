@@ -106,7 +106,7 @@ def test_cli_options_come_from_the_dataclass():
 def test_check_value_types():
     assert check_value(TrainArgs, "lam", 1, "spec") == 1.0
     for name, value, message in [("lam", True, "lam must be a number"), ("steps", 1.5, "steps must be an integer"),
-                                 ("lam", float("nan"), "finite"), ("form", "odd", "expected one of"),
+                                 ("lam", float("nan"), "finite"), ("phi_scale", "odd", "expected one of"),
                                  ("text", 3, "text must be a string")]:
         with pytest.raises(ExtlearnError, match=message):
             check_value(TrainArgs, name, value, "spec")
@@ -168,7 +168,7 @@ def test_summaries_are_strict_json():
 @pytest.mark.unit
 def test_a_result_without_a_final_evaluation_reads(tmp_path):
     """eval_steps = 0 writes final_successes and eval as null: a finished run, not a damaged one."""
-    from extlearn.rl.train import read_result
+    from extlearn.rl.records import read_result
 
     result = {"version": 1, "identity": {"task": 4, "reward": "none", "seed": 0}, "steps": 64, "episodes": 2,
               "successes": 0, "auc": 0.0, "final_successes": None, "eval": None}
@@ -198,7 +198,8 @@ def test_the_committed_random_play_rows_give_the_pinned_task_split():
 
 
 # The floors, lowest first: a module imports only its own floor and those below it.
-FLOORS = ("common", "kinds", "game", "data", "encoders", "models", "align", "shaping", "rl", "experiments", "cli")
+FLOORS = ("common", "kinds", "game", "data", "encoders", "models", "align", "shaping", "rl", "recipes", "experiments",
+          "cli")
 
 
 def test_no_module_imports_a_floor_above_its_own():
@@ -308,6 +309,61 @@ def test_the_cli_builds_its_parsers_without_torch():
     assert out.strip().splitlines()[-1] == "[]"
 
 
+def test_reading_results_loads_no_torch():
+    """A grid's figures and report read the run records (extlearn.rl.records) alone: no torch, SB3
+    or Gymnasium behind ``experiments stats`` and ``experiments report`` until a figure rebuilds a
+    run's reward (the phi traces)."""
+    import subprocess
+    import sys
+
+    probe = ("import sys, extlearn.experiments.stats, extlearn.experiments.report, extlearn.rl.records\n"
+             "print(sorted(m for m in ('torch', 'stable_baselines3') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "[]"
+    probe = "import sys, extlearn.rl.records\nprint('gymnasium' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "False"
+
+
+def test_no_import_cycle():
+    """No extlearn module imports, at its top or inside a function, one that imports it back (through
+    any chain of modules). A module named by a string (``importlib.import_module``, a table of
+    module names) counts as imported."""
+    import ast
+
+    files, trees, imports, loads, heavy = _import_graph()
+    edges = {}
+    for m, tree in trees.items():
+        named = set()
+        for node, _ in imports(tree):
+            # the module an import names, and what it takes from it where that is a module; not the
+            # packages above it (a package whose __init__ imports none of its modules is no cycle)
+            if isinstance(node, ast.Import):
+                named |= {a.name for a in node.names}
+            else:
+                base = ".".join(m.split(".")[: len(m.split(".")) - node.level + (files[m].name == "__init__.py")]
+                                + [node.module or ""]).strip(".") if node.level else node.module
+                named |= {base} | {f"{base}.{a.name}" for a in node.names} & set(files)
+        named |= {c.value for c in ast.walk(tree) if isinstance(c, ast.Constant) and isinstance(c.value, str)
+                  and c.value in files and "." in c.value}
+        edges[m] = (named & set(files)) - {m}
+    cycles, done = [], set()
+
+    def walk(m, path):
+        if m in path:
+            cycles.append(" -> ".join(path[path.index(m):] + [m]))
+            return
+        if m in done:
+            return
+        for n in sorted(edges[m]):
+            walk(n, [*path, m])
+        done.add(m)
+
+    for m in sorted(files):
+        walk(m, [])
+    assert not cycles, "import cycles:\n" + "\n".join(cycles)
+
+
 def test_a_model_kind_computes_only_the_play_inputs_it_reads():
     import torch
 
@@ -336,7 +392,7 @@ def test_every_committed_run_keeps_its_id(monkeypatch):
 
     import extlearn.align.checkpoint
     from extlearn.rl.args import legacy_settings
-    from extlearn.rl.train import read_config
+    from extlearn.rl.records import read_config
 
     # The stored identity already holds the model as the run saw it (a digest, or a path where the
     # folder held no model then); a reward model rebuilt at that path on this machine must not change it

@@ -13,7 +13,7 @@ from extlearn.align.config import TrainConfig
 from extlearn.align.features import Inputs
 from extlearn.common.errors import ExtlearnError
 from extlearn.data.store import load_dataset
-from extlearn.encoders.image import ImageFeatures
+from extlearn.encoders.features import ImageFeatures
 from extlearn.encoders.registry import make_text_encoder
 from extlearn.models import MODELS, ModelKind
 

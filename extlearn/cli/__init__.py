@@ -11,10 +11,15 @@ import sys
 from extlearn import __version__
 from extlearn.common.errors import ExtlearnError, first_line
 
-GROUPS = ("tasks", "data", "align", "rl", "experiments", "demo")  # extlearn/cli/<group>.py
+GROUPS = ("tasks", "data", "align", "rl", "experiments", "demo", "recipes")  # extlearn/cli/<group>.py
 
 
 _GIVEN = "_options_given"  # the values each one-value option was given on this command line
+
+
+def given_options(ns: argparse.Namespace) -> set[str]:
+    """The options (their dests) that took a value on this command line, not their defaults."""
+    return set(getattr(ns, _GIVEN, {}))
 
 
 def _said(values) -> str:

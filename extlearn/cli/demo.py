@@ -9,6 +9,7 @@ from pathlib import Path
 from extlearn.cli.common import LEARN_DIR_ENV, args_learn_dir, one_thread
 from extlearn.common.config import add_arguments, from_namespace
 from extlearn.experiments.demo import DemoConfig, run_demo
+from extlearn.experiments.stats import summarize
 
 
 def cmd_demo(args) -> int:
@@ -16,8 +17,6 @@ def cmd_demo(args) -> int:
 
     cfg = from_namespace(DemoConfig, args)
     run_demo(args.demo, args_learn_dir(args), args.out, cfg, log=lambda m: print(m, file=sys.stderr, flush=True))
-    from extlearn.experiments.stats import summarize
-
     print(json.dumps(summarize(Path(args.out) / "grid")))
     return 0
 

@@ -6,13 +6,15 @@ import json
 
 from extlearn.cli.common import MAX_WORKERS
 from extlearn.common.errors import ExtlearnError
+from extlearn.experiments.pack import pack_grid
+from extlearn.experiments.report import finite, write_report
 from extlearn.experiments.rerun import rerun
+from extlearn.experiments.runner import run_grid
 from extlearn.experiments.spec import load_spec
+from extlearn.experiments.stats import summarize
 
 
 def cmd_experiments_run(args) -> int:
-    from extlearn.experiments.runner import run_grid
-
     if args.workers is not None and not 1 <= args.workers <= MAX_WORKERS:
         raise ExtlearnError(f"--workers {args.workers}: expected 1..{MAX_WORKERS} parallel runs")
     spec = load_spec(args.spec)
@@ -22,20 +24,13 @@ def cmd_experiments_run(args) -> int:
     print(f"{args.out}: {counts['done']}/{counts['total']} runs done, {counts['failed']} failed "
           f"(ran {counts['ran']} this time{reused})")
     if not args.no_report and counts["done"]:
-        from extlearn.experiments.report import write_report
-
         print(f"report: {write_report(args.out)}")
     return 1 if counts["failed"] else 0
 
 
 def cmd_experiments_report(args) -> int:
-    from extlearn.experiments.report import write_report
-    from extlearn.experiments.stats import summarize
-
     path = write_report(args.out)
     if args.json:
-        from extlearn.experiments.report import finite
-
         print(json.dumps(finite(summarize(args.out)), allow_nan=False))
     else:
         print(f"report: {path}")
@@ -43,8 +38,6 @@ def cmd_experiments_report(args) -> int:
 
 
 def cmd_experiments_pack(args) -> int:
-    from extlearn.experiments.pack import pack_grid
-
     r = pack_grid(args.grid, args.out, tuple(args.share or ()))
     print(f"{args.out}: {r['packed']} finished runs packed ({r['unfinished']} unfinished left out), "
           f"{r['bytes'] / 1e6:.2f} MB with the report")

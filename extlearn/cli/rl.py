@@ -8,30 +8,48 @@ import os
 import sys
 
 from extlearn.align.shipped import default_run
+from extlearn.cli import given_options
 from extlearn.cli.common import LEARN_DIR_ENV, args_learn_dir, args_task_ids, one_thread
 from extlearn.common.config import add_arguments, from_namespace
 from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import check_output
 from extlearn.game.tasks import get_task, learn_files, task_instruction
 from extlearn.kinds import REWARD_KINDS, reward_kind
+from extlearn.recipes import RECIPE_SETTINGS, RECIPES, resolve
 from extlearn.rl.args import TrainArgs, check_text
 from extlearn.shaping.diagnose import EPSILONS, Settings, on_play, summarize
 from extlearn.shaping.trace import TraceArgs, play, plot, solution_trace
 
 
 def train_args(args):
-    return from_namespace(TrainArgs, args, learn_dir=args.learn_dir or os.environ.get(LEARN_DIR_ENV) or "")
+    """The run's recipe and arguments: the options given on the command line over the recipe's
+    settings (``--recipe``, else the default recipe of ``--reward``), over TrainArgs' defaults."""
+    said = given_options(args)
+    recipe, settings = resolve({k: getattr(args, k) for k in ("reward", *RECIPE_SETTINGS) if k in said}, args.recipe)
+    run = from_namespace(TrainArgs, args, learn_dir=args.learn_dir or os.environ.get(LEARN_DIR_ENV) or "",
+                         **settings)
+    return recipe, run
+
+
+def recipe_line(recipe, given) -> str:
+    """What a run's recipe is, as commands print it (the settings given over it named)."""
+    over = sorted(given & set(RECIPE_SETTINGS))
+    verified = f", verified by {recipe.verified_by}" if recipe.verified_by else ""
+    return f"recipe {recipe.name}{verified}" + (f"; given over it: {', '.join(over)}" if over else "")
 
 
 def cmd_rl_train(args) -> int:
     from extlearn.rl.train import train
 
-    r = train(train_args(args), progress=not args.json and sys.stderr.isatty())  # a bar on a terminal only
+    recipe, run = train_args(args)
+    line = recipe_line(recipe, given_options(args))
+    r = train(run, progress=not args.json and sys.stderr.isatty(), announce=line)  # a bar on a terminal only
     if args.json:
         print(json.dumps(r))
     else:
         ev = r["eval"] or {}
-        print(f"{args.out}: {r['steps']:,} steps, {r['episodes']} episodes, {r['successes']} successful; "
+        print(f"{args.out} ({recipe.name}): {r['steps']:,} steps, {r['episodes']} episodes, {r['successes']} "
+              "successful; "
               f"AUC {r['auc']:.3f}; final policy: {ev.get('successes', '-')} successes in "
               f"{ev.get('episodes', '-')} episodes over {ev.get('steps', 0):,} steps")
     return 0
@@ -55,12 +73,12 @@ def cmd_shaping_trace(args) -> int:
     kind = read_config(args.align_model)["model"]
     ckpt, instructions = learn_files(learn_dir)
     text = check_text(args.text, kind, "--text") or task_instruction(instructions, task, args.instruction)
-    pot = load_potential(kind, args.align_model, text, 1, args.form)
+    pot = load_potential(kind, args.align_model, text, 1, args.phi_scale)
     shaping = ShapingConfig(lam=args.lam, shaping=args.shaping)
     sol = solution_trace(task.id, ckpt, pot, shaping=shaping)
     rnd = play(task.id, ckpt, pot, None, seed=args.seed, max_steps=args.random_steps, shaping=shaping,
                title=f"task {task.id}: random actions (seed {args.seed})")
-    heading = f'{kind} potential ({args.form} form, {args.shaping} shaping) for "{text}"'
+    heading = f'{kind} potential ({args.phi_scale} scale, {args.shaping} shaping) for "{text}"'
     path = plot([sol, rnd], args.out, heading=heading)
     print(f"{path}: phi rise along the solution {rise(sol.phi):+.3f}, along the random episode {rise(rnd.phi):+.3f}")
     return 0
@@ -130,6 +148,13 @@ def add_commands(sub) -> None:
                         help="train (or resume) one PPO run; writes episodes.jsonl, tb/, checkpoint/, result.json")
 
     add_arguments(q, TrainArgs)  # every field of TrainArgs, its default and help from there
+    for action in q._actions:  # what a recipe sets: its default is the recipe's
+        if action.dest in RECIPE_SETTINGS:
+            action.help = action.help.replace("(default: %(default)s)", "") + " (default: the recipe's; bare: " \
+                f"{'the first shipped model' if action.dest == 'align_model' else '%(default)s'})"
+    q.add_argument("--recipe", choices=tuple(RECIPES), help="a named recipe (extlearn recipes lists them) whose "
+                   f"settings ({', '.join('--' + k.replace('_', '-') for k in RECIPE_SETTINGS)}) are the defaults; "
+                   "left out: the default recipe of --reward (ext-learn: ext-learn-v3-kept); bare: none")
     q.add_argument("--learn-dir", help=f"LEARN's data folder (env {LEARN_DIR_ENV})")
     q.add_argument("--json", action="store_true", help="no progress bar; print result.json's object")
     q.set_defaults(func=cmd_rl_train)

@@ -14,7 +14,6 @@ if TYPE_CHECKING:
     from extlearn.encoders.base import ImageEncoder, TextEncoder
 
 DEFAULT_IMAGE = "efficientnet-lite0"
-DEFAULT_TEXT = "minilm"
 # Agent-centric crops, crop motion and track (encoders/agent.py): chosen on the select rooms
 # (0.648 same-room accuracy vs 0.623 for full-screen grid + motion features) and about 8x
 # cheaper per frame (docs/alignment.md, "Alignment results"; bench/encoder_speed.py).
@@ -41,7 +40,9 @@ def make_image_encoder(name: str = DEFAULT_IMAGE, threads: int = 1) -> ImageEnco
     return getattr(importlib.import_module(module), cls)(threads, **kw)
 
 
-def make_text_encoder(name: str = DEFAULT_TEXT, max_tokens: int = 32) -> TextEncoder:
-    from extlearn.encoders.text import HFTextEncoder  # loads torch and transformers
+def make_text_encoder(name: str | None = None, max_tokens: int = 32) -> TextEncoder:
+    """A Hugging Face BERT-family model by name or local folder; None: the offline default
+    (``DEFAULT_TEXT`` of encoders/text.py, all-MiniLM-L6-v2)."""
+    from extlearn.encoders.text import DEFAULT_TEXT, HFTextEncoder  # loads torch and transformers
 
-    return HFTextEncoder(name, max_tokens)
+    return HFTextEncoder(DEFAULT_TEXT if name is None else name, max_tokens)

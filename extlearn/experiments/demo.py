@@ -18,15 +18,17 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from extlearn.align.shipped import default_run
 from extlearn.common.config import option
 from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import check_output, claim_folder
 from extlearn.data.build import BuildConfig, build
 from extlearn.data.demo import load_demo
 from extlearn.data.sources import STRIDE
+from extlearn.experiments.report import write_report
+from extlearn.experiments.runner import run_grid
 from extlearn.experiments.spec import load_spec
 from extlearn.game.tasks import TASKS, get_task, learn_files, load_instructions, start_ram
+from extlearn.recipes import default_recipe
 from extlearn.rl.presets import PPO_PRESETS
 
 
@@ -78,8 +80,6 @@ def run_demo(demo_path: str | Path, learn_dir: str | Path, out: str | Path, cfg:
              log=print) -> Path:
     from extlearn.align.train import TrainConfig
     from extlearn.align.train import train as train_alignment
-    from extlearn.experiments.report import write_report
-    from extlearn.experiments.runner import run_grid
 
     check_demo_config(cfg)
 
@@ -104,10 +104,11 @@ def run_demo(demo_path: str | Path, learn_dir: str | Path, out: str | Path, cfg:
     if not (data / "dataset.json").is_file():
         build(demo_path, data, BuildConfig(explore=cfg.explore, explore_train=0, demo_frames=cfg.demo_frames,
                                            stride=cfg.stride), log=log)
-    runs = {} if cfg.rebuild else {"ext-learn": Path(default_run("ext-learn"))}
+    recipe = default_recipe("ext-learn")
+    runs = {} if cfg.rebuild else {"ext-learn": recipe.model[0]}
     for kind, epochs in (("ext-learn", cfg.epochs), ("learn", 3 * cfg.epochs)):
         if kind in runs:
-            _stage(log, 2, f"{kind} alignment model: the one that ships with extlearn ({runs[kind]})")
+            _stage(log, 2, f"{kind} alignment model: recipe {recipe.name}'s, which ships with extlearn ({runs[kind]})")
             continue
         runs[kind] = out / "align" / kind
         _stage(log, 2, f"{kind} alignment model -> {runs[kind]} (frame features are computed once and cached)")
@@ -126,12 +127,15 @@ def run_demo(demo_path: str | Path, learn_dir: str | Path, out: str | Path, cfg:
         f'preset = "{cfg.preset}"',
         f"eval_steps = {cfg.eval_steps}",
         f"learn_dir = {json.dumps(str(learn_dir.resolve()))}",
+        f'recipe = "{recipe.name}"',  # its form, lambda and smoothing for every kind that shapes
         "[align_models]",
         f"learn = {json.dumps(str(runs['learn'].resolve()))}",
-        f"ext-learn = {json.dumps(str(runs['ext-learn'].resolve()))}",
+        *([f"ext-learn = {json.dumps(str(runs['ext-learn'].resolve()))}"] if cfg.rebuild else []),
     ]) + "\n")
     spec = load_spec(spec_path)
-    _stage(log, 3, f"grid of {len(spec.runs())} PPO runs ({cfg.steps:,} steps each) -> {out / 'grid'}")
+    own = " with the demo's own Ext-LEARN model" if cfg.rebuild else ""
+    _stage(log, 3, f"grid of {len(spec.runs())} PPO runs ({cfg.steps:,} steps each), recipe {recipe.name}{own} -> "
+                   f"{out / 'grid'}")
     counts = run_grid(spec, out / "grid", workers=cfg.workers)
     if counts["failed"]:
         log(f"  {counts['failed']} run(s) failed: see {out / 'grid' / 'runs'}/*/error.txt")

@@ -2,7 +2,7 @@
 
 ``pack_grid(GRID, OUT)`` writes ``OUT/grid.json`` and ``OUT/runs.zip``, one member
 ``<id>.json`` per finished run: its result.json with its arguments (config.json's ``args``) and
-its episode records folded in (``extlearn.rl.train.packed_run``), no checkpoints, no
+its episode records folded in (``extlearn.rl.records.packed_run``), no checkpoints, no
 TensorBoard logs. One archive, not a file per run: most runs are smaller than a disk block
 (``extlearn.common.archive``). Packing twice gives the same bytes. Runs OUT already holds stay
 in it; a pack of an older layout (``runs/<id>.json.gz``, or ``runs/<id>/{result.json,
@@ -24,7 +24,9 @@ from pathlib import Path
 from extlearn.common.archive import write_archive
 from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import atomic_write_text
-from extlearn.rl.train import PACK_ARCHIVE, PACKED_SUFFIX, finished_episodes, is_finished, packed_run
+from extlearn.experiments.report import write_report
+from extlearn.experiments.stats import SHARED, load_runs, read_grid_record, run_folders
+from extlearn.rl.records import PACK_ARCHIVE, PACKED_SUFFIX, finished_episodes, is_finished, packed_run
 
 
 def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
@@ -38,8 +40,6 @@ def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
                             setting="out")
     if out.exists() and any(out.iterdir()) and not (out / "grid.json").is_file():
         raise ExtlearnError(f"{out}: a folder that is not a packed grid; choose another")
-    from extlearn.experiments.stats import SHARED, load_runs, read_grid_record, run_folders
-
     # the same grid is the same hash, as the runner has it: a record written by a later version
     # names settings added since at their defaults (which leave the hash alone), and replaces it
     if (out / "grid.json").is_file():
@@ -86,8 +86,6 @@ def pack_grid(grid_dir: str | Path, out: str | Path, share: tuple = ()) -> dict:
     else:
         (out / SHARED).unlink(missing_ok=True)
     _drop_older_layout(out)
-    from extlearn.experiments.report import write_report
-
     write_report(out)
     size = sum(p.stat().st_size for p in out.rglob("*") if p.is_file())
     return {"packed": packed, "unfinished": skipped, "bytes": size}
@@ -111,15 +109,11 @@ def _same_run(run: Path, twin: Path) -> bool:
 
 
 def _shared_runs(out: Path) -> dict[str, str]:
-    from extlearn.experiments.stats import SHARED
-
     f = out / SHARED
     return json.loads(f.read_text())["runs"] if f.is_file() else {}  # checked by run_folders(out) above
 
 
 def _write_shared(out: Path, runs: dict[str, str]) -> None:
-    from extlearn.experiments.stats import SHARED
-
     atomic_write_text(out / SHARED, json.dumps({"runs": runs}, indent=1, sort_keys=True) + "\n")
 
 

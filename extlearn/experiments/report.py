@@ -13,7 +13,7 @@ from extlearn.common.errors import ExtlearnError, first_line
 from extlearn.common.fileio import atomic_write_text
 from extlearn.experiments.stats import band, curves, load_runs, summarize
 from extlearn.kinds import KINDS
-from extlearn.rl.train import Prepared, args_from_dict, read_config
+from extlearn.rl.records import args_from_dict, read_config
 from extlearn.shaping.trace import plot, solution_trace
 
 LABELS = {name: k.label for name, k in KINDS.items()}
@@ -88,6 +88,8 @@ def plot_phi_traces(spec: dict, runs: list[dict], out: Path) -> tuple[Path | Non
     per shaped reward kind, built as that kind's first run there built it (its reward model,
     instruction, form and lambda). A kind whose run cannot be rebuilt here (a reward model or
     LEARN's data not at the stored path, or a model that is not the run's) is left out, with why."""
+    from extlearn.rl.train import Prepared  # torch and SB3: only for this figure
+
     task = spec["tasks"][0]
     traces, left_out = [], []
     for kind in spec["rewards"]:
@@ -110,6 +112,13 @@ def plot_phi_traces(spec: dict, runs: list[dict], out: Path) -> tuple[Path | Non
         out.unlink(missing_ok=True)  # a figure of an earlier report
         return None, left_out
     return plot(traces, out, strip=0), left_out
+
+
+def _recipe(spec: dict) -> str:
+    recipe = spec.get("recipe")
+    return "" if not recipe else (f" Recipe <code>{html.escape(str(recipe))}</code> (extlearn recipes): shaping form "
+                                  f"<code>{spec.get('shaping')}</code>, &lambda; {spec.get('lam')}, phi_smooth "
+                                  f"{spec.get('phi_smooth')}.")
 
 
 def _whose(spec: dict) -> str:
@@ -236,11 +245,14 @@ def write_report(grid_dir: str | Path) -> Path:
 <h2>Against ExtOnly (paired: same task and seed)</h2>{_headline(s)}
 <p>{len(spec['tasks'])} tasks x {rewards} x instructions {spec['instructions']} x seeds {spec['seeds']};{_whose(spec)}
 {steps:,} steps per run, PPO preset <code>{spec['preset']}</code>, final policy evaluated for {eval_steps:,} steps.
+{_recipe(spec)}
 {sum(s['runs'].values())} of {s['expected_runs']} runs finished{f' (<b>{missing} missing</b>)' if missing else ''}.</p>
 <p>AUC: area under cumulative successful episodes vs. timesteps, divided by the step budget (LEARN's).
 Final successes: successful episodes of the final policy in the evaluation steps.
 Means over tasks of per-task means; [95% t interval, Welch-Satterthwaite]. Paired: the kind's mean over
-ExtOnly's on the same tasks and seeds, [95% interval].</p>
+ExtOnly's on the same tasks and seeds, [95% interval]. IQM and P(improvement): [95% percentile interval of a
+bootstrap that resamples runs within each task, ExtOnly's per-task normalising means held fixed: the IQM's
+interval leaves out their uncertainty].</p>
 <h2>Over all tasks</h2>{_table(overall, ['reward', 'runs', 'AUC', 'final successes', 'pairs with ExtOnly',
                                          'AUC ahead / level / behind', 'AUC / ExtOnly',
                                          'final successes / ExtOnly'])}{note}

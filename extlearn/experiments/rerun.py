@@ -17,6 +17,16 @@ from dataclasses import replace
 from pathlib import Path
 
 from extlearn.common.errors import ExtlearnError
+from extlearn.experiments.stats import run_folders
+from extlearn.rl.records import (
+    RUN_NAME,
+    args_from_dict,
+    check_run_name,
+    is_finished,
+    read_config,
+    read_episodes,
+    read_result,
+)
 
 MACHINE_FIELDS = ("train_wall_s", "sps")  # how fast, not what happened
 
@@ -38,16 +48,7 @@ def rerun(grid_dir: str | Path, run: str, out: str | Path, learn_dir: str | None
           align_model: str | None = None, progress: bool = True) -> dict:
     """Train ``run`` of ``grid_dir`` again into ``out``; returns ``{"differences": [...],
     "episodes": n}`` (an empty list: the same run, figure for figure and episode for episode)."""
-    from extlearn.rl.train import (
-        RUN_NAME,
-        args_from_dict,
-        check_run_name,
-        is_finished,
-        read_config,
-        read_episodes,
-        read_result,
-        train,
-    )
+    from extlearn.rl.train import train
 
     if not RUN_NAME.fullmatch(run):  # repr: a control character is never written to the terminal as it is
         raise ExtlearnError(f"{run!r:.80}: expected a run id (letters, digits, '_', '.', '-': a folder name "
@@ -56,8 +57,6 @@ def rerun(grid_dir: str | Path, run: str, out: str | Path, learn_dir: str | None
     if out.resolve() == grid or grid in out.resolve().parents:  # the grid's report would count it twice
         raise ExtlearnError(f"{out}: inside the grid ({grid_dir}); a re-run goes into a folder outside it",
                             setting="out")
-    from extlearn.experiments.stats import run_folders
-
     own = Path(grid_dir) / "runs" / run
     if own.is_symlink():  # a link to a run elsewhere is not this grid's run
         raise ExtlearnError(f"{own}: a symbolic link; expected the grid's own run folder (named for its id)",

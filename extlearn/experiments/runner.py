@@ -3,7 +3,7 @@
 Grid folder::
 
     grid.json              the spec and its hash (another grid's folder is refused)
-    runs/<run id>/         one run folder each (extlearn.rl.train); result.json = finished
+    runs/<run id>/         one run folder each (extlearn.rl.records); result.json = finished
     runs/<run id>/error.txt  a run that failed, with its error (retried on the next start)
     runs.zip               packed runs, <run id>.json each (a pack copied back, runs --reuse copied):
                            finished
@@ -36,7 +36,8 @@ from extlearn.common.archive import member_names, read_member, write_archive
 from extlearn.common.errors import ExtlearnError, first_line
 from extlearn.common.fileio import MAX_RECORDS_BYTES, atomic_write_text, check_output, claim_folder, exclusive
 from extlearn.experiments.spec import GridSpec, run_id
-from extlearn.rl.train import args_from_dict, is_finished
+from extlearn.experiments.stats import read_grid_record, run_folders
+from extlearn.rl.records import PACK_ARCHIVE, args_from_dict, is_finished, packed_run, read_result
 
 BACKENDS = ("local", "ray")
 
@@ -67,8 +68,6 @@ def prepare_grid(spec: GridSpec, grid_dir: str | Path) -> list[dict]:
     meta = grid_dir / "grid.json"
     digest = spec.digest()
     if meta.is_file():
-        from extlearn.experiments.stats import read_grid_record
-
         old = read_grid_record(meta)
         if old["digest"] != digest:
             raise ExtlearnError(f"{grid_dir}: results of another grid ({old['spec']['name']!r}, hash "
@@ -126,9 +125,6 @@ def _reusable(spec: GridSpec, grid_dir: Path, others: list[Path]) -> dict[str, t
     folder is left behind."""
     if not others:
         return {}
-    from extlearn.experiments.stats import run_folders
-    from extlearn.rl.train import packed_run, read_result
-
     held = [run_folders(o) for o in others]
     found = {}
     for args in spec.runs():
@@ -148,8 +144,6 @@ def _copy_finished(todo: list[dict], found: dict[str, tuple[Path, bytes | None]]
     """The runs of ``todo`` that are not in ``found`` (``_reusable``: read and checked already);
     those that are are copied in (a packed run into this grid's archive, all at once; a run
     folder's configs and episode records, result last: a copy cut short is an unfinished run)."""
-    from extlearn.rl.train import PACK_ARCHIVE
-
     left, packed, replaced = [], {}, []
     for args in todo:
         out = Path(args["out"])

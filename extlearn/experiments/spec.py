@@ -8,9 +8,11 @@
     steps = 100000
     preset = "default"        # PPO preset (extlearn/rl/presets.py)
     eval_steps = 10000
-    lam = 1.0                 # any field of extlearn.rl.args.TrainArgs but the axes: form,
-    form = "prob"             # lam_fade, phi_floor, full_window, phi_smooth, shaping, normalize_advantage, ...
+    lam = 1.0                 # any field of extlearn.rl.args.TrainArgs but the axes: phi_scale,
+    phi_scale = "prob"        # lam_fade, phi_floor, full_window, phi_smooth, shaping, normalize_advantage, ...
     learn_dir = "../shared/data/learn"   # or $EXTLEARN_LEARN_DIR
+    recipe = "ext-learn-v3-kept"  # a named recipe (extlearn/recipes.py): its settings and model where
+                                  # the spec gives none; left out, the spec's settings are all there is
 
     [align_models]            # relative paths are relative to this file
     learn = "runs/learn"
@@ -21,6 +23,9 @@
     6 = 11
     11 = 14
     14 = 4
+
+A recipe fills in settings only: a spec naming one and a spec writing out its settings are the
+same grid, with the same hash and run ids.
 
 A run's identity is a stable hash of its arguments (where it is written excluded), so the same
 run in two grids has the same id, and a run already finished is never run again. A grid holds
@@ -43,14 +48,15 @@ from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import MAX_JSON_BYTES, read_bounded
 from extlearn.game.tasks import TASKS, start_ram
 from extlearn.kinds import KINDS, REWARD_KINDS
-from extlearn.rl.args import GRID_SETTINGS, TrainArgs, check_text, identity_run_id, legacy_settings
+from extlearn.recipes import get_recipe
+from extlearn.rl.args import GRID_SETTINGS, TrainArgs, as_hashed, check_text, identity_run_id, legacy_settings
 
 # The spec's own keys: its axes, where its inputs are, and its name. Every other key is a
 # setting of all its runs: a field of TrainArgs (GRID_SETTINGS), default and check from there.
 _AXES = ("tasks", "rewards", "seeds", "instructions")
 MAX_RUNS = 100_000  # runs of one grid (tasks x kinds x instructions x seeds); the committed ones hold at most 80
 # Written into the hash whatever their value (grids from before other settings keep their hash).
-_ALWAYS_HASHED = ("preset", "eval_steps", "lam", "form")
+_ALWAYS_HASHED = ("preset", "eval_steps", "lam", "phi_scale")
 
 
 @dataclass
@@ -65,6 +71,7 @@ class GridSpec:
     learn_dir: str = ""
     name: str = "grid"
     settings: dict = field(default_factory=dict)  # TrainArgs fields (GRID_SETTINGS) given by the spec
+    recipe: str | None = None  # the named recipe it was filled in from (not in its hash: its settings are)
 
     def __post_init__(self):
         # a kind whose model ships with extlearn reads it unless the spec names another; it is
@@ -189,14 +196,15 @@ class GridSpec:
         """The spec as its TOML reads, every setting filled in (what grid.json records)."""
         d = {k: v for k, v in asdict(self).items() if k != "settings"}
         d.update({name: self.setting(name) for name in GRID_SETTINGS if name != "steps"})
-        if not d["instruction_tasks"]:  # grids from before it keep their record
-            d.pop("instruction_tasks")
+        for key in ("instruction_tasks", "recipe"):  # grids from before them keep their record
+            if not d[key]:
+                d.pop(key)
         return d
 
     def digest(self) -> str:
         from extlearn.align.checkpoint import model_digest
 
-        d = {k: v for k, v in asdict(self).items() if k not in ("settings", "learn_dir")}
+        d = {k: v for k, v in asdict(self).items() if k not in ("settings", "learn_dir", "recipe")}
         if not d["instruction_tasks"]:  # grids from before it keep their hash
             d.pop("instruction_tasks")
         # the reward models by content (as run ids have them): a model rebuilt with other weights
@@ -204,9 +212,7 @@ class GridSpec:
         d["align_models"] = {k: model_digest(v) or v for k, v in self.align_models.items()}
         d.update({name: self.setting(name) for name in _ALWAYS_HASHED})
         d.update({k: v for k, v in self.settings.items() if k not in _ALWAYS_HASHED and v != _RUN_DEFAULTS[k]})
-        if d.get("shaping") == "kept":  # the kept form was zero_at_termination = false: the same grid
-            d["zero_at_termination"] = False
-            d.pop("shaping")
+        d = as_hashed(d)  # today's names as grids were first hashed: the same grid
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -232,7 +238,7 @@ def load_spec(path: str | Path) -> GridSpec:
     except tomllib.TOMLDecodeError as e:
         raise ExtlearnError(f"{path}: not valid TOML ({e})") from None
     own = {f.name for f in fields(GridSpec)} - {"settings"}
-    known = own | set(GRID_SETTINGS)
+    known = own | set(GRID_SETTINGS) | {"form"}  # form: phi_scale's old name (legacy_settings)
     unknown = sorted(set(raw) - known)
     if unknown:
         raise ExtlearnError(f"{path}: unknown key(s) {', '.join(unknown)} (expected {', '.join(sorted(known))})")
@@ -246,7 +252,7 @@ def load_spec(path: str | Path) -> GridSpec:
     if unknown:
         raise ExtlearnError(f"{path}: align_models.{unknown[0]}: not a reward kind with a model (expected "
                             f"{', '.join(k for k in KINDS if KINDS[k].model)})")
-    for key in ("learn_dir", "name"):
+    for key in ("learn_dir", "name", "recipe"):
         if key in raw and not isinstance(raw[key], str):
             raise ExtlearnError(f"{path}: {key} = {raw[key]!r}: expected a string")
     raw["instruction_tasks"] = _instruction_tasks(raw.get("instruction_tasks", {}), path)
@@ -255,7 +261,28 @@ def load_spec(path: str | Path) -> GridSpec:
     learn_dir = raw.get("learn_dir") or os.environ.get("EXTLEARN_LEARN_DIR", "")
     raw["learn_dir"] = str((here / learn_dir).resolve()) if learn_dir else ""
     settings = legacy_settings({k: raw.pop(k) for k in list(raw) if k not in own}, str(path))
+    if "recipe" in raw:
+        _fill_from_recipe(raw, settings, path)
     return GridSpec(**raw, settings=settings).validate(str(path)).check_inputs(str(path))
+
+
+def _fill_from_recipe(raw: dict, settings: dict, path: Path) -> None:
+    """``recipe = "NAME"``: its settings where the spec gives none, and its model for its reward
+    kind where ``align_models`` names none."""
+    try:
+        recipe = get_recipe(raw["recipe"])
+    except ExtlearnError as e:
+        raise ExtlearnError(f"{path}: {e}") from None
+    rewards = raw["rewards"] if isinstance(raw["rewards"], list) else []
+    if recipe.reward is not None and recipe.reward not in rewards:
+        raise ExtlearnError(f"{path}: recipe {recipe.name} is for reward {recipe.reward}, which rewards does not "
+                            f"hold ({rewards!r:.80})")
+    filled = recipe.settings()
+    model = filled.pop("align_model", None)
+    if model is not None:
+        raw["align_models"].setdefault(recipe.reward, model)
+    for name, value in filled.items():
+        settings.setdefault(name, value)
 
 
 def _instruction_tasks(table, path: Path) -> dict[int, int]:

@@ -14,7 +14,8 @@ interval used before went below 0 at a few pairs. The percentile bootstrap used 
 covered about 75% at two runs per task; these cover 93-97% in simulation
 (``tests/test_stats.py``) at 2 to 10 runs per task. Beside the ratio, each pair of kinds gets
 rliable's interquartile mean of ExtOnly-normalised scores and probability of improvement
-(:func:`robust_comparison`), which one lucky run moves less than a mean.
+(:func:`robust_comparison`), which one lucky run moves less than a mean; their bootstrap holds
+the base kind's normalising means fixed, so the IQM's interval leaves out their uncertainty.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import check_record, read_json
 from extlearn.kinds import KINDS, REWARD_KINDS
 from extlearn.rl.metrics import cumulative_successes
-from extlearn.rl.train import RUN_NAME, finished_episodes, is_finished, packed_names, read_result
+from extlearn.rl.records import RUN_NAME, finished_episodes, is_finished, packed_names, read_result
 
 METRICS = ("auc", "final_successes")
 
@@ -47,7 +48,7 @@ SHARED = "shared.json"
 
 def run_folders(grid_dir: str | Path) -> dict[str, Path]:
     """Every finished run of a grid folder or pack by id: its folder ``runs/<id>`` (a packed run
-    is read through that path too: ``extlearn.rl.train.PACK_ARCHIVE``), and the runs it shares
+    is read through that path too: ``extlearn.rl.records.PACK_ARCHIVE``), and the runs it shares
     with another pack (``shared.json``), each checked to be there."""
     grid_dir = Path(grid_dir)
     runs = grid_dir / "runs"
@@ -205,8 +206,9 @@ def robust_comparison(a: list, b: list, level: float = 0.95, reps: int = BOOTSTR
     B grouped by task: the interquartile mean of each run's score over B's mean on its task
     (tasks where B's mean is 0 are left out: nothing to normalise by), and the probability of
     improvement; each with a percentile interval from a bootstrap that resamples runs within
-    each task (stratified; the normalising means stay those of the data). Implemented here:
-    rliable itself breaks on pandas 3."""
+    each task (stratified). B's per-task normalising means are held at the data's, not resampled,
+    so the IQM's interval leaves out the normaliser's uncertainty. Implemented here: rliable
+    itself breaks on pandas 3."""
     a = [np.asarray(x, dtype=np.float64) for x in a]
     b = [np.asarray(x, dtype=np.float64) for x in b]
     rng = np.random.default_rng(seed)

@@ -10,17 +10,16 @@ from extlearn.align.shipped import default_run
 from extlearn.common.config import Range, check_value, check_words, option
 from extlearn.common.errors import ExtlearnError
 from extlearn.kinds import (
-    DEFAULT_FORM,
-    DEFAULT_SHAPING,
-    FORMS,
+    DEFAULT_PHI_SCALE,
     KIND_SETTINGS,
     KINDS,
     MAX_SMOOTH,
     MODEL_RUNTIMES,
+    PHI_SCALES,
     REWARD_KINDS,
-    SHAPINGS,
 )
 from extlearn.rl.presets import PPO_PRESETS
+from extlearn.shaping.forms import DEFAULT_SHAPING, FORMS, LAM_RANGE, check_form_settings
 
 MAX_STEPS = 10**9  # agent steps of one run (the paper's runs are 5 * 10**5)
 
@@ -44,12 +43,12 @@ class TrainArgs:
     seed: int = option(0, "seed of PPO and the envs", range=Range(0, 2**32 - 1))
     preset: str = option("learn", "PPO preset: learn (LEARN's settings), default (RL-Zoo's Atari PPO) or fast "
                                   "(default with 2 epochs)", choices=tuple(PPO_PRESETS))
-    lam: float = option(1.0, "language reward weight lambda", range=Range(0, 1000))
+    lam: float = option(1.0, "language reward weight lambda", range=LAM_RANGE)
     lam_fade: int = option(0, "the language term fades out over the first N successful training episodes: an episode "
                               "begun after n successes is shaped with lambda * max(0, 1 - n/N) (0: never fades)",
                            range=Range(0, MAX_STEPS, "a whole number of episodes"))
-    form: str = option(DEFAULT_FORM, "potential: prob (phi = p, measured default) or learn (LEARN's 2p - 1)",
-                       choices=FORMS)
+    phi_scale: str = option(DEFAULT_PHI_SCALE, "phi's scale: prob (phi = p, measured default) or learn (LEARN's "
+                                               "2p - 1); written form before 2026-12-24", choices=PHI_SCALES)
     phi_floor: float = option(0.0, "confident potential: phi = max(0, (p - floor) / (1 - floor)), a bonus only once "
                                    "the model is sure (prob form; 0 = off)", range=Range(0, 1, high_open=True))
     full_window: bool = option(False, "Ext-LEARN: phi = 0 until the window holds 15 real frames (instead of repeating "
@@ -64,7 +63,7 @@ class TrainArgs:
                                            "termination), kept (the same, phi kept at termination: LEARN's), arrive "
                                            "(the same, phi kept at the goal and the time limit, zeroed at a lost "
                                            "life), ratchet (lambda x each new episode high of phi) or milestone (a "
-                                           "one-off bonus lambda)", choices=SHAPINGS)
+                                           "one-off bonus lambda)", choices=tuple(FORMS))
     death_cost: float = option(0.0, "arrive form: phi at a lost life is -C instead of 0, so a death costs lambda * C "
                                     "beyond paying back what was banked (in [0, 1]; 0: off)", range=Range(0, 1))
     milestone_threshold: float = option(0.5, "milestone form: phi at or above this (in (0, 1]) ...",
@@ -101,13 +100,7 @@ class TrainArgs:
         if kind is not None and not kind.shapes and self.shaping_obs:
             raise ExtlearnError(f"is for a reward that shapes: reward {self.reward} adds no shaping term",
                                 setting="shaping_obs")
-        changed = [n for n in ("milestone_threshold", "milestone_hold", "milestone_fpr")
-                   if getattr(self, n) != _DEFAULTS[n]]
-        if self.shaping != "milestone" and changed:
-            raise ExtlearnError("set for the milestone form only (shaping = milestone)", setting=changed[0])
-        if self.death_cost and self.shaping != "arrive":
-            raise ExtlearnError(f"set for the arrive form only (shaping = arrive), not {self.shaping}",
-                                setting="death_cost")
+        check_form_settings(self.shaping, asdict(self), _DEFAULTS)
         if self.instruction_task is not None and kind is not None and not kind.language:
             raise ExtlearnError(f"{self.instruction_task}: reward {self.reward} reads no instruction",
                                 setting="instruction_task")
@@ -121,6 +114,14 @@ class TrainArgs:
                                 setting="milestone_fpr")
         return self
 
+    def shaping_config(self, gamma: float):
+        """The run's ``ShapingConfig`` (its gamma the agent's): the one place its numbers are checked."""
+        from extlearn.shaping.shaping import ShapingConfig
+
+        return ShapingConfig(lam=self.lam, gamma=gamma, shaping=self.shaping, fade=self.lam_fade,
+                             milestone_threshold=self.milestone_threshold, milestone_hold=self.milestone_hold,
+                             death_cost=self.death_cost)
+
     def identity(self) -> dict:
         """What makes two runs the same run (where they are written is not part of it)."""
         d = asdict(self)
@@ -129,20 +130,15 @@ class TrainArgs:
         for name in _OMITTED_AT_DEFAULT:  # runs from before these settings keep their ids
             if d[name] == _DEFAULTS[name]:
                 d.pop(name)
-        if d.get("shaping") == "kept":  # the kept form was zero_at_termination = false: the same runs
-            d["zero_at_termination"] = False
-            d.pop("shaping")
         kind = KINDS.get(self.reward)
         if kind is None:
-            return d
+            return as_hashed(d)
         for name in KIND_SETTINGS:  # a setting the kind does not read: the same run whatever it is
             if name not in kind.reads:
                 if name in _NONE_WHEN_UNREAD:
                     d[name] = None
                 else:
                     d.pop(name, None)
-        if "lam" not in kind.reads:
-            d.pop("zero_at_termination", None)  # the kept form's old name (above)
         if "align_model" in kind.reads and self.align_model:
             from extlearn.align.checkpoint import model_digest
 
@@ -152,11 +148,11 @@ class TrainArgs:
             d["align_model"] = model_digest(self.align_model) or self.align_model
         if "text" in kind.reads and self.text is not None:
             d["instruction"] = None  # the words are the instruction
-        return d
+        return as_hashed(d)
 
 
 # Unread settings written as null rather than left out: ids from before `reads` keep their hash.
-_NONE_WHEN_UNREAD = ("align_model", "instruction", "lam", "form")
+_NONE_WHEN_UNREAD = ("align_model", "instruction", "lam", "phi_scale")
 _OMITTED_AT_DEFAULT = ("text", "instruction_task", "phi_floor", "full_window", "phi_smooth", "normalize_advantage",
                        "lam_fade", "shaping",
                        "milestone_threshold", "milestone_hold", "milestone_fpr", "model_runtime", "shaping_obs",
@@ -168,9 +164,23 @@ GRID_SETTINGS = tuple(f.name for f in fields(TrainArgs)
                                         "checkpoint_every", "instruction_task"))
 
 
+def as_hashed(d: dict) -> dict:
+    """Settings under the names run ids and grid hashes were first made with (the one place they
+    are translated): phi_scale was ``form``, the kept form ``zero_at_termination = false``."""
+    d = {("form" if k == "phi_scale" else k): v for k, v in d.items()}
+    if d.get("shaping") == "kept":
+        d.pop("shaping")
+        d["zero_at_termination"] = False
+    return d
+
+
 def legacy_settings(d: dict, where: str) -> dict:
-    """Run settings as older records and specs wrote them, in today's names: the kept form was
-    ``zero_at_termination = false`` (true: the potential form)."""
+    """Run settings as older records and specs wrote them, in today's names: phi_scale was
+    ``form``; the kept form was ``zero_at_termination = false`` (true: the potential form)."""
+    if "form" in d:
+        if "phi_scale" in d:
+            raise ExtlearnError(f"{where}: form is phi_scale's old name: give one of them")
+        d = {("phi_scale" if k == "form" else k): v for k, v in d.items()}
     if "zero_at_termination" not in d:
         return d
 
@@ -199,7 +209,7 @@ def check_text(text: str | None, reward: str, where: str = "text") -> str | None
 def identity_run_id(ident: dict) -> str:
     """A run's id from its identity alone (``TrainArgs.identity()``, as every record stores it):
     task, kind, words and seed, then the identity's hash. So a record proves its own name: a pack's
-    member or a run folder named for another run is told apart (``extlearn.rl.train.check_run_name``)."""
+    member or a run folder named for another run is told apart (``extlearn.rl.records.check_run_name``)."""
     language = KINDS[ident["reward"]].language
     instruction = ("-text" if ident.get("text") is not None else f"-i{ident.get('instruction')}") if language else ""
     if language and ident.get("instruction_task") is not None:

@@ -9,9 +9,9 @@ Both read a trained alignment run (``extlearn align train``) and a fixed instruc
 * :class:`LearnPotential` — LEARN on the action-frequency vector of the episode so far
   (actions weighted by the emulator frames they were held, as the training clips count them).
 
-``form``: ``"prob"`` gives phi = P(match); ``"learn"`` gives LEARN's phi = p_related -
+``phi_scale``: ``"prob"`` gives phi = P(match); ``"learn"`` gives LEARN's phi = p_related -
 p_unrelated = 2 P(match) - 1. The default is chosen by measurement (bench/potential_form.py; docs/shaping.md).
-``floor`` (prob form) makes phi a confident bonus: max(0, (p - floor) / (1 - floor)), 0 below
+``floor`` (prob scale) makes phi a confident bonus: max(0, (p - floor) / (1 - floor)), 0 below
 the floor (false positives hurt shaping more than false negatives). ``full_window``
 (Ext-LEARN) keeps phi at 0 until the window holds 15 real frames. ``smooth`` (Ext-LEARN) takes
 P(match) as the mean over the episode's last ``smooth`` windows: neighbouring windows differ by
@@ -33,21 +33,21 @@ from extlearn.data.spans import PER_STRIDE
 from extlearn.game import ram as R
 from extlearn.game.solutions import load_solution, replay_solution
 from extlearn.game.tasks import get_task
-from extlearn.kinds import DEFAULT_FORM, FORMS, MAX_SMOOTH, MODEL_RUNTIMES, REWARD_KINDS, reward_kind
+from extlearn.kinds import DEFAULT_PHI_SCALE, MAX_SMOOTH, MODEL_RUNTIMES, PHI_SCALES, REWARD_KINDS, reward_kind
 from extlearn.shaping.runtime import window_scorer
 
 
-def _to_phi(p: np.ndarray, form: str, floor: float = 0.0) -> np.ndarray:
-    if form == "learn":
+def _to_phi(p: np.ndarray, phi_scale: str, floor: float = 0.0) -> np.ndarray:
+    if phi_scale == "learn":
         return 2.0 * p - 1.0
     return np.maximum(0.0, (p - floor) / (1.0 - floor)) if floor else p
 
 
-def _check_floor(floor: float, form: str) -> float:
+def _check_floor(floor: float, phi_scale: str) -> float:
     if isinstance(floor, bool) or not isinstance(floor, (int, float)) or not 0.0 <= floor < 1.0:
         raise ExtlearnError(f"phi floor must be a number in [0, 1), not {floor!r}")
-    if floor and form != "prob":
-        raise ExtlearnError(f"phi floor {floor} applies to the prob form only, not {form!r}")
+    if floor and phi_scale != "prob":
+        raise ExtlearnError(f"phi floor {floor} applies to the prob scale only, not {phi_scale!r}")
     return float(floor)
 
 
@@ -57,20 +57,20 @@ def _check_smooth(smooth: int) -> int:
     return smooth
 
 
-def _check_form(form: str) -> str:
-    if form not in FORMS:
-        raise ExtlearnError(f"potential form {form!r}: expected one of {', '.join(FORMS)}")
-    return form
+def _check_phi_scale(phi_scale: str) -> str:
+    if phi_scale not in PHI_SCALES:
+        raise ExtlearnError(f"phi scale {phi_scale!r}: expected one of {', '.join(PHI_SCALES)}")
+    return phi_scale
 
 
 @dataclass(frozen=True)
 class PotentialConfig:
     """What a potential may read besides its alignment run and instruction (each kind takes
-    what it uses): ``form`` and ``floor`` turn a probability into phi; ``full_window`` and
+    what it uses): ``phi_scale`` and ``floor`` turn a probability into phi; ``full_window`` and
     ``smooth`` concern Ext-LEARN's windows; ``seed`` the random control; ``task`` and
     ``ckpt_dir`` (LEARN's start states) the RAM oracles, which replay the task's solution."""
 
-    form: str = DEFAULT_FORM
+    phi_scale: str = DEFAULT_PHI_SCALE
     floor: float = 0.0
     full_window: bool = False
     smooth: int = 1
@@ -80,7 +80,7 @@ class PotentialConfig:
     runtime: str = "torch"
 
     def check(self) -> PotentialConfig:
-        _check_floor(self.floor, _check_form(self.form))
+        _check_floor(self.floor, _check_phi_scale(self.phi_scale))
         _check_smooth(self.smooth)
         if self.runtime not in MODEL_RUNTIMES:
             raise ExtlearnError(f"model runtime {self.runtime!r}: expected one of {', '.join(MODEL_RUNTIMES)}")
@@ -92,11 +92,11 @@ class LearnPotential:
 
     @classmethod
     def create(cls, run, instruction: str, n_envs: int, cfg: PotentialConfig):
-        return cls(run, instruction, n_envs, cfg.form, floor=cfg.floor)
+        return cls(run, instruction, n_envs, cfg.phi_scale, floor=cfg.floor)
 
-    def __init__(self, run, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM, floor: float = 0.0):
-        self.model, self.form, self.n_envs = run.model, _check_form(form), n_envs
-        self.floor = _check_floor(floor, form)
+    def __init__(self, run, instruction: str, n_envs: int = 1, phi_scale: str = DEFAULT_PHI_SCALE, floor: float = 0.0):
+        self.model, self.phi_scale, self.n_envs = run.model, _check_phi_scale(phi_scale), n_envs
+        self.floor = _check_floor(floor, phi_scale)
         _, _, pooled = run.text_encoder().encode([instruction])
         self.sentence = torch.from_numpy(pooled)
         self.counts = np.zeros((n_envs, run.cfg["model_config"].get("n_actions", 18)), dtype=np.float32)
@@ -112,7 +112,7 @@ class LearnPotential:
             self.counts[i, int(a)] += info.get("frames", 1)
         freq = self.counts / np.maximum(self.counts.sum(1, keepdims=True), 1.0)
         p = torch.sigmoid(self.model(torch.from_numpy(freq), self.sentence.expand(self.n_envs, -1))).numpy()
-        self.phi[:] = _to_phi(p, self.form, self.floor)
+        self.phi[:] = _to_phi(p, self.phi_scale, self.floor)
         return self.phi.copy()
 
 
@@ -121,13 +121,13 @@ class ExtLearnPotential:
 
     @classmethod
     def create(cls, run, instruction: str, n_envs: int, cfg: PotentialConfig):
-        return cls(run, instruction, n_envs, cfg.form, floor=cfg.floor, full_window=cfg.full_window, smooth=cfg.smooth,
-                   runtime=cfg.runtime)
+        return cls(run, instruction, n_envs, cfg.phi_scale, floor=cfg.floor, full_window=cfg.full_window,
+                   smooth=cfg.smooth, runtime=cfg.runtime)
 
-    def __init__(self, run, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM, floor: float = 0.0,
+    def __init__(self, run, instruction: str, n_envs: int = 1, phi_scale: str = DEFAULT_PHI_SCALE, floor: float = 0.0,
                  full_window: bool = False, smooth: int = 1, threads: int = 1, runtime: str = "torch"):
-        self.model, self.form, self.n_envs = run.model, _check_form(form), n_envs
-        self.floor, self.full_window = _check_floor(floor, form), bool(full_window)
+        self.model, self.phi_scale, self.n_envs = run.model, _check_phi_scale(phi_scale), n_envs
+        self.floor, self.full_window = _check_floor(floor, phi_scale), bool(full_window)
         self.recent = np.zeros((n_envs, _check_smooth(smooth)), dtype=np.float32)  # the last windows' P(match)
         self.scored = np.zeros(n_envs, dtype=np.int64)  # windows scored this episode
         self.image = run.image_features(threads)
@@ -174,7 +174,7 @@ class ExtLearnPotential:
         if self.full_window:  # no phi before the window is full: nothing repeated, nothing the model never saw
             changed = [i for i in changed if self.count[i] >= self.window]
         if changed:
-            self.phi[changed] = _to_phi(self._smoothed(changed, self._match(changed)), self.form, self.floor)
+            self.phi[changed] = _to_phi(self._smoothed(changed, self._match(changed)), self.phi_scale, self.floor)
         return self.phi.copy()
 
     def _smoothed(self, envs: list[int], p: np.ndarray) -> np.ndarray:
@@ -216,11 +216,12 @@ class OracleProgressPotential:
     def create(cls, run, instruction: str, n_envs: int, cfg: PotentialConfig):
         if cfg.task is None or cfg.ckpt_dir is None:
             raise ExtlearnError("the RAM oracle needs the task and LEARN's start states (task, ckpt_dir)")
-        return cls(cfg.task, cfg.ckpt_dir, n_envs, cfg.form, cfg.floor)
+        return cls(cfg.task, cfg.ckpt_dir, n_envs, cfg.phi_scale, cfg.floor)
 
-    def __init__(self, task: int, ckpt_dir: str | Path, n_envs: int = 1, form: str = DEFAULT_FORM, floor: float = 0.0):
+    def __init__(self, task: int, ckpt_dir: str | Path, n_envs: int = 1, phi_scale: str = DEFAULT_PHI_SCALE,
+                 floor: float = 0.0):
         self.task = get_task(task)
-        self.n_envs, self.form, self.floor = n_envs, _check_form(form), _check_floor(floor, form)
+        self.n_envs, self.phi_scale, self.floor = n_envs, _check_phi_scale(phi_scale), _check_floor(floor, phi_scale)
         replay = replay_solution(self.task, load_solution(self.task.id), ckpt_dir)
         if not replay.success:
             raise ExtlearnError(f"task {self.task.id}: its stored solution does not reach the goal here; the oracle "
@@ -256,7 +257,7 @@ class OracleProgressPotential:
             phi[i] = self.progress(int(info["room"]), bool(info["condition_met"]), int(info["x"]), int(info["y"]))
         if self.milestones:
             phi = np.floor(phi * self.milestones + 1e-6) / self.milestones
-        return _to_phi(phi, self.form, self.floor).astype(np.float32)
+        return _to_phi(phi, self.phi_scale, self.floor).astype(np.float32)
 
 
 class OracleMilestonesPotential(OracleProgressPotential):
@@ -286,7 +287,7 @@ class ZeroPotential:
 
 class RandomPotential:
     """A control: phi drawn uniformly in [0, 1] at every step, independently of everything the
-    agent does, then put through the same form and floor as a model's P(match). It has the
+    agent does, then put through the same scale and floor as a model's P(match). It has the
     range and the noise of a language potential and none of its information: a language
     kind that does no better than this has learnt nothing from the words."""
 
@@ -294,18 +295,18 @@ class RandomPotential:
 
     @classmethod
     def create(cls, run, instruction: str, n_envs: int, cfg: PotentialConfig):
-        return cls(n_envs, cfg.form, cfg.floor, cfg.seed)
+        return cls(n_envs, cfg.phi_scale, cfg.floor, cfg.seed)
 
-    def __init__(self, n_envs: int = 1, form: str = DEFAULT_FORM, floor: float = 0.0, seed: int = 0):
-        self.n_envs, self.form = n_envs, _check_form(form)
-        self.floor = _check_floor(floor, form)
+    def __init__(self, n_envs: int = 1, phi_scale: str = DEFAULT_PHI_SCALE, floor: float = 0.0, seed: int = 0):
+        self.n_envs, self.phi_scale = n_envs, _check_phi_scale(phi_scale)
+        self.floor = _check_floor(floor, phi_scale)
         self.rng = np.random.default_rng(seed)
 
     def reset(self, i: int) -> None:
         pass
 
     def step(self, actions, infos: list[dict]) -> np.ndarray:
-        return _to_phi(self.rng.random(self.n_envs, dtype=np.float32), self.form, self.floor).astype(np.float32)
+        return _to_phi(self.rng.random(self.n_envs, dtype=np.float32), self.phi_scale, self.floor).astype(np.float32)
 
 
 # Each reward kind's potential (extlearn.kinds.KINDS, same order). A potential class has
@@ -318,7 +319,8 @@ POTENTIALS = {"none": ZeroPotential, "random": RandomPotential, "learn": LearnPo
 assert tuple(POTENTIALS) == REWARD_KINDS
 
 
-def load_potential(kind: str, run_dir: str | Path | None, instruction: str, n_envs: int = 1, form: str = DEFAULT_FORM,
+def load_potential(kind: str, run_dir: str | Path | None, instruction: str, n_envs: int = 1,
+                   phi_scale: str = DEFAULT_PHI_SCALE,
                    which: str = "best", floor: float = 0.0, full_window: bool = False, seed: int = 0,
                    smooth: int = 1, task: int | None = None, ckpt_dir: str | Path | None = None,
                    runtime: str = "torch"):
@@ -327,7 +329,7 @@ def load_potential(kind: str, run_dir: str | Path | None, instruction: str, n_en
     from extlearn.align.run import AlignmentRun
 
     spec = reward_kind(kind)
-    cfg = PotentialConfig(form, floor, full_window, smooth, seed, task, ckpt_dir, runtime).check()
+    cfg = PotentialConfig(phi_scale, floor, full_window, smooth, seed, task, ckpt_dir, runtime).check()
     run = None
     if spec.model:
         run_dir = run_dir if run_dir is not None else default_run(kind)

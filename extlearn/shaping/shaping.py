@@ -1,23 +1,8 @@
 """Language shaping: the language reward from phi under a shaping form, for Gymnasium and SB3.
 
-The forms (``ShapingConfig.shaping``; extlearn.kinds.SHAPINGS):
-
-* ``potential`` (default) — r' = r_env + lambda * (gamma * phi_t - phi_{t-1}); phi is 0 at an
-  episode's start and at a terminal step (not at a time-limit truncation), so the shaping terms
-  of an episode telescope and the optimal policy is unchanged (Ng et al., 1999);
-* ``kept`` — the same with phi not zeroed at termination (LEARN's choice): a success keeps the
-  potential it reached, so the episode's terms sum to about +lambda * phi_T. Not policy-invariant;
-  a lost life keeps it too, so an agent can bank phi and die;
-* ``arrive`` — the same, with phi kept when the episode ends at the goal (a success) or at the
-  time limit, and zeroed when it ends in a lost life (set to ``-death_cost``, 0 by default): a
-  success's terms sum to about +lambda * phi_T, a death's to about -lambda * death_cost. Not
-  policy-invariant: it still pays for getting near the goal and staying alive until the time limit;
-* ``ratchet`` — lambda * (the episode's new high of phi - its previous high): never negative,
-  never paid back, so a success pays its full +1. Not potential-based: it pays for reaching
-  states, not for the difference between them, and can make a detour that reaches a high phi
-  and turns back worth more than the goal;
-* ``milestone`` — a one-off bonus lambda, once per episode, the step phi has been at or above
-  ``milestone_threshold`` for ``milestone_hold`` consecutive steps. Not potential-based.
+The forms (``ShapingConfig.shaping``) are :mod:`extlearn.shaping.forms`, one class each, with what
+it pays at each kind of episode end: potential (the default, policy-invariant), kept (LEARN's),
+arrive, ratchet and milestone.
 
 Three wrappers share one core:
 
@@ -44,57 +29,50 @@ each (sub-)env must include (the single-env wrapper adds it itself).
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, fields
 
 import gymnasium as gym
 import numpy as np
 
-from extlearn.common.errors import ExtlearnError
-from extlearn.kinds import DEFAULT_SHAPING, SHAPINGS
+from extlearn.common.config import Range, check_value, option
 from extlearn.shaping.capture import CaptureClipScreens, find_wrapper
-
-MAX_HOLD = 1000  # milestone_hold: steps (an episode's length at most)
+from extlearn.shaping.forms import DEFAULT_SHAPING, FORMS, LAM_RANGE, MAX_HOLD, Form, check_form_settings
 
 
 @dataclass(frozen=True)
 class ShapingConfig:
-    lam: float = 1.0  # weight of the language term (LEARN's lang_coeff); the milestone form's bonus
-    gamma: float = 0.99  # should equal the agent's discount
-    shaping: str = DEFAULT_SHAPING  # the shaping form: potential, kept, arrive, ratchet or milestone
+    """How phi becomes the language reward: every way in (run settings, grid specs, ``shaping
+    trace``, the Python API) builds one, and each field is checked here, once, with the range its
+    run setting declares."""
+
+    lam: float = option(1.0, "weight of the language term (LEARN's lang_coeff); the milestone form's bonus",
+                        range=LAM_RANGE)
+    gamma: float = option(0.99, "should equal the agent's discount", range=Range(0, 1))
+    shaping: str = option(DEFAULT_SHAPING, "the shaping form (extlearn.shaping.forms.FORMS)", choices=tuple(FORMS))
     # The language term fades out over the first `fade` successful episodes: an episode begun
     # after n successes is shaped with lam * max(0, 1 - n / fade). Shaping's job is to find the
     # goal; once the task's own reward comes, the model's noise only competes with it. lam is
     # constant within an episode, so each episode's terms still telescope. 0: never fades.
-    fade: int = 0
-    milestone_threshold: float = 0.5  # the milestone form: phi at or above this ...
-    milestone_hold: int = 1  # ... for this many consecutive steps pays the bonus
+    fade: int = option(0, "successful episodes over which the term fades out (0: never)",
+                       range=Range(0, 10**9, "a whole number of successful episodes"))
+    milestone_threshold: float = option(0.5, "the milestone form: phi at or above this ...",
+                                        range=Range(0, 1, low_open=True))
+    milestone_hold: int = option(1, "... for this many consecutive steps pays the bonus",
+                                 range=Range(1, MAX_HOLD, "a whole number of steps"))
     # The arrive form: phi at a lost life's terminal step is -death_cost (in phi's units, so the
     # death costs lambda * death_cost beyond paying back what was banked). 0: phi is zeroed.
-    death_cost: float = 0.0
+    death_cost: float = option(0.0, "the arrive form: phi at a lost life is -C (phi's units)", range=Range(0, 1))
 
     def __post_init__(self):
-        for name in ("lam", "gamma", "milestone_threshold", "death_cost"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ExtlearnError(f"shaping {name} must be a finite number, not {v!r}")
-        if self.lam < 0:
-            raise ExtlearnError(f"shaping lam must be >= 0, not {self.lam}")
-        if not 0.0 <= self.gamma <= 1.0:
-            raise ExtlearnError(f"shaping gamma must be in [0, 1], not {self.gamma}")
-        if self.shaping not in SHAPINGS:
-            raise ExtlearnError(f"shaping form {self.shaping!r}: expected one of {', '.join(SHAPINGS)}")
-        if isinstance(self.fade, bool) or not isinstance(self.fade, int) or self.fade < 0:
-            raise ExtlearnError(f"shaping fade must be a whole number of successful episodes >= 0, not {self.fade!r}")
-        if not 0.0 < self.milestone_threshold <= 1.0:
-            raise ExtlearnError(f"shaping milestone_threshold must be in (0, 1], not {self.milestone_threshold}")
-        if not 0.0 <= self.death_cost <= 1.0:
-            raise ExtlearnError(f"shaping death_cost must be in [0, 1] (phi's units), not {self.death_cost}")
-        if self.death_cost and self.shaping != "arrive":
-            raise ExtlearnError(f"shaping death_cost is for the arrive form, not {self.shaping}")
-        h = self.milestone_hold
-        if isinstance(h, bool) or not isinstance(h, int) or not 1 <= h <= MAX_HOLD:
-            raise ExtlearnError(f"shaping milestone_hold must be a whole number of steps in 1..{MAX_HOLD}, not {h!r}")
+        for f in fields(self):
+            check_value(ShapingConfig, f.name, getattr(self, f.name))
+        check_form_settings(self.shaping, asdict(self), _SHAPING_DEFAULTS)
+
+    def form(self, n_envs: int) -> Form:
+        return FORMS[self.shaping](n_envs, self)
+
+
+_SHAPING_DEFAULTS = {f.name: f.default for f in fields(ShapingConfig)}
 
 
 class _Shaper:
@@ -103,10 +81,7 @@ class _Shaper:
     def __init__(self, potential, config: ShapingConfig):
         self.potential, self.cfg = potential, config
         n = potential.n_envs
-        self.prev = np.zeros(n, dtype=np.float64)  # phi of the step before (potential, kept, arrive)
-        self.high = np.zeros(n, dtype=np.float64)  # the episode's highest phi so far (ratchet)
-        self.held = np.zeros(n, dtype=np.int64)  # consecutive steps at or above the threshold (milestone)
-        self.paid = np.zeros(n, dtype=bool)  # the episode's milestone bonus paid (milestone)
+        self.form = config.form(n)  # the form's own state: phi of the step before, the episode's high, ...
         self.env_ret = np.zeros(n)
         self.lang_ret = np.zeros(n)
         self.length = np.zeros(n, dtype=np.int64)
@@ -121,47 +96,23 @@ class _Shaper:
 
     def reset(self, i: int) -> None:
         self.potential.reset(i)
-        self.prev[i] = self.high[i] = self.env_ret[i] = self.lang_ret[i] = 0.0
-        self.length[i] = self.lethal[i] = self.held[i] = 0
-        self.paid[i] = False
+        self.form.reset(i)
+        self.env_ret[i] = self.lang_ret[i] = 0.0
+        self.length[i] = self.lethal[i] = 0
         self.lam[i] = self.episode_lam()
 
-    def _language(self, phi: np.ndarray) -> np.ndarray:
-        form = self.cfg.shaping
-        if form == "ratchet":
-            gain = np.maximum(0.0, phi - self.high)
-            self.high = np.maximum(self.high, phi)
-            return self.lam * gain
-        if form == "milestone":
-            self.held = np.where(phi >= self.cfg.milestone_threshold, self.held + 1, 0)
-            fire = (self.held >= self.cfg.milestone_hold) & ~self.paid
-            self.paid |= fire
-            return np.where(fire, self.lam, 0.0)
-        lang = self.lam * (self.cfg.gamma * phi - self.prev)
-        self.prev = phi
-        return lang
-
     def state(self) -> np.ndarray:
-        """What the form's next language reward depends on beside phi: phi of the step before
-        (potential, kept, arrive), the episode's high (ratchet), the share of the hold done and 1 once the
-        bonus is paid (milestone); 0 at an episode's start."""
-        if self.cfg.shaping == "ratchet":
-            return self.high.copy()
-        if self.cfg.shaping == "milestone":
-            return np.where(self.paid, 1.0, self.held / self.cfg.milestone_hold)
-        return self.prev.copy()
+        """What the form's next language reward depends on beside phi (``Form.state``)."""
+        return self.form.state()
 
     def step(self, rewards, terminated, truncated, actions, infos: list[dict]) -> np.ndarray:
         """Shaped rewards; writes env_reward, lang_reward, phi, shaping_state (and episode_returns)
         into infos."""
         phi = self.potential.step(actions, infos).astype(np.float64)
         terminated = np.asarray(terminated, dtype=bool)
-        if self.cfg.shaping == "potential":
-            phi = np.where(terminated, 0.0, phi)
-        elif self.cfg.shaping == "arrive":  # a terminal step that is not a success is a lost life
-            died = terminated & ~np.array([bool(info.get("success", False)) for info in infos])
-            phi = np.where(died, -self.cfg.death_cost, phi)
-        lang = self._language(phi)
+        success = np.array([bool(info.get("success", False)) for info in infos], dtype=bool)
+        phi = self.form.phi_at_end(phi, terminated, success)
+        lang = self.form.language(phi, self.lam)
         state = self.state()  # before an ended episode's reset below: the state its last observation shows
         rewards = np.asarray(rewards, dtype=np.float64)
         self.env_ret += rewards
@@ -173,7 +124,7 @@ class _Shaper:
                         shaping_state=float(state[i]))
             if terminated[i] or truncated[i]:
                 info["episode_returns"] = {"env": float(self.env_ret[i]), "language": float(self.lang_ret[i]),
-                                           "length": int(self.length[i]), "success": bool(info.get("success", False)),
+                                           "length": int(self.length[i]), "success": bool(success[i]),
                                            "lethal_touches": int(self.lethal[i])}
                 self.successes += info["episode_returns"]["success"]
                 self.reset(i)

@@ -12,7 +12,8 @@ import numpy as np
 from extlearn.common.config import Range, check_value, option
 from extlearn.game.env import make_env, replay_preset
 from extlearn.game.solutions import load_solution
-from extlearn.kinds import DEFAULT_FORM, DEFAULT_SHAPING, FORMS, SHAPINGS
+from extlearn.kinds import DEFAULT_PHI_SCALE, PHI_SCALES
+from extlearn.shaping.forms import DEFAULT_SHAPING, FORMS, LAM_RANGE
 
 if TYPE_CHECKING:
     from extlearn.shaping.shaping import ShapingConfig
@@ -28,10 +29,10 @@ class TraceArgs:
                                            "model that ships with extlearn")
     instruction: int = option(1, "which of the task's human instructions (1..3)", choices=(1, 2, 3))
     text: str | None = option(None, "your own instruction, in words (instead of --instruction)")
-    lam: float = option(1.0, "language reward weight lambda", range=Range(0, 1000))
-    form: str = option(DEFAULT_FORM, "potential: prob (p) or learn (2p - 1)", choices=FORMS)
+    lam: float = option(1.0, "language reward weight lambda", range=LAM_RANGE)
+    phi_scale: str = option(DEFAULT_PHI_SCALE, "phi's scale: prob (p) or learn (2p - 1)", choices=PHI_SCALES)
     shaping: str = option(DEFAULT_SHAPING, "shaping form the language reward is drawn under (as rl train's "
-                                           "--shaping)", choices=SHAPINGS)
+                                           "--shaping)", choices=tuple(FORMS))
     seed: int = option(0, "seed of the random episode", range=Range(0, 2**32 - 1))
     random_steps: int = option(200, "agent steps of the random episode",
                                range=Range(1, 100_000, "a number of agent steps"))
