@@ -71,8 +71,12 @@ class Recipe:
 
     def shaping_config(self):
         """The recipe's ``ShapingConfig``, its gamma the PPO preset's."""
-        args = self.train_args(task=1, out="")  # a run's settings; task and folder are not the recipe's
-        return args.shaping_config(get_ppo_preset(args.preset).gamma)
+        return self.train_args(task=1, out="").shaping_config(self.ppo.gamma)  # task and folder: not the recipe's
+
+    @property
+    def ppo(self):
+        """The recipe's PPO preset (``extlearn.rl.presets``: its settings and ``env_preset``)."""
+        return get_ppo_preset(self.train_args(task=1, out="").preset)
 
 
 _VERDICT_V3 = ("1.37x ExtOnly's success AUC [1.03, 2.22], report tasks 5, 7, 10, 11 x 10 seeds x 100k; not shown to "

@@ -440,3 +440,17 @@ def test_a_run_whose_policy_sees_the_shaping_state(learn_dir, tmp_path):
     weights = load_file(str(tmp_path / "seen" / "checkpoint" / "policy.safetensors"))
     assert weights["action_net.weight"].shape[1] == weights["value_net.weight"].shape[1] == 513
     assert "shaping_obs" not in TrainArgs(out="", **base).identity()
+
+
+@pytest.mark.unit
+def test_every_form_of_the_registry_has_its_row_in_the_docs():
+    """docs/shaping.md's table of what each form pays is the registry's: one row per form, and
+    every form says what it pays at each kind of episode end."""
+    from pathlib import Path
+
+    from extlearn.shaping.forms import EPISODE_ENDS, FORMS
+
+    doc = (Path(__file__).resolve().parent.parent / "docs" / "shaping.md").read_text()
+    rows = {line.split("|")[1].strip().strip("`") for line in doc.splitlines() if line.startswith("| `")}
+    assert set(FORMS) <= rows, f"forms without a row in docs/shaping.md: {set(FORMS) - rows}"
+    assert all(set(form.pays) == set(EPISODE_ENDS) for form in FORMS.values())

@@ -131,3 +131,15 @@ def test_rl_train_runs_the_default_recipe_and_says_so(tmp_path, learn_dir):
     args = json.loads((out / "config.json").read_text())["args"]
     assert (args["shaping"], args["lam"], args["phi_smooth"], args["preset"]) == ("kept", 1.0, 4, "fast")
     assert args["align_model"] == str(get_recipe("ext-learn-v3-kept").model[0])
+
+
+def test_the_readme_python_example_runs(ckpt_dir, tmp_path):
+    """The README's Python API block, as written (its LEARN path pointed at this machine's copy)."""
+    readme = (ROOT / "README.md").read_text()
+    block = readme.split("```python\n", 1)[1].split("```", 1)[0]
+    assert "default_recipe" in block and 'ckpts = "../shared/data/learn/game_state_ckpts"' in block
+    code = block.replace('"../shared/data/learn/game_state_ckpts"', json.dumps(str(ckpt_dir)))
+    p = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=900,
+                       env={**__import__("os").environ, "OMP_NUM_THREADS": "1"})
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert p.stdout.startswith("ext-learn-v3-kept results/verify-report/v3\n")
