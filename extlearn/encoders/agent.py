@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from extlearn.encoders.base import PairFeatures
 from extlearn.encoders.image import MotionLite0, OnnxLite0
 from extlearn.encoders.locator import SCREEN_H, SCREEN_W, locate
 
@@ -77,13 +78,9 @@ def track(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.column_stack([a[:, 0] / SCREEN_W, a[:, 1] / SCREEN_H, d / 8.0, a[:, 2], b[:, 2]]).astype(np.float32)
 
 
-class AgentTrack:
-    pairs = True
+class AgentTrack(PairFeatures):
     dim = 6
     name = f"agent-track-v{AGENT_VERSION}"
-
-    def __init__(self, threads: int = 1):
-        pass
 
     def encode(self, frames: np.ndarray) -> np.ndarray:
         return track(locate(frames[:, 0], frames[:, 1]), locate(frames[:, 1], frames[:, 0]))

@@ -19,6 +19,16 @@ class ImageEncoder(Protocol):
         """(N, 210, 160, 3) uint8 RGB screens -> (N, dim) float32."""
 
 
+class PairFeatures:
+    """An image encoder made by hand, without weights, that reads each model frame with the screen 5
+    frames later (``pairs``); having nothing to run, it takes no threads."""
+
+    pairs = True
+
+    def __init__(self, threads: int = 1):
+        pass
+
+
 class TextEncoder(Protocol):
     name: str
     dim: int

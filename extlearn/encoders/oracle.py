@@ -15,19 +15,16 @@ from __future__ import annotations
 import numpy as np
 
 from extlearn.common.errors import ExtlearnError
+from extlearn.encoders.base import PairFeatures
 from extlearn.game import ram as R
 
 ORACLE_VERSION = 1
 
 
-class OracleTrack:
+class OracleTrack(PairFeatures):
     reads_ram = True  # the feature cache hands it RAM rows, not screens
-    pairs = True
     dim = 15
     name = f"oracle-track-v{ORACLE_VERSION}"
-
-    def __init__(self, threads: int = 1):
-        pass
 
     def encode(self, frames: np.ndarray) -> np.ndarray:
         raise ExtlearnError("image encoder oracle-track reads RAM, not screens: it is a diagnostic for "

@@ -15,6 +15,8 @@ from torch import nn
 
 @dataclass
 class ExtLearnConfig:
+    """Sizes of the Ext-LEARN model: its inputs (the encoders' widths, frames and tokens) and its own layers."""
+
     frame_dim: int = 1280
     token_dim: int = 384
     n_frames: int = 15

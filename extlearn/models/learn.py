@@ -16,6 +16,9 @@ from torch import nn
 
 @dataclass
 class LearnConfig:
+    """Sizes of LEARN's model: its inputs, one frequency per Atari action and the text encoder's
+    pooled sentence vector, and the MLPs between them and the logit."""
+
     n_actions: int = 18
     sentence_dim: int = 384
     width: int = 128
