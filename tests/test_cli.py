@@ -150,6 +150,12 @@ def test_demo_on_a_tiny_configuration_prints_only_its_stages(tmp_path, learn_dir
     assert set(summary["runs"]) == {"none", "learn", "ext-learn"} and summary["expected_runs"] == 3
     assert (tmp_path / "d" / "grid" / "report.html").is_file()
     assert (tmp_path / "d" / "align" / "ext-learn").is_dir() == rebuild
+    # the default recipe, named by the demo and its report (and read from the package without --rebuild)
+    assert "recipe ext-learn-v3-kept" in proc.stderr
+    assert "Recipe <code>ext-learn-v3-kept</code>" in (tmp_path / "d" / "grid" / "report.html").read_text()
+    grid = json.loads((tmp_path / "d" / "grid" / "grid.json").read_text())["spec"]
+    assert (grid["recipe"], grid["shaping"], grid["phi_smooth"]) == ("ext-learn-v3-kept", "kept", 4)
+    assert grid["align_models"]["ext-learn"].endswith("ext-learn" if rebuild else "ext-learn-v3")
     own = re.compile(r"^(\[demo \d/4\] |epoch \d+: train loss |  best select-room |grid: +\d+%"
                      r"|grid: \d+/\d+ runs ended |done in )")
     lines = [s for line in proc.stderr.splitlines() for s in line.split("\r") if s.strip()]
