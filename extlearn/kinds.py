@@ -47,6 +47,10 @@ class RewardKind:
     def language(self) -> bool:  # reads an instruction
         return "instruction" in self.reads
 
+    @property
+    def reads_goal(self) -> bool:  # its reward knows the task's goal (its words, or the oracle's solution)
+        return self.language or self.oracle
+
 
 KINDS = {k.name: k for k in (
     RewardKind("none", "ExtOnly (no language)", "tab:gray", reads=()),

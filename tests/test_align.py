@@ -223,12 +223,14 @@ def test_eval_finds_the_data_from_any_directory(tiny, tmp_path, monkeypatch, cap
     assert state["done"] and state["epoch"] == 1
     # for choices: the select rooms only, and phi on the tuning tasks' play only
     assert main(["align", "eval", str(tmp_path / "run"), "--select-only", "--learn-dir", str(SHARED / "learn"),
-                 "--phi-on-play", "--epsilon", "0", "--max-steps", "20", "--json"]) == 0
+                 "--phi-on-play", "--words-on-play", "--epsilon", "0", "--max-steps", "20", "--json"]) == 0
     chosen = json.loads(capsys.readouterr().out)
     assert "select" in chosen and "test" not in chosen and "task_retrieval_top1" not in chosen
     assert chosen["select"] == result["select"]  # the same fixed draws
-    play = chosen["phi_on_play"]
+    play, words = chosen["phi_on_play"], chosen["words_on_play"]
     assert set(play) == {"tuning", "all", "settings"} and play["all"]["tasks"] == [4, 8]
+    assert set(words) == {"tuning", "all", "settings"} and words["all"]["tasks"] == [4, 8]  # the same rollouts
+    assert [r["steps"] for r in words["all"]["per_task"]] == [r["steps"] for r in play["all"]["per_task"]]
     run = str(tmp_path / "run")
     assert main(["align", "eval", run, "--select-only", "--reliability", str(tmp_path / "r.png")]) == 2
     assert "not with --select-only" in capsys.readouterr().err and not (tmp_path / "r.png").exists()

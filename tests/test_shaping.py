@@ -131,7 +131,7 @@ def test_vector_wrappers_batch_to_the_single_env_values(tiny_runs, ckpt_dir):
 
 
 def test_bad_input_is_a_clear_error(tiny_runs, tmp_path):
-    with pytest.raises(ExtlearnError, match="lam must be a finite number"):
+    with pytest.raises(ExtlearnError, match="lam must be a number, not '0.5'"):
         ShapingConfig(lam="0.5")
     with pytest.raises(ExtlearnError, match="lam must be a finite number"):
         ShapingConfig(lam=float("nan"))
@@ -177,7 +177,7 @@ def test_confident_floor_and_full_window(tiny_runs, ckpt_dir):
     full = int(np.argmax(w != 0))
     assert full > 0 and (w[:full] == 0).all() and pot.count[0] >= 15
     np.testing.assert_allclose(w[full:], p[full:], atol=1e-6)  # the same model on the same full windows
-    with pytest.raises(ExtlearnError, match="prob form only"):
+    with pytest.raises(ExtlearnError, match="prob scale only"):
         load_potential("ext-learn", tiny_runs["ext-learn"], TEXT, phi_scale="learn", floor=0.5)
     with pytest.raises(ExtlearnError, match=r"in \[0, 1\)"):
         load_potential("learn", tiny_runs["learn"], TEXT, floor=1.0)
@@ -256,7 +256,7 @@ def test_lam_fades_with_successes_and_is_constant_within_an_episode():
     began_at = {n for n, ws in seen if ws}
     assert {0, 1, 2} <= began_at and max(began_at) >= fade  # fading, then faded out (weight 0)
     assert _Shaper(load_potential("random", None, "", n_envs=1), ShapingConfig(lam)).episode_lam() == lam
-    with pytest.raises(ExtlearnError, match="fade must be a whole number"):
+    with pytest.raises(ExtlearnError, match="fade -1: expected a whole number of successful episodes"):
         ShapingConfig(fade=-1)
 
 

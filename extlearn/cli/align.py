@@ -16,8 +16,8 @@ from extlearn.common.fileio import check_output
 from extlearn.data.store import load_dataset
 from extlearn.encoders.cache import frame_features, text_features
 from extlearn.encoders.registry import DEFAULT_IMAGE_FEATURES, IMAGE_ENCODERS
-from extlearn.game.tasks import REPORT_TASKS, TASKS, TUNING_TASKS, learn_files
-from extlearn.shaping.diagnose import on_play, summarize
+from extlearn.game.tasks import TASKS, TUNING_TASKS, learn_files
+from extlearn.shaping.diagnose import by_task_split, on_play, settings_record, summarize
 
 
 def cmd_align_features(args) -> int:
@@ -71,14 +71,17 @@ def cmd_align_eval(args) -> int:
         raise ExtlearnError("--reliability draws the test rooms too: not with --select-only")
     splits = ("select",) if args.select_only else ("test", "select")
     # its options and LEARN's files checked before the evaluation, not after it
-    play_settings = phi_on_play_settings(args, learn_dir) if args.phi_on_play else None
+    plays = args.phi_on_play or args.words_on_play
+    play_settings = phi_on_play_settings(args, learn_dir) if plays else None
     # --select-only reads no test room, report task or human instruction of another task: for choices
     result = evaluate(args.run, None if args.select_only else learn_dir, args.data, splits=splits)
     if args.reliability:
         plot_reliability(result, args.reliability)
+    tasks = TUNING_TASKS if args.select_only else TASKS
     if args.phi_on_play:
-        result["phi_on_play"] = phi_on_play(args, learn_dir, play_settings,
-                                            TUNING_TASKS if args.select_only else TASKS)
+        result["phi_on_play"] = phi_on_play(args, learn_dir, play_settings, tasks)
+    if args.words_on_play:
+        result["words_on_play"] = words_on_play(args, learn_dir, play_settings, tasks)
     if args.json:
         print(json.dumps(result))
     else:
@@ -92,9 +95,10 @@ def cmd_align_eval(args) -> int:
 
 
 def phi_on_play_settings(args, learn_dir):
-    """--phi-on-play's settings, and the LEARN folder it plays from, checked."""
+    """--phi-on-play's and --words-on-play's settings, and the LEARN folder they play from, checked."""
     if learn_dir is None:
-        raise ExtlearnError(f"--phi-on-play needs --learn-dir (or {LEARN_DIR_ENV}): it plays LEARN's tasks")
+        flag = "--phi-on-play" if args.phi_on_play else "--words-on-play"
+        raise ExtlearnError(f"{flag} needs --learn-dir (or {LEARN_DIR_ENV}): it plays LEARN's tasks")
     ckpt_dir, instructions = learn_files(learn_dir)
     if not ckpt_dir.is_dir() or not instructions.is_file():
         raise ExtlearnError(f"{learn_dir}: expected LEARN's game_state_ckpts/ and test_lang_data.pkl",
@@ -108,15 +112,17 @@ def phi_on_play(args, learn_dir, settings, tasks=TASKS) -> dict:
     from extlearn.align.checkpoint import read_config
 
     rows = on_play(read_config(args.run)["model"], args.run, learn_dir, list(tasks), settings)
-    by_task = {r["task"]: r for r in rows}
-    groups = {"tuning": TUNING_TASKS, "report": REPORT_TASKS,
-              "other": tuple(t for t in TASKS if t not in TUNING_TASKS + REPORT_TASKS)}
-    out = {name: {k: v for k, v in summarize([by_task[t] for t in group]).items() if k != "per_task"}
-           for name, group in groups.items() if all(t in by_task for t in group)}
-    out["all"] = summarize(rows)
-    out["settings"] = {"epsilons": list(settings.epsilons), "rollouts": settings.rollouts,
-                       "max_steps": settings.max_steps, "seed": settings.seed, "instruction": 1}
-    return out
+    return {**by_task_split(rows, summarize), "settings": {**settings_record(settings), "instruction": 1}}
+
+
+def words_on_play(args, learn_dir, settings, tasks=TASKS) -> dict:
+    """`shaping diagnose --against-tasks` of the run over ``tasks`` (instruction 1), by the RL task
+    split: the tuning tasks are for choices, the report tasks are read once."""
+    from extlearn.align.checkpoint import read_config
+    from extlearn.shaping import words
+
+    rows = words.words_on_play(read_config(args.run)["model"], args.run, learn_dir, list(tasks), settings)
+    return words.words_report(rows, settings)
 
 
 def cmd_align_calibrate(args) -> int:
@@ -162,10 +168,13 @@ def add_commands(sub) -> None:
     q.add_argument("--learn-dir", help=f"LEARN's files, for task retrieval (env {LEARN_DIR_ENV})")
     q.add_argument("--phi-on-play", action="store_true",
                    help="also `shaping diagnose` over all 15 tasks (instruction 1), by tuning / report task")
+    q.add_argument("--words-on-play", action="store_true",
+                   help="also `shaping diagnose --against-tasks` over all 15 tasks: each window scored under every "
+                        "task's instruction 1 on the same frames, by tuning / report task")
     q.add_argument("--reliability", metavar="PNG", help="also draw the reliability diagram of the same-room pairs")
     q.add_argument("--select-only", action="store_true",
                    help="for choices: the select rooms only, no task retrieval or phi rise (they read all 45 human "
-                        "instructions), and --phi-on-play on the tuning tasks only")
+                        "instructions), and --phi-on-play / --words-on-play on the tuning tasks only")
 
     add_diagnose_options(q)  # with --seed: of the phi-on-play rollouts
     q.add_argument("--json", action="store_true")

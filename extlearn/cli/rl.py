@@ -15,9 +15,9 @@ from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import check_output
 from extlearn.game.tasks import get_task, learn_files, task_instruction
 from extlearn.kinds import REWARD_KINDS, reward_kind
-from extlearn.recipes import RECIPE_SETTINGS, RECIPES, resolve
+from extlearn.recipes import RECIPE_SETTINGS, RECIPES, default_recipe, resolve
 from extlearn.rl.args import TrainArgs, check_text
-from extlearn.shaping.diagnose import EPSILONS, Settings, on_play, summarize
+from extlearn.shaping.diagnose import EPSILONS, Settings, on_play, settings_record, summarize
 from extlearn.shaping.trace import TraceArgs, play, plot, solution_trace
 
 
@@ -29,6 +29,12 @@ def train_args(args):
     run = from_namespace(TrainArgs, args, learn_dir=args.learn_dir or os.environ.get(LEARN_DIR_ENV) or "",
                          **settings)
     return recipe, run
+
+
+def recipe_model(reward: str) -> str | None:
+    """The model a command reads for ``reward`` when none is named: its default recipe's (reward
+    model 3 for ext-learn), else the one that ships for it (None: none does)."""
+    return default_recipe(reward).settings().get("align_model") or default_run(reward)
 
 
 def recipe_line(recipe, given) -> str:
@@ -69,7 +75,7 @@ def cmd_shaping_trace(args) -> int:
 
     from_namespace(TraceArgs, args).check()
     learn_dir = args_learn_dir(args)
-    args.align_model = args.align_model or default_run("ext-learn")
+    args.align_model = args.align_model or recipe_model("ext-learn")
     kind = read_config(args.align_model)["model"]
     ckpt, instructions = learn_files(learn_dir)
     text = check_text(args.text, kind, "--text") or task_instruction(instructions, task, args.instruction)
@@ -96,7 +102,7 @@ def diagnose_kind(args) -> str:
     if not args.reward:
         raise ExtlearnError("--align-model or --reward: expected an alignment run, or a reward kind without a model")
     if reward_kind(args.reward).model:
-        args.align_model = default_run(args.reward)  # the model that ships, where one does
+        args.align_model = recipe_model(args.reward)  # the default recipe's model, else the one that ships
         if args.align_model is None:
             raise ExtlearnError(f"--reward {args.reward} needs --align-model (an alignment run of that model)")
     return args.reward
@@ -111,8 +117,12 @@ def cmd_shaping_diagnose(args) -> int:
     kind = diagnose_kind(args)
     settings = diagnose_settings(args)
     text = check_text(args.text, kind, "--text")
+    if args.against_tasks and text is not None:
+        raise ExtlearnError("--text: --against-tasks scores every task's instruction --instruction K, not your own")
     learn_dir = args_learn_dir(args)
     one_thread()
+    if args.against_tasks:
+        return against_tasks(args, kind, tasks, settings, learn_dir)
 
     def show(row):
         if not args.json:
@@ -123,14 +133,60 @@ def cmd_shaping_diagnose(args) -> int:
                   f"{f['spearman_solution']} ({row['steps']} steps)")
 
     summary = summarize(on_play(kind, args.align_model, learn_dir, tasks, settings, args.instruction, text, show))
-    summary.update(reward=kind, settings={"epsilons": list(settings.epsilons), "rollouts": settings.rollouts,
-                                          "max_steps": settings.max_steps, "seed": settings.seed})
+    summary.update(reward=kind, settings=settings_record(settings))
     if args.json:
         print(json.dumps(summary))
     elif len(tasks) > 1:
         print(f"median over {len(tasks)} tasks: AUROC near/far {summary['median_auroc_near_far']}, "
               f"Spearman {summary['median_spearman']}, along the solution {summary['median_spearman_solution']} "
               f"(at least 0.5 on {summary['tasks_spearman_solution_at_least_half']} tasks)")
+    return 0
+
+
+def _f(x, digits: int = 2) -> str:
+    return "-" if x is None else f"{x:.{digits}f}"
+
+
+def words_line(row: dict) -> str:
+    """One task's words on play, as `shaping diagnose --against-tasks` prints it."""
+    sib = "".join(f"; against sibling {s['task']}'s words {_f(s['win'])} (near the goal {_f(s['win_near'])})"
+                  for s in row["siblings"])
+    best = row["best_other_near"]
+    near = ("" if best is None else f"; near the goal its own words score {_f(row['mean_own_near'])}, the highest "
+            f"other (task {best['task']}'s) {_f(best['mean'])}") + (
+        ", never firing" if row["never_fires_near_goal"] else "")
+    return (f"task {row['task']:>2}: own words win {_f(row['win'])} against the other tasks' (near the goal "
+            f"{_f(row['win_near'])}), own rank {_f(row['own_rank'], 1)} of {len(row['against']) + 1}{sib}{near} "
+            f"({row['steps']} steps, {row['near_steps']} near the goal)")
+
+
+def words_summary_line(name: str, s: dict) -> str:
+    """A group's words on play summary, as `shaping diagnose --against-tasks` prints it."""
+    met = ", ".join(f"{k} {'-' if v is None else 'met' if v else 'missed'}" for k, v in s["targets_met"].items())
+    return (f"{name} (tasks {' '.join(map(str, s['tasks']))}): median win {_f(s['median_win'])}, near the goal "
+            f"{_f(s['median_win_near'])}; mean own rank {_f(s['mean_own_rank'], 1)}; never firing near the goal: "
+            f"{' '.join(map(str, s['never_fire_near_goal'])) or 'none'}; fork siblings near the goal: min "
+            f"{_f(s['min_sibling_win_near'])} over {len(s['sibling_directions'])} directions; targets: {met}")
+
+
+def against_tasks(args, kind, tasks, settings, learn_dir) -> int:
+    """`shaping diagnose --against-tasks`: words on play (extlearn.shaping.words)."""
+    from extlearn.shaping.words import words_on_play, words_report
+
+    def show(row):
+        if not args.json:
+            print(words_line(row))
+
+    report = words_report(words_on_play(kind, args.align_model, learn_dir, tasks, settings, args.instruction, show),
+                          settings, args.instruction)
+    if args.json:
+        print(json.dumps({"reward": kind, **report}))
+    else:
+        groups = [name for name in ("tuning", "report", "other") if name in report]
+        if [report[g]["tasks"] for g in groups] != [report["all"]["tasks"]]:  # else "all" repeats its one group
+            groups.append("all")
+        for name in groups:
+            print(words_summary_line(name, report[name]))
     return 0
 
 
@@ -172,10 +228,14 @@ def add_commands(sub) -> None:
     q.add_argument("--align-model", help="an alignment run (its model is the reward kind)")
 
     q.add_argument("--reward", choices=REWARD_KINDS,
-                   help="a reward kind without a model (random, oracle-progress, ...), or ext-learn for the model "
-                        "that ships with extlearn")
+                   help="a reward kind without a model (random, oracle-progress, ...), or ext-learn for the default "
+                        "recipe's model (reward model 3, which ships with extlearn)")
     q.add_argument("--instruction", type=int, default=1, choices=(1, 2, 3), help="which human instruction (1..3)")
     q.add_argument("--text", help="your own instruction, in words (instead of --instruction)")
+    q.add_argument("--against-tasks", action="store_true",
+                   help="words on play instead: each step's window scored under instruction K of every task, on "
+                        "the same frames; per task the own words' win against the others' (all steps, near the "
+                        "goal), own rank, fork siblings, never firing; summary by tuning / report task")
     add_diagnose_options(q)
     q.add_argument("--learn-dir", help=f"LEARN's data folder (env {LEARN_DIR_ENV})")
     q.add_argument("--json", action="store_true", help="print the summary as one JSON object")

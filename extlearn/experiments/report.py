@@ -11,6 +11,7 @@ from pathlib import Path
 
 from extlearn.common.errors import ExtlearnError, first_line
 from extlearn.common.fileio import atomic_write_text
+from extlearn.experiments.forks import FORKS_ABOVE_0, STEERING_TARGET
 from extlearn.experiments.stats import band, curves, load_runs, summarize
 from extlearn.kinds import KINDS
 from extlearn.rl.records import args_from_dict, read_config
@@ -114,6 +115,73 @@ def plot_phi_traces(spec: dict, runs: list[dict], out: Path) -> tuple[Path | Non
     return plot(traces, out, strip=0), left_out
 
 
+def plot_fork_shares(forks: dict, out: Path) -> Path:
+    """Instructed share by arm, one panel per fork: each arm's mean over its runs, training (light)
+    and final policy (dark), with 95% t intervals; ExtOnly's is its share of goal A (the base rate)."""
+    plt = _plt()
+    per_fork = forks["per_fork"]
+    fig, axes = plt.subplots(1, len(per_fork), figsize=(3.8 * len(per_fork), 3.4), squeeze=False, sharey=True)
+    for ax, (fork, f) in zip(axes.flat, per_fork.items(), strict=True):
+        for i, arm in enumerate(f["arms"].values()):
+            for dx, phase, alpha in ((-0.18, "training", 0.45), (0.18, "final", 1.0)):
+                v = arm[phase]["instructed_share"]
+                if v["mean"] is None:
+                    continue
+                err = None if v["ci"] is None else [[v["mean"] - v["ci"][0]], [v["ci"][1] - v["mean"]]]
+                ax.bar(i + dx, v["mean"], 0.36, yerr=err, color=COLORS.get(arm["reward"]), alpha=alpha, capsize=2)
+        ax.set_xticks(range(len(f["arms"])), [n.replace(" told ", "\ntold ") for n in f["arms"]], fontsize=7,
+                      rotation=45, ha="right")
+        ax.axhline(0.5, color="0.6", lw=0.8, ls=":")
+        ax.set_ylim(0, 1.05)
+        ax.set_title(f"fork {f['label']} ({fork})", fontsize=9)
+    axes.flat[0].set_ylabel("instructed share (light: training; dark: final policy)", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    return out
+
+
+def _share(v: dict) -> str:
+    return _fmt(v, 2) + (f" ({v['runs']} runs" + (f", {v['without_success']} without a success)"
+                                                 if v.get("without_success") else ")") if "runs" in v else "")
+
+
+def _steer(v: dict) -> str:
+    left = f", {v['seeds_left_out']} seeds left out" if v.get("seeds_left_out") else ""
+    return _fmt(v, 2) + f" ({v['seeds']} seeds{left})"
+
+
+def _forks_section(forks: dict | None, fig: Path | None, img) -> str:
+    """A fork grid's measures: steering pooled and per fork, and each fork's arms."""
+    if not forks:
+        return ""
+    pooled = [[LABELS.get(k, k), _fmt(v["training"], 2), _fmt(v["final"], 2),
+               f"{v['final']['forks_above_0']} of {v['final']['forks']}",
+               "met" if forks["rule"][k]["met"] else "not met"] for k, v in forks["pooled"]["steering"].items()]
+    parts = ["<h2>Forks: does the agent go where it is told?</h2>",
+             "<p>Steering = the share of goal A among a run's successes when told A, minus that share when told B, "
+             "per seed; [95% t interval over seeds], pooled: the mean of the forks' means [Welch-Satterthwaite]. "
+             f"Rule: pooled final-policy steering at least {STEERING_TARGET} with its interval above 0, and above 0 "
+             f"on at least {FORKS_ABOVE_0} forks. Instructed share = successes at the run's own task's goal over "
+             "all its successes (ExtOnly: goal A, the base rate).</p>",
+             _table(pooled, ["reward", "steering, training", "steering, final policy", "forks above 0", "rule"])]
+    if fig is not None:
+        parts.append(img(fig))
+    for fork, f in forks["per_fork"].items():
+        a, b = f["goals"]
+        rows = [[name, arm["runs"]] + [x for phase in ("training", "final") for x in (
+                    "-" if arm[phase]["successes"] is None else
+                    f"{arm[phase]['successes'][str(a)]} / {arm[phase]['successes'][str(b)]}",
+                    _share(arm[phase]["instructed_share"]))]
+                for name, arm in f["arms"].items()]
+        steer = [[LABELS.get(k, k), _steer(v["training"]), _steer(v["final"])] for k, v in f["steering"].items()]
+        parts += [f"<h3>Fork {f['label']} ({html.escape(fork)}): goal A = task {a}, goal B = task {b}</h3>",
+                  _table(rows, ["arm", "runs", f"training successes at {a} / {b}", "training instructed share",
+                                f"final successes at {a} / {b}", "final instructed share"]),
+                  _table(steer, ["reward", "steering, training", "steering, final policy"]) if steer else ""]
+    return "".join(parts)
+
+
 def _recipe(spec: dict) -> str:
     recipe = spec.get("recipe")
     return "" if not recipe else (f" Recipe <code>{html.escape(str(recipe))}</code> (extlearn recipes): shaping form "
@@ -202,6 +270,7 @@ def write_report(grid_dir: str | Path) -> Path:
     fig3 = plot_overall(grid_dir, grid_dir / "fig_overall.png")
     fig4 = plot_per_task(grid_dir, grid_dir / "fig_per_task.png")
     fig_phi, phi_left_out = plot_phi_traces(spec, runs, grid_dir / "fig_phi_traces.png")
+    fig_forks = plot_fork_shares(s["forks"], grid_dir / "fig_fork_shares.png") if s.get("forks") else None
     (grid_dir / "summary.json").write_text(json.dumps(finite(s), indent=2, allow_nan=False))
     kinds = list(s["overall"])
     overall = [[LABELS.get(k, k), s["runs"][k], _fmt(s["overall"][k]["auc"], 2),
@@ -228,7 +297,7 @@ def write_report(grid_dir: str | Path) -> Path:
             return "-"
         return f"{r['instruction']}" + (f" of task {r['instruction_task']}" if r.get("instruction_task") else "")
 
-    per_run = [[r["task"], r["reward"], words(r), r["seed"],
+    per_run = [[f"{r['task']} (fork {r['fork']})" if r.get("fork") else r["task"], r["reward"], words(r), r["seed"],
                 r["steps_done"], f"{r['auc']:.3f}", r["final_successes"]]
                for r in sorted(runs, key=lambda r: (r["task"], r["reward"], r["seed"]))]
 
@@ -242,6 +311,7 @@ def write_report(grid_dir: str | Path) -> Path:
     note = "<p>* no interval: one run per task.</p>" if single else ""
     rewards, steps, eval_steps = ", ".join(spec["rewards"]), spec["steps"], spec["eval_steps"]
     body = f"""<h1>extlearn grid: {html.escape(str(spec.get('name')))}</h1>
+{_forks_section(s.get("forks"), fig_forks, img)}
 <h2>Against ExtOnly (paired: same task and seed)</h2>{_headline(s)}
 <p>{len(spec['tasks'])} tasks x {rewards} x instructions {spec['instructions']} x seeds {spec['seeds']};{_whose(spec)}
 {steps:,} steps per run, PPO preset <code>{spec['preset']}</code>, final policy evaluated for {eval_steps:,} steps.

@@ -24,6 +24,12 @@
     11 = 14
     14 = 4
 
+A fork grid (``extlearn.experiments.forks``) names forks instead of tasks; its tasks are the forks'
+goals, and a kind whose reward knows the goal runs told each goal, the others once (told the first)::
+
+    forks = ["f1-2", "f4-5", "f7-8"]   # extlearn/game/forks.py; no tasks key (a fork grid's tasks
+    rewards = ["none", "ext-learn", "oracle-progress"]   # are its forks' goals)
+
 A recipe fills in settings only: a spec naming one and a spec writing out its settings are the
 same grid, with the same hash and run ids.
 
@@ -46,6 +52,8 @@ from extlearn.align.shipped import default_run
 from extlearn.common.config import check_value
 from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import MAX_JSON_BYTES, read_bounded
+from extlearn.experiments.forks import fork_cells
+from extlearn.game.forks import FORKS, get_fork
 from extlearn.game.tasks import TASKS, start_ram
 from extlearn.kinds import KINDS, REWARD_KINDS
 from extlearn.recipes import get_recipe
@@ -72,8 +80,12 @@ class GridSpec:
     name: str = "grid"
     settings: dict = field(default_factory=dict)  # TrainArgs fields (GRID_SETTINGS) given by the spec
     recipe: str | None = None  # the named recipe it was filled in from (not in its hash: its settings are)
+    forks: list[str] = field(default_factory=list)  # a fork grid's forks (extlearn.game.forks); [] for tasks
 
     def __post_init__(self):
+        if self.tasks == [] and isinstance(self.forks, list) and self.forks and all(
+                isinstance(f, str) and f in FORKS for f in self.forks):
+            self.tasks = [g for f in self.forks for g in FORKS[f].goals]  # a fork grid's tasks: its forks' goals
         # a kind whose model ships with extlearn reads it unless the spec names another; it is
         # named here, so the grid's hash holds the model as explicit ones do
         if not isinstance(self.rewards, list) or not isinstance(self.align_models, dict):
@@ -88,6 +100,7 @@ class GridSpec:
         """Its axes, settings and every run's ranges, before anything is written; one line
         naming ``where`` (the spec's file) and the first key that is wrong."""
         try:
+            self._check_forks()
             self._check_axes()
             self._check_settings()
             for run in self.runs():  # every run's ranges
@@ -104,12 +117,18 @@ class GridSpec:
             kind = KINDS.get(r) if isinstance(r, str) else None
             return len(self.instructions) if kind is not None and kind.language and text is None else 1
 
-        return len(self.seeds) * len(self.tasks) * sum(words(r) for r in self.rewards)
+        def tasks(r) -> int:  # a fork grid: each fork's two goals for a kind told them, its first for the others
+            kind = KINDS.get(r) if isinstance(r, str) else None
+            if not self.forks:
+                return len(self.tasks)
+            return len(self.forks) * (2 if kind is not None and kind.reads_goal else 1)
+
+        return len(self.seeds) * sum(words(r) * tasks(r) for r in self.rewards)
 
     def _check_axes(self) -> None:
         # the size first, from the lengths alone: a spec of 10^6 seeds is refused at once, not
         # after minutes of checking each run
-        if all(isinstance(getattr(self, n), list) for n in _AXES) and (n := self.size()) > MAX_RUNS:
+        if all(isinstance(getattr(self, n), list) for n in (*_AXES, "forks")) and (n := self.size()) > MAX_RUNS:
             raise ExtlearnError(f"{n:,} runs; a grid holds at most {MAX_RUNS:,} (split it into several grids)")
         for name in _AXES:
             values = getattr(self, name)
@@ -138,6 +157,34 @@ class GridSpec:
             if not any(KINDS[r].language for r in self.rewards):
                 raise ExtlearnError(f"instruction_tasks: no reward kind of this grid reads an instruction "
                                     f"({', '.join(self.rewards)})")
+
+    def _check_forks(self) -> None:
+        """A fork grid: known forks, each once; its tasks are their goals (a single-goal task is refused)."""
+        if self.forks == []:
+            return  # a grid of tasks
+        if not isinstance(self.forks, list):
+            raise ExtlearnError("forks must be a list of fork ids")
+        for f in self.forks:
+            if isinstance(f, int) and not isinstance(f, bool):
+                raise ExtlearnError(f"forks: {f} is a task, not a fork (a fork has two goals from one start: "
+                                    f"{', '.join(FORKS)})")
+            try:
+                get_fork(f)
+            except ExtlearnError as e:
+                raise ExtlearnError(f"forks: {e}") from None
+        if len(set(self.forks)) != len(self.forks):
+            raise ExtlearnError(f"forks holds a fork twice ({self.forks!r}): the same run would be trained twice")
+        goals = [g for f in self.forks for g in FORKS[f].goals]
+        if single := [t for t in (self.tasks if isinstance(self.tasks, list) else []) if t not in goals]:
+            raise ExtlearnError(f"tasks: task {single[0]} is a single-goal task, a goal of none of the grid's forks "
+                                f"({', '.join(self.forks)}); a fork grid's tasks are its forks' goals: leave tasks out")
+        if sorted(self.tasks) != sorted(goals):
+            raise ExtlearnError(f"tasks {self.tasks!r}: a fork grid's tasks are its forks' goals ({goals}): leave "
+                                "tasks out")
+        if self.instruction_tasks:
+            raise ExtlearnError("instruction_tasks: not with forks (a fork run is told one of its fork's goals)")
+        if self.setting("text") is not None:
+            raise ExtlearnError("text: not with forks (told A and told B would read the same words)")
 
     def _check_settings(self) -> None:
         check_value(TrainArgs, "steps", self.steps)
@@ -177,26 +224,28 @@ class GridSpec:
     def runs(self) -> list[TrainArgs]:
         common = {name: self.setting(name) for name in GRID_SETTINGS if name != "steps"}
         out = []
+        cells = (fork_cells(self.forks, self.rewards) if self.forks else
+                 [(task, reward, None) for task in self.tasks for reward in self.rewards])
         # seed by seed, so a grid stopped part-way holds whole seeds: every task and kind paired
         for seed in self.seeds:
-            for task in self.tasks:
-                for reward in self.rewards:
-                    kind = KINDS[reward]
-                    own = {**common, "text": common["text"] if kind.language else None}
-                    if not kind.shapes:  # the grid's shaping form is for the kinds that shape
-                        own.update({k: _RUN_DEFAULTS[k] for k in _FORM_SETTINGS})
-                    words_of = self.instruction_tasks.get(task) if kind.language else None
-                    for k in (self.instructions if kind.language and own["text"] is None else [None]):
-                        out.append(TrainArgs(task=task, out="", reward=reward, align_model=self.align_models.get(reward)
-                                             if kind.model else None, instruction=k or 1, steps=self.steps,
-                                             seed=seed, learn_dir=self.learn_dir, instruction_task=words_of, **own))
+            for task, reward, fork in cells:
+                kind = KINDS[reward]
+                own = {**common, "text": common["text"] if kind.language else None}
+                if not kind.shapes:  # the grid's shaping form is for the kinds that shape
+                    own.update({k: _RUN_DEFAULTS[k] for k in _FORM_SETTINGS})
+                words_of = self.instruction_tasks.get(task) if kind.language else None
+                for k in (self.instructions if kind.language and own["text"] is None else [None]):
+                    out.append(TrainArgs(task=task, out="", reward=reward, align_model=self.align_models.get(reward)
+                                         if kind.model else None, instruction=k or 1, steps=self.steps,
+                                         seed=seed, learn_dir=self.learn_dir, instruction_task=words_of, fork=fork,
+                                         **own))
         return out
 
     def as_dict(self) -> dict:
         """The spec as its TOML reads, every setting filled in (what grid.json records)."""
         d = {k: v for k, v in asdict(self).items() if k != "settings"}
         d.update({name: self.setting(name) for name in GRID_SETTINGS if name != "steps"})
-        for key in ("instruction_tasks", "recipe"):  # grids from before them keep their record
+        for key in ("instruction_tasks", "recipe", "forks"):  # grids from before them keep their record
             if not d[key]:
                 d.pop(key)
         return d
@@ -205,8 +254,9 @@ class GridSpec:
         from extlearn.align.checkpoint import model_digest
 
         d = {k: v for k, v in asdict(self).items() if k not in ("settings", "learn_dir", "recipe")}
-        if not d["instruction_tasks"]:  # grids from before it keep their hash
-            d.pop("instruction_tasks")
+        for key in ("instruction_tasks", "forks"):  # grids from before them keep their hash
+            if not d[key]:
+                d.pop(key)
         # the reward models by content (as run ids have them): a model rebuilt with other weights
         # makes another grid, and a packed grid moved to another checkout still resumes
         d["align_models"] = {k: model_digest(v) or v for k, v in self.align_models.items()}
@@ -242,6 +292,10 @@ def load_spec(path: str | Path) -> GridSpec:
     unknown = sorted(set(raw) - known)
     if unknown:
         raise ExtlearnError(f"{path}: unknown key(s) {', '.join(unknown)} (expected {', '.join(sorted(known))})")
+    if "forks" in raw and not (isinstance(raw["forks"], list) and raw["forks"]):
+        raise ExtlearnError(f"{path}: forks must be a non-empty list of fork ids ({', '.join(FORKS)})")
+    if "forks" in raw:
+        raw.setdefault("tasks", [])  # its forks' goals (GridSpec)
     missing = [k for k in ("tasks", "rewards", "seeds", "steps") if k not in raw]
     if missing:
         raise ExtlearnError(f"{path}: missing key(s) {', '.join(missing)}")

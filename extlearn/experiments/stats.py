@@ -26,6 +26,7 @@ import numpy as np
 
 from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import check_record, read_json
+from extlearn.experiments.forks import fork_cells, fork_row, fork_summary
 from extlearn.kinds import KINDS, REWARD_KINDS
 from extlearn.rl.metrics import cumulative_successes
 from extlearn.rl.records import RUN_NAME, finished_episodes, is_finished, packed_names, read_result
@@ -276,7 +277,9 @@ def _kinds(runs) -> list[str]:
 def summarize(grid_dir: str | Path) -> dict:
     """{"overall": {kind: {metric: {"mean", "ci"}}}, "per_task": {"4": {kind: ...}},
     "paired": {"<kind>_vs_<base>": {...}} for every kind against every kind before it in
-    REWARD_KINDS, "first_success" (first_successes), "runs", "runs_per_task", "expected_runs"}."""
+    REWARD_KINDS, "first_success" (first_successes), "runs", "runs_per_task", "expected_runs"}; a
+    fork grid's also "forks": successes at each goal, instructed shares and steering
+    (:func:`extlearn.experiments.forks.fork_summary`)."""
     spec, runs = load_runs(grid_dir)
     if not runs:
         raise ExtlearnError(f"{grid_dir}: no finished runs yet")
@@ -297,6 +300,8 @@ def summarize(grid_dir: str | Path) -> dict:
             out["paired"][f"{kind}_vs_{base}"] = paired(runs, kind, base)
     out["first_success"] = first_successes(runs, tasks)
     out["expected_runs"] = _expected(spec)
+    if spec.get("forks"):
+        out["forks"] = fork_summary([fork_row(r) for r in runs if r.get("fork")], mean_interval)
     return out
 
 
@@ -353,7 +358,9 @@ def _first_success(run: dict) -> int | None:
 
 def _expected(spec: dict) -> int:
     per_lang = (1 if spec.get("text") else len(spec["instructions"])) * len(spec["seeds"])
-    return len(spec["tasks"]) * sum(per_lang if KINDS[k].language else len(spec["seeds"]) for k in spec["rewards"])
+    cells = (fork_cells(spec["forks"], spec["rewards"]) if spec.get("forks") else
+             [(t, k, None) for t in spec["tasks"] for k in spec["rewards"]])
+    return sum(per_lang if KINDS[k].language else len(spec["seeds"]) for _, k, _ in cells)
 
 
 def curves(grid_dir: str | Path, points: int = 50):

@@ -11,6 +11,7 @@ from gymnasium.wrappers import FrameStackObservation, ReshapeObservation, Resize
 
 from extlearn.common.errors import ExtlearnError
 from extlearn.game.emulator import GYM_ID  # also silences ALE's banner
+from extlearn.game.forks import get_fork
 from extlearn.game.tasks import MAX_EPISODE_STEPS, get_task, start_ram
 from extlearn.game.wrappers import FrameSkip, TaskEpisode
 
@@ -68,13 +69,20 @@ def make_env(
     preset: str | Preset = "learn",
     deterministic: bool = False,
     max_steps: int = MAX_EPISODE_STEPS,
+    fork: str | None = None,
 ) -> gym.Env:
     """Montezuma's Revenge with observations of shape ``(stack, size, size)``, uint8.
 
     With ``task``, episodes are LEARN's task ``task`` started from ``ckpt_dir`` (see
-    :class:`TaskEpisode`); without, the plain game from its first room.
+    :class:`TaskEpisode`); without, the plain game from its first room. With ``fork`` too (an id
+    of :data:`extlearn.game.forks.FORKS` that has ``task`` among its goals), they end with +1 at
+    either of the fork's goals, and ``info["goal"]`` names the one reached.
     """
     p = get_preset(preset, deterministic) if isinstance(preset, str) else preset
+    if fork is not None and task is None:
+        raise ExtlearnError(f"{fork}: a fork needs the task it is told (one of its goals)", setting="fork")
+    # a fork's other goal; a task that is not one of its goals is refused
+    others = () if fork is None else (get_task(get_fork(fork).other(get_task(task).id)),)
     env = gym.make(
         GYM_ID,
         frameskip=1,
@@ -88,7 +96,7 @@ def make_env(
         if ckpt_dir is None:
             raise ExtlearnError("is needed for a task (LEARN's game_state_ckpts directory)", setting="ckpt_dir")
         t = get_task(task)
-        env = TaskEpisode(env, t, start_ram(t, ckpt_dir), p.noops, p.random_noops, max_steps)
+        env = TaskEpisode(env, t, start_ram(t, ckpt_dir), p.noops, p.random_noops, max_steps, others)
     env = ResizeObservation(env, (p.size, p.size))
     env = FrameStackObservation(env, p.stack) if p.stack > 1 else ReshapeObservation(env, (1, p.size, p.size))
     return env

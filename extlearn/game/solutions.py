@@ -77,12 +77,15 @@ class Replay:
     success: bool
     frames: list[np.ndarray]  # RGB screens: after set-up, then after every step (if kept)
     rams: list[np.ndarray]
+    goal: int | None = None  # in a fork's env: the task whose goal the episode ended at
 
 
-def replay_solution(task: Task, record: dict, ckpt_dir: str | Path, keep_frames: bool = False) -> Replay:
-    """Play a stored solution in a fresh deterministic environment; success as the env reports it."""
+def replay_solution(task: Task, record: dict, ckpt_dir: str | Path, keep_frames: bool = False,
+                    fork: str | None = None) -> Replay:
+    """Play a stored solution in a fresh deterministic environment; success as the env reports it
+    (with ``fork``, in the fork's env: ``goal`` is the goal it ended at)."""
     preset = replay_preset(record["frameskip"], record["noops"])
-    env = make_env(task.id, ckpt_dir, preset=preset, max_steps=MAX_EPISODE_STEPS)
+    env = make_env(task.id, ckpt_dir, preset=preset, max_steps=MAX_EPISODE_STEPS, fork=fork)
     _, info = env.reset(seed=0)
     ale = env.unwrapped.ale
     frames = [ale.getScreenRGB()] if keep_frames else []
@@ -97,4 +100,4 @@ def replay_solution(task: Task, record: dict, ckpt_dir: str | Path, keep_frames:
             success = bool(info["success"])
             break
     env.close()
-    return Replay(task.id, int(info["task_steps"]), success, frames, rams)
+    return Replay(task.id, int(info["task_steps"]), success, frames, rams, info.get("goal"))

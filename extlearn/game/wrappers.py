@@ -71,6 +71,10 @@ class TaskEpisode(gym.Wrapper):
 
     The survival rule is a correction to LEARN, whose predicate counts the frame a falling
     player passes through the goal box: see :func:`extlearn.game.emulator.survives`.
+
+    ``others`` (a fork's other goals, :mod:`extlearn.game.forks`): the episode also ends with +1
+    at any of them, by the same rule, and ``info["goal"]`` names the task whose goal a survivor
+    reached (None elsewhere). ``task`` stays the one the run is told: ``condition_met`` is its.
     """
 
     def __init__(
@@ -81,11 +85,14 @@ class TaskEpisode(gym.Wrapper):
         noops: int = 9,
         random_noops: int = 0,
         max_steps: int = MAX_EPISODE_STEPS,
+        others: tuple[Task, ...] = (),
     ):
         super().__init__(env)
         if noops + random_noops >= max_steps:
             raise ValueError("set-up NOOPs must leave room for the agent within max_steps")
         self.task = task
+        self.goals = (task, *others)  # the first whose box holds the player is the one touched
+        self.fork = bool(others)
         self.start_ram = np.asarray(start_ram, dtype=np.uint8).copy()
         self.noops, self.random_noops, self.max_steps = noops, random_noops, max_steps
         self.steps = 0
@@ -103,6 +110,8 @@ class TaskEpisode(gym.Wrapper):
         self._lives = ale.lives()
         info = self._info(ale, success=False, game_reward=0.0)
         info["lost_life"] = info["lethal_touch"] = False
+        if self.fork:
+            info["goal"] = None
         return obs, info
 
     def step(self, action):
@@ -110,7 +119,9 @@ class TaskEpisode(gym.Wrapper):
         self.steps += 1
         ale = self.unwrapped.ale
         lost_life = ale.lives() < self._lives
-        touched = (not lost_life) and self.task.reached(ale.getRAM())
+        ram = ale.getRAM()
+        goal = None if lost_life else next((g for g in self.goals if g.reached(ram)), None)
+        touched = goal is not None
         success = touched and survives(ale, self._lives, self._scratch)
         terminated = terminated or lost_life or success
         truncated = (truncated or self.steps >= self.max_steps) and not terminated
@@ -118,6 +129,8 @@ class TaskEpisode(gym.Wrapper):
         out["lost_life"] = lost_life
         out["lethal_touch"] = touched and not success
         out["frames"] = info.get("frames", 1)
+        if self.fork:
+            out["goal"] = goal.id if success else None
         return obs, float(success), terminated, truncated, out
 
     def _info(self, ale, success: bool, game_reward: float) -> dict:

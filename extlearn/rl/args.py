@@ -9,6 +9,7 @@ from dataclasses import asdict, dataclass, fields
 from extlearn.align.shipped import default_run
 from extlearn.common.config import Range, check_value, check_words, option
 from extlearn.common.errors import ExtlearnError
+from extlearn.game.forks import FORKS, check_goal, get_fork
 from extlearn.kinds import (
     DEFAULT_PHI_SCALE,
     KIND_SETTINGS,
@@ -39,6 +40,9 @@ class TrainArgs:
     instruction_task: int | None = option(None, "a control: the human instruction (--instruction) of this other "
                                                 "task instead of the run's own (the wrong words for the task)",
                                           range=Range(1, 10**3))
+    fork: str | None = option(None, "a fork (extlearn/game/forks.py: two goals from one start): episodes end with +1 "
+                                    "at either goal, and --task is the goal the run is told (its instruction; the "
+                                    "oracle's solution)", choices=tuple(FORKS))
     steps: int = option(500_000, "agent steps to train", range=Range(1, MAX_STEPS))
     seed: int = option(0, "seed of PPO and the envs", range=Range(0, 2**32 - 1))
     preset: str = option("learn", "PPO preset: learn (LEARN's settings), default (RL-Zoo's Atari PPO) or fast "
@@ -109,6 +113,11 @@ class TrainArgs:
         if self.instruction_task is not None and self.instruction_task == self.task:
             raise ExtlearnError(f"{self.instruction_task}: is the run's own task (a control reads another's)",
                                 setting="instruction_task")
+        if self.fork is not None:
+            check_goal(get_fork(self.fork), self.task)
+            if self.instruction_task is not None:
+                raise ExtlearnError("is a wrong-words control; not with fork (a fork run is told its task's goal: "
+                                    "set task to the other goal)", setting="instruction_task")
         if self.milestone_fpr and self.milestone_threshold != _DEFAULTS["milestone_threshold"]:
             raise ExtlearnError("a threshold is set by milestone_threshold or by milestone_fpr, not both",
                                 setting="milestone_fpr")
@@ -156,12 +165,12 @@ _NONE_WHEN_UNREAD = ("align_model", "instruction", "lam", "phi_scale")
 _OMITTED_AT_DEFAULT = ("text", "instruction_task", "phi_floor", "full_window", "phi_smooth", "normalize_advantage",
                        "lam_fade", "shaping",
                        "milestone_threshold", "milestone_hold", "milestone_fpr", "model_runtime", "shaping_obs",
-                       "death_cost")
+                       "death_cost", "fork")
 _DEFAULTS = {f.name: f.default for f in fields(TrainArgs)}
 # Settings a grid spec gives for all its runs (the rest are the grid's axes or where it writes).
 GRID_SETTINGS = tuple(f.name for f in fields(TrainArgs)
                       if f.name not in ("task", "out", "reward", "align_model", "instruction", "seed", "learn_dir",
-                                        "checkpoint_every", "instruction_task"))
+                                        "checkpoint_every", "instruction_task", "fork"))
 
 
 def as_hashed(d: dict) -> dict:
@@ -214,5 +223,6 @@ def identity_run_id(ident: dict) -> str:
     instruction = ("-text" if ident.get("text") is not None else f"-i{ident.get('instruction')}") if language else ""
     if language and ident.get("instruction_task") is not None:
         instruction += f"of{ident['instruction_task']:02d}"  # t05-ext-learn-i1of07: task 7's words on task 5
-    head = f"t{ident['task']:02d}-{ident['reward']}{instruction}-s{ident['seed']}"
+    fork = f"-{ident['fork']}" if ident.get("fork") is not None else ""  # t04-f4-5-ext-learn-i1-s0: told 4 in fork 4/5
+    head = f"t{ident['task']:02d}{fork}-{ident['reward']}{instruction}-s{ident['seed']}"
     return head + "-" + hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:10]

@@ -9,7 +9,8 @@ training's own)::
                         the same folder is refused)
     episodes.jsonl      one line per finished training episode: step (global step at its end),
                         success, length, env_return, language_return, lethal_touches (goal
-                        touches by a player already falling to his death: no success)
+                        touches by a player already falling to his death: no success); a
+                        fork run's also goal (the task whose goal was reached, or null)
     result.json         written last: totals, AUC, final-policy evaluation; a finished run
 
 A run's id is its identity's (``extlearn.rl.args.identity_run_id``): a record found under a run's

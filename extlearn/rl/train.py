@@ -6,6 +6,10 @@ with the language shaping wrapper, records every finished episode, checkpoints a
 every ``checkpoint_every`` steps (and resumes from there when started again on the same
 folder), and finally evaluates the policy for ``eval_steps`` steps without learning.
 
+A fork run (``fork``, :mod:`extlearn.game.forks`) trains in the fork's env, told its ``task``: its
+episode records carry ``goal`` (the task whose goal was reached, or null) and its final-policy
+evaluation ``successes_by_goal``; a single-goal run's records are as they always were.
+
 It writes the run's records into its folder (config.json, episodes.jsonl, result.json last: their
 format and readers are :mod:`extlearn.rl.records`), and beside them::
 
@@ -36,6 +40,7 @@ from extlearn.common.fileio import (
     read_json,
 )
 from extlearn.game.env import make_env
+from extlearn.game.forks import get_fork
 from extlearn.game.tasks import get_task, learn_files, start_ram, task_instruction
 from extlearn.kinds import reward_kind
 from extlearn.rl.args import TrainArgs, check_text
@@ -77,6 +82,7 @@ class Prepared:
 
         self.ckpt_dir, instructions = learn_files(learn_dir)
         start_ram(self.task, self.ckpt_dir)  # the start state exists and is the task's
+        self.fork = args.fork  # checked by args.check(): a fork whose goals hold the task
         self.instruction = None
 
         if check_text(args.text, args.reward) is not None:
@@ -95,16 +101,19 @@ class Prepared:
         # a play-calibrated milestone: the threshold from random play with this run's own potential
         # (deterministic for the run's seed, so a resumed or re-run run gets the same one)
         if args.shaping == "milestone" and args.milestone_fpr and kind.shapes:
-            threshold = play_threshold(make_env(self.task.id, self.ckpt_dir, self.ppo.env_preset), potential(1),
-                                       args.milestone_fpr, seed=args.seed)
+            threshold = play_threshold(self.env(), potential(1), args.milestone_fpr, seed=args.seed)
             self.shaping = replace(self.shaping, milestone_threshold=threshold)
         self.milestone_threshold = self.shaping.milestone_threshold
+
+    def env(self):
+        """One env of the run's task (a fork run's: the fork's, ending at either goal), unshaped."""
+        return make_env(self.task.id, self.ckpt_dir, self.ppo.env_preset, fork=self.fork)
 
     def make_venv(self, seed: int):
         from stable_baselines3.common.vec_env import DummyVecEnv
 
         def factory():
-            env = make_env(self.task.id, self.ckpt_dir, self.ppo.env_preset)
+            env = self.env()
             return CaptureClipScreens(env) if self.potential.needs_screens else env
 
         venv = DummyVecEnv([factory] * self.ppo.n_envs)
@@ -120,7 +129,7 @@ class Prepared:
         return "MultiInputPolicy", {"features_extractor_kwargs": {"cnn_output_dim": 512}, "net_arch": []}
 
 
-def _make_callback(out: Path, n_done_episodes: int, every: int, save):
+def _make_callback(out: Path, n_done_episodes: int, every: int, save, fork: bool = False):
     from stable_baselines3.common.callbacks import BaseCallback
 
     class RecordAndCheckpoint(BaseCallback):
@@ -140,6 +149,8 @@ def _make_callback(out: Path, n_done_episodes: int, every: int, save):
                 rec = {"step": int(self.num_timesteps), "success": bool(ep["success"]), "length": ep["length"],
                        "env_return": ep["env"], "language_return": round(ep["language"], 6),
                        "lethal_touches": ep["lethal_touches"]}
+                if fork:  # the goal reached (a task id), or null
+                    rec["goal"] = info.get("goal")
                 self.file.write(json.dumps(rec) + "\n")
                 self.episodes += 1
                 self.logger.record_mean("extlearn/success", float(rec["success"]))
@@ -206,26 +217,30 @@ def _load_checkpoint(folder: Path, model, max_steps: int) -> dict:
 def evaluate(model, prepared: Prepared, steps: int, seed: int) -> dict:
     """The policy, sampling its actions, for ``steps`` agent steps in the unshaped task (a policy that
     observes the shaping state is shown it; the shaped reward is not counted)."""
-    env = make_env(prepared.task.id, prepared.ckpt_dir, prepared.ppo.env_preset)
+    env = prepared.env()
     if prepared.shaping_obs:
         env = AddShapingObservation(LanguageShaping(env, prepared.make_potential(1), prepared.shaping))
     obs, _ = env.reset(seed=seed)
     episodes = successes = 0
+    by_goal = None if prepared.fork is None else {str(g): 0 for g in get_fork(prepared.fork).goals}
     for _ in range(steps):
         action, _ = model.predict(obs, deterministic=False)
         obs, _, terminated, truncated, info = env.step(int(action))
         if terminated or truncated:
             episodes += 1
             successes += bool(info["success"])
+            if by_goal is not None and info["goal"] is not None:
+                by_goal[str(info["goal"])] += 1
             obs, _ = env.reset()
     env.close()
-    return {"steps": steps, "episodes": episodes, "successes": successes}
+    out = {"steps": steps, "episodes": episodes, "successes": successes}
+    return out if by_goal is None else {**out, "successes_by_goal": by_goal}
 
 
 def train(args: TrainArgs, progress: bool = True, announce: str | None = None) -> dict:
     """Train (or resume, or return the result of a finished run in ``args.out``); one process
     at a time per run folder. ``announce`` (the command line's recipe line) goes to stderr once
-    every check has passed, before the first step."""
+    every check has passed and a checkpoint to resume from has loaded, before the first step."""
     out = check_output(args.out, "out", folder=True)
     identity = args.identity()
     if (out / "config.json").is_file() or has_result(out):
@@ -237,12 +252,11 @@ def train(args: TrainArgs, progress: bool = True, announce: str | None = None) -
     prepared = Prepared(args)  # all checks before any training
     claim_folder(out, "a PPO run", ours=lambda d: (d / "config.json").is_file(), leftovers=(".lock", "error.txt"))
     with exclusive(out / ".lock", str(out)):
-        if announce:
-            print(announce, file=sys.stderr)
-        return _train(args, prepared, out, identity, progress)
+        return _train(args, prepared, out, identity, progress, announce)
 
 
-def _train(args: TrainArgs, prepared: Prepared, out: Path, identity: dict, progress: bool) -> dict:
+def _train(args: TrainArgs, prepared: Prepared, out: Path, identity: dict, progress: bool,
+           announce: str | None) -> dict:
     from stable_baselines3 import PPO
 
     torch.set_num_threads(1)
@@ -273,6 +287,8 @@ def _train(args: TrainArgs, prepared: Prepared, out: Path, identity: dict, progr
     # written once the checkpoint has loaded (a run refused on resume is left as it was), and
     # before anything else (a folder with our files but no config would be refused as foreign)
     _atomic_json(out / "config.json", {"version": RESULT_VERSION, "identity": identity, "args": asdict(args)})
+    if announce:  # every check passed, the checkpoint (if any) read: what runs is said once
+        print(announce, file=sys.stderr)
     if state:
         (out / "episodes.jsonl").write_text("".join(json.dumps(e) + "\n" for e in kept))
         venv.shaper.successes = sum(bool(e["success"]) for e in kept)  # where lam_fade has got to
@@ -282,7 +298,8 @@ def _train(args: TrainArgs, prepared: Prepared, out: Path, identity: dict, progr
         (out / "episodes.jsonl").write_text("")
     start_steps, t0 = model.num_timesteps, time.time()
     remaining = max(0, args.steps - model.num_timesteps)
-    callback = _make_callback(out, episodes, args.checkpoint_every, lambda m, n: _save_checkpoint(ckpt, m, n))
+    callback = _make_callback(out, episodes, args.checkpoint_every, lambda m, n: _save_checkpoint(ckpt, m, n),
+                              fork=args.fork is not None)
     if remaining:
         model.learn(remaining, callback=callback, reset_num_timesteps=False, tb_log_name="ppo", progress_bar=progress)
     wall = time.time() - t0
@@ -306,5 +323,8 @@ def _train(args: TrainArgs, prepared: Prepared, out: Path, identity: dict, progr
     }
     if args.milestone_fpr:  # the threshold the run set on play (older runs' results keep their keys)
         result["milestone_threshold_from_play"] = prepared.milestone_threshold
+    if args.fork is not None:  # training's successes at each goal (the records' goal, counted)
+        goals = get_fork(args.fork).goals
+        result["successes_by_goal"] = {str(g): sum(e.get("goal") == g for e in eps) for g in goals}
     _atomic_json(out / "result.json", result)
     return result

@@ -33,7 +33,7 @@ from extlearn.common.config import Range, check_value, option
 from extlearn.common.errors import ExtlearnError
 from extlearn.game.env import make_env, replay_preset
 from extlearn.game.solutions import load_solution
-from extlearn.game.tasks import Task, get_task, learn_files, task_instruction
+from extlearn.game.tasks import REPORT_TASKS, TASKS, TUNING_TASKS, Task, get_task, learn_files, task_instruction
 from extlearn.kinds import reward_kind
 
 EPSILONS = (0.0, 0.3, 1.0)
@@ -70,8 +70,11 @@ def progress(task: Task, room: int, x: int, y: int) -> float:
     return float(np.clip(1.0 - np.hypot(gx - x, gy - y) / span, 0.0, 1.0))
 
 
-def rollouts(task: Task, ckpt_dir, potential, settings: Settings = Settings()) -> dict[float, dict[str, np.ndarray]]:
-    """{epsilon: {"phi": ..., "progress": ...}}, every step of every rollout."""
+def rollouts(task: Task, ckpt_dir, potential, settings: Settings = Settings(),
+             scores=None) -> dict[float, dict[str, np.ndarray]]:
+    """{epsilon: {"phi": ..., "progress": ...}}, every step of every rollout; with ``scores`` (a
+    callable read after each step, such as a potential's scores under several instructions),
+    also "scores": its value at each step."""
     from extlearn.shaping.shaping import LanguageShaping, ShapingConfig
 
     rec = load_solution(task.id)
@@ -80,7 +83,7 @@ def rollouts(task: Task, ckpt_dir, potential, settings: Settings = Settings()) -
                           ShapingConfig(lam=1.0, shaping="kept"))
     out = {}
     for k, eps in enumerate(settings.epsilons):
-        phi, prog = [], []
+        phi, prog, kept = [], [], []
         for r in range(1 if eps == 0 else settings.rollouts):
             rng = np.random.default_rng([settings.seed, k, r])
             env.reset(seed=settings.seed + r)
@@ -90,9 +93,13 @@ def rollouts(task: Task, ckpt_dir, potential, settings: Settings = Settings()) -
                 *_, terminated, truncated, info = env.step(a)
                 phi.append(info["phi"])
                 prog.append(progress(task, info["room"], info["x"], info["y"]))
+                if scores is not None:
+                    kept.append(np.array(scores(), dtype=np.float64))
                 if terminated or truncated:
                     break
         out[eps] = {"phi": np.array(phi, dtype=np.float64), "progress": np.array(prog, dtype=np.float64)}
+        if scores is not None:
+            out[eps]["scores"] = np.array(kept)
     env.close()
     return out
 
@@ -168,6 +175,25 @@ def summarize(per_task: list[dict]) -> dict:
             "tasks_spearman_solution_at_least_half": sum((t.get("spearman_solution") or -1) >= 0.5 for t in per_task),
             "median_mean_phi": median("mean_phi"),
             "median_fires": median("fires"), "per_task": per_task}
+
+
+def settings_record(settings: Settings) -> dict:
+    """The settings as a result records them."""
+    return {"epsilons": list(settings.epsilons), "rollouts": settings.rollouts, "max_steps": settings.max_steps,
+            "seed": settings.seed}
+
+
+def by_task_split(rows: list[dict], summary) -> dict:
+    """``summary`` (of a list of per-task rows) by the RL task split: "tuning" (for choices),
+    "report" (read once) and "other", each where ``rows`` hold all its tasks, without the per-task
+    rows; and "all", with them."""
+    by_task = {r["task"]: r for r in rows}
+    groups = {"tuning": TUNING_TASKS, "report": REPORT_TASKS,
+              "other": tuple(t for t in TASKS if t not in TUNING_TASKS + REPORT_TASKS)}
+    out = {name: {k: v for k, v in summary([by_task[t] for t in group]).items() if k != "per_task"}
+           for name, group in groups.items() if all(t in by_task for t in group)}
+    out["all"] = summary(rows)
+    return out
 
 
 def on_play(kind: str, run_dir, learn_dir, tasks, settings: Settings = Settings(), instruction: int = 1,

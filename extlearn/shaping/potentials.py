@@ -111,9 +111,12 @@ class LearnPotential:
         for i, (a, info) in enumerate(zip(actions, infos, strict=True)):
             self.counts[i, int(a)] += info.get("frames", 1)
         freq = self.counts / np.maximum(self.counts.sum(1, keepdims=True), 1.0)
-        p = torch.sigmoid(self.model(torch.from_numpy(freq), self.sentence.expand(self.n_envs, -1))).numpy()
-        self.phi[:] = _to_phi(p, self.phi_scale, self.floor)
+        self.phi[:] = _to_phi(self._match(freq), self.phi_scale, self.floor)
         return self.phi.copy()
+
+    def _match(self, freq: np.ndarray) -> np.ndarray:
+        """P(match) of every env's action frequencies (n_envs, actions) with the instruction."""
+        return torch.sigmoid(self.model(torch.from_numpy(freq), self.sentence.expand(self.n_envs, -1))).numpy()
 
 
 class ExtLearnPotential:
@@ -189,6 +192,11 @@ class ExtLearnPotential:
         return (self.recent[envs] * use).sum(1) / n
 
     def _match(self, envs: list[int]) -> np.ndarray:
+        self.model_calls += 1
+        return self.score(self._windows(envs))
+
+    def _windows(self, envs: list[int]) -> np.ndarray:
+        """The window (len(envs), 15, frame_dim) each of ``envs`` reads now."""
         windows = self.rows[envs, -self.window :].copy()
         for k, i in enumerate(envs):  # a window not yet full: its oldest frame repeated (the player "waited")
             n = min(int(self.count[i]), self.span)
@@ -196,8 +204,7 @@ class ExtLearnPotential:
                 windows[k, : self.window - n] = windows[k, self.window - n]
             elif n > self.window:  # a span: 15 frames spread evenly over the last n, as in training
                 windows[k] = self.rows[i, self.span - n + np.rint(np.linspace(0, n - 1, self.window)).astype(int)]
-        self.model_calls += 1
-        return self.score(windows)
+        return windows
 
 
 class OracleProgressPotential:
@@ -326,20 +333,27 @@ def load_potential(kind: str, run_dir: str | Path | None, instruction: str, n_en
                    runtime: str = "torch"):
     """The potential of reward kind ``kind`` (extlearn.kinds.KINDS); a kind with a model reads
     an alignment run of that model. The other settings are :class:`PotentialConfig`'s."""
+    reward_kind(kind)  # an unknown kind named first
+    cfg = PotentialConfig(phi_scale, floor, full_window, smooth, seed, task, ckpt_dir, runtime).check()
+    return POTENTIALS[kind].create(load_kind_run(kind, run_dir, which), instruction, n_envs, cfg)
+
+
+def load_kind_run(kind: str, run_dir: str | Path | None, which: str = "best"):
+    """The alignment run (an AlignmentRun) that reward kind ``kind`` reads: ``run_dir``, else the
+    run that ships for it; None for a kind without a model (which then takes no ``run_dir``)."""
     from extlearn.align.run import AlignmentRun
 
     spec = reward_kind(kind)
-    cfg = PotentialConfig(phi_scale, floor, full_window, smooth, seed, task, ckpt_dir, runtime).check()
-    run = None
-    if spec.model:
-        run_dir = run_dir if run_dir is not None else default_run(kind)
-        if run_dir is None:
-            raise ExtlearnError(f"reward {kind} needs an alignment run "
-                                "(align_model: a run folder from `extlearn align train`; none ships for it)")
-        run = AlignmentRun.load(run_dir, which)
-        if run.kind.name != spec.model:
-            raise ExtlearnError(f"{run_dir}: a {run.kind.name!r} alignment run, "
-                                f"but reward {kind} needs a {spec.model!r} run")
-    elif run_dir is not None:
-        raise ExtlearnError(f"{run_dir}: reward {kind} reads no alignment run", setting="align_model")
-    return POTENTIALS[kind].create(run, instruction, n_envs, cfg)
+    if not spec.model:
+        if run_dir is not None:
+            raise ExtlearnError(f"{run_dir}: reward {kind} reads no alignment run", setting="align_model")
+        return None
+    run_dir = run_dir if run_dir is not None else default_run(kind)
+    if run_dir is None:
+        raise ExtlearnError(f"reward {kind} needs an alignment run "
+                            "(align_model: a run folder from `extlearn align train`; none ships for it)")
+    run = AlignmentRun.load(run_dir, which)
+    if run.kind.name != spec.model:
+        raise ExtlearnError(f"{run_dir}: a {run.kind.name!r} alignment run, "
+                            f"but reward {kind} needs a {spec.model!r} run")
+    return run

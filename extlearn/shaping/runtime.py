@@ -74,3 +74,11 @@ def window_scorer(runtime: str, model: torch.nn.Module, text: torch.Tensor, thre
     if runtime not in MODEL_RUNTIMES:
         raise ExtlearnError(f"model runtime {runtime!r}: expected one of {', '.join(MODEL_RUNTIMES)}")
     return {"torch": TorchWindows, "onnx": OnnxWindows}[runtime](model, text, threads)
+
+
+def texts_logits(model: torch.nn.Module, windows: torch.Tensor, texts: torch.Tensor) -> torch.Tensor:
+    """Logits (B, K) of windows (B, 15, frame_dim) under K encoded texts (K, width), in one model
+    call: each window's frames are encoded once, and the head reads its K (window, text) rows."""
+    v = model.encode_frames(windows)
+    b, k = len(v), len(texts)
+    return model.logit(v.repeat_interleave(k, 0), texts.repeat(b, 1)).view(b, k)

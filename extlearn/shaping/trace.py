@@ -25,8 +25,8 @@ class TraceArgs:
 
     task: int = option(help="task id 1..15")
     out: str = option(help="PNG file")
-    align_model: str | None = option(None, "alignment run folder (extlearn align train); default: the Ext-LEARN "
-                                           "model that ships with extlearn")
+    align_model: str | None = option(None, "alignment run folder (extlearn align train); default: the default "
+                                           "recipe's Ext-LEARN model (reward model 3, shipped)")
     instruction: int = option(1, "which of the task's human instructions (1..3)", choices=(1, 2, 3))
     text: str | None = option(None, "your own instruction, in words (instead of --instruction)")
     lam: float = option(1.0, "language reward weight lambda", range=LAM_RANGE)
