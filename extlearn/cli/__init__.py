@@ -9,17 +9,12 @@ import os
 import sys
 
 from extlearn import __version__
+from extlearn.cli.common import GIVEN
 from extlearn.common.errors import ExtlearnError, first_line
 
 GROUPS = ("tasks", "data", "align", "rl", "experiments", "demo", "recipes")  # extlearn/cli/<group>.py
 
 
-_GIVEN = "_options_given"  # the values each one-value option was given on this command line
-
-
-def given_options(ns: argparse.Namespace) -> set[str]:
-    """The options (their dests) that took a value on this command line, not their defaults."""
-    return set(getattr(ns, _GIVEN, {}))
 
 
 def _said(values) -> str:
@@ -33,7 +28,7 @@ class _StoreOnce(argparse._StoreAction):
     value twice is taken; options meant to repeat (``--reuse``, ``--share``) append instead."""
 
     def __call__(self, parser, namespace, values, option_string=None):
-        given = namespace.__dict__.setdefault(_GIVEN, {})
+        given = namespace.__dict__.setdefault(GIVEN, {})
         if option_string is not None and self.dest in given and given[self.dest] != values:
             parser.error(f"{option_string} given twice ({_said(given[self.dest])}, then {_said(values)}): "
                          "give it once")

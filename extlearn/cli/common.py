@@ -1,13 +1,23 @@
-"""What the command groups share: where LEARN's files are, task ids, one torch thread."""
+"""What the command groups share: the options a command line gave, where LEARN's files are, task ids,
+one torch thread."""
 
 from __future__ import annotations
 
+import argparse
 import os
 from pathlib import Path
 
 from extlearn.common.errors import ExtlearnError
 from extlearn.game.solutions import SOLUTIONS_DIR
 from extlearn.game.tasks import TASKS, get_task, learn_files, load_instructions
+
+GIVEN = "_options_given"  # the values each one-value option was given on this command line (extlearn.cli's parser)
+
+
+def given_options(ns: argparse.Namespace) -> set[str]:
+    """The options (their dests) that took a value on this command line, not their defaults."""
+    return set(getattr(ns, GIVEN, {}))
+
 
 LEARN_DIR_ENV = "EXTLEARN_LEARN_DIR"
 MAX_WORKERS = 256  # --workers: processes started at once (a million would fork until the kernel stops)

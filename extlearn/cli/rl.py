@@ -8,8 +8,7 @@ import os
 import sys
 
 from extlearn.align.shipped import default_run
-from extlearn.cli import given_options
-from extlearn.cli.common import LEARN_DIR_ENV, args_learn_dir, args_task_ids, one_thread
+from extlearn.cli.common import LEARN_DIR_ENV, args_learn_dir, args_task_ids, given_options, one_thread
 from extlearn.common.config import add_arguments, from_namespace
 from extlearn.common.errors import ExtlearnError
 from extlearn.common.fileio import check_output
