@@ -1,12 +1,16 @@
 """PPO steps/s with no language reward, with LEARN's and with Ext-LEARN's (its crop memo off
-and on, and its model through onnxruntime: ``model_runtime = onnx``), on the same task and seed,
+and on, its model through onnxruntime: ``model_runtime = onnx``, and its contrastive phi:
+``phi_contrast = contrast`` against 8 distractors and ``baseline``), on the same task and seed,
 in one run; and image encodings per agent step.
 
     python bench/shaping_speed.py --learn-dir ../shared/data/learn \\
         [--ext-learn-run RUN_DIR] [--learn-run RUN_DIR] [--task 4] [--steps 4096] [--preset default] [--repeats 2]
+        [--rows none ext-learn ext-learn-contrast ...]
 
 ``--ext-learn-run`` defaults to the model that ships; without ``--learn-run`` the LEARN row is
-left out (LEARN's model does not ship).
+left out (LEARN's model does not ship). ``--rows`` runs only the rows named (default: all);
+``contrast_cost`` is the contrastive phi's time per PPO step over the plain one's, less 1
+(issue 42 asks for at most 0.10).
 
 Steps/s are training steps over training wall time (model loading and the final evaluation
 excluded), the median over ``--repeats`` passes that alternate the rows' order. The last line is one JSON object.
@@ -42,12 +46,17 @@ def main() -> None:
                     help="default: frame skip 4, 8 envs; learn: LEARN's (skip 2-4, 1 env)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--repeats", type=int, default=2, help="passes over the rows, alternating their order")
-    a = ap.parse_args()
     memo = agent.CROP_MEMO
-    rows = [("none", "none", None, memo, "torch"), ("learn", "learn", a.learn_run, memo, "torch"),
-            ("ext-learn-nomemo", "ext-learn", a.ext_learn_run, 0, "torch"),
-            ("ext-learn", "ext-learn", a.ext_learn_run, memo, "torch"),
-            ("ext-learn-onnx", "ext-learn", a.ext_learn_run, memo, "onnx")]
+    rows = [("none", "none", None, memo, "torch", "none"), ("learn", "learn", "learn", memo, "torch", "none"),
+            ("ext-learn-nomemo", "ext-learn", "ext", 0, "torch", "none"),
+            ("ext-learn", "ext-learn", "ext", memo, "torch", "none"),
+            ("ext-learn-onnx", "ext-learn", "ext", memo, "onnx", "none"),
+            ("ext-learn-contrast", "ext-learn", "ext", memo, "torch", "contrast"),
+            ("ext-learn-baseline", "ext-learn", "ext", memo, "torch", "baseline")]
+    ap.add_argument("--rows", nargs="+", choices=[r[0] for r in rows], help="only these rows (default: all)")
+    a = ap.parse_args()
+    runs = {None: None, "learn": a.learn_run, "ext": a.ext_learn_run}
+    rows = [(r[0], r[1], runs[r[2]], *r[3:]) for r in rows if not a.rows or r[0] in a.rows]
     rows = [r for r in rows if not (r[1] == "learn" and r[2] is None)]
     results, sps = {}, {r[0]: [] for r in rows}
     with tempfile.TemporaryDirectory() as tmp:
@@ -56,11 +65,12 @@ def main() -> None:
         # Passes alternate the rows' order, so that warm-up and drift in the machine's load do
         # not favour whichever row runs first; each row's figure is its median over passes.
         for i in range(a.repeats):
-            for label, reward, run, crop_memo, runtime in (rows if i % 2 == 0 else rows[::-1]):
+            for label, reward, run, crop_memo, runtime, contrast in (rows if i % 2 == 0 else rows[::-1]):
                 agent.CROP_MEMO = crop_memo
                 r = train(TrainArgs(task=a.task, out=f"{tmp}/{i}/{label}", reward=reward, align_model=run,
                                     steps=a.steps, seed=a.seed, preset=a.preset, learn_dir=a.learn_dir,
-                                    eval_steps=0, checkpoint_every=10**9, model_runtime=runtime), progress=False)
+                                    eval_steps=0, checkpoint_every=10**9, model_runtime=runtime,
+                                    phi_contrast=contrast), progress=False)
                 results.setdefault(label, r)
                 sps[label].append(r["sps"])
                 print(f"pass {i}  {label:<16}  {r['steps']:>6} steps in {r['train_wall_s']:>6.1f} s = "
@@ -68,22 +78,40 @@ def main() -> None:
     agent.CROP_MEMO = memo
     for label in sps:
         results[label] = {**results[label], "sps": round(statistics.median(sps[label]), 1)}
-    ext = results["ext-learn"]
-    same = {k: v for k, v in ext.items() if k not in ("train_wall_s", "sps")} == {
-        k: v for k, v in results["ext-learn-nomemo"].items() if k not in ("train_wall_s", "sps")}
+
+    def speed(label):
+        return results[label]["sps"] if label in results else None
+
+    def ratio(label, over="none"):
+        return round(speed(label) / speed(over), 3) if speed(label) and speed(over) else None
+
+    def same(a, b):  # two rows' records alike but for their speed
+        if a not in results or b not in results:
+            return None
+        return ({k: v for k, v in results[a].items() if k not in ("train_wall_s", "sps")}
+                == {k: v for k, v in results[b].items() if k not in ("train_wall_s", "sps")})
+
+    ext = results.get("ext-learn")
+    plain_per_contrast = ratio("ext-learn", "ext-learn-contrast")  # = contrast's time per step / plain's
     out = {
-        "sps_none": results["none"]["sps"],
-        "sps_learn": results["learn"]["sps"] if "learn" in results else None,
-        "sps_ext_learn": ext["sps"],
-        "sps_ext_learn_nomemo": results["ext-learn-nomemo"]["sps"],
-        "ratio_learn": round(results["learn"]["sps"] / results["none"]["sps"], 3) if "learn" in results else None,
-        "ratio_ext_learn": round(ext["sps"] / results["none"]["sps"], 3),
-        "ratio_ext_learn_nomemo": round(results["ext-learn-nomemo"]["sps"] / results["none"]["sps"], 3),
-        "sps_ext_learn_onnx": results["ext-learn-onnx"]["sps"],
-        "ratio_ext_learn_onnx": round(results["ext-learn-onnx"]["sps"] / results["none"]["sps"], 3),
-        "memo_runs_identical": same,
+        "sps_none": speed("none"),
+        "sps_learn": speed("learn"),
+        "sps_ext_learn": speed("ext-learn"),
+        "sps_ext_learn_nomemo": speed("ext-learn-nomemo"),
+        "ratio_learn": ratio("learn"),
+        "ratio_ext_learn": ratio("ext-learn"),
+        "ratio_ext_learn_nomemo": ratio("ext-learn-nomemo"),
+        "sps_ext_learn_onnx": speed("ext-learn-onnx"),
+        "ratio_ext_learn_onnx": ratio("ext-learn-onnx"),
+        "sps_ext_learn_contrast": speed("ext-learn-contrast"),
+        "sps_ext_learn_baseline": speed("ext-learn-baseline"),
+        # time per PPO step of the contrastive phi over the plain one's, less 1 (issue 42: <= 0.10)
+        "contrast_cost": round(plain_per_contrast - 1, 3) if plain_per_contrast else None,
+        "baseline_cost": round(ratio("ext-learn", "ext-learn-baseline") - 1, 3)
+        if ratio("ext-learn", "ext-learn-baseline") else None,
+        "memo_runs_identical": same("ext-learn", "ext-learn-nomemo"),
         # frames encoded per agent step (each by every encoder of the run's feature set)
-        "encodings_per_step": round(ext["image_encodings"] / ext["steps"], 4),
+        "encodings_per_step": round(ext["image_encodings"] / ext["steps"], 4) if ext else None,
         "preset": a.preset,
         "task": a.task,
         "steps": a.steps,

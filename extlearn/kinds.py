@@ -19,7 +19,10 @@ from extlearn.common.errors import ExtlearnError
 SHAPING_SETTINGS = ("lam", "phi_scale", "phi_floor", "full_window", "lam_fade", "shaping", "milestone_threshold",
                     "milestone_hold", "milestone_fpr", "shaping_obs", "death_cost")
 LANGUAGE_SETTINGS = ("instruction", "text", "instruction_task")
-KIND_SETTINGS = ("align_model", *LANGUAGE_SETTINGS, *SHAPING_SETTINGS, "phi_smooth", "model_runtime")
+# phi against other texts on the same input (extlearn.shaping.contrast): read by the kinds with a reward model
+CONTRAST_SETTINGS = ("phi_contrast", "contrast_k", "baseline_text")
+KIND_SETTINGS = ("align_model", *LANGUAGE_SETTINGS, *SHAPING_SETTINGS, "phi_smooth", "model_runtime",
+                 *CONTRAST_SETTINGS)
 # How Ext-LEARN's potential runs its model (extlearn.shaping.runtime): PyTorch, or onnxruntime
 # (faster on small batches; P(match) about 1e-6 apart, so another run).
 MODEL_RUNTIMES = ("torch", "onnx")
@@ -57,10 +60,11 @@ KINDS = {k.name: k for k in (
     # Control: a potential of the same range that knows nothing (i.i.d. uniform each step).
     RewardKind("random", "random phi (control)", "tab:olive"),
     RewardKind("learn", "Ext+Lang (LEARN)", "tab:blue", model="learn",
-               reads=("align_model", *LANGUAGE_SETTINGS, *SHAPING_SETTINGS)),
+               reads=("align_model", *LANGUAGE_SETTINGS, *SHAPING_SETTINGS, *CONTRAST_SETTINGS)),
     # phi_smooth: the mean of its last windows' P(match), read by its sliding window alone
     RewardKind("ext-learn", "Ext-LEARN", "tab:red", model="ext-learn",
-               reads=("align_model", *LANGUAGE_SETTINGS, *SHAPING_SETTINGS, "phi_smooth", "model_runtime")),
+               reads=("align_model", *LANGUAGE_SETTINGS, *SHAPING_SETTINGS, "phi_smooth", "model_runtime",
+                      *CONTRAST_SETTINGS)),
     # Controls, never product rewards: phi from RAM, the player's progress along the task's
     # stored solution (extlearn/game/solutions/), continuous or cut into milestones.
     RewardKind("oracle-progress", "oracle progress (RAM)", "tab:green", oracle=True),
@@ -81,3 +85,10 @@ def reward_kind(name: str) -> RewardKind:
 PHI_SCALES = ("learn", "prob")
 DEFAULT_PHI_SCALE = "prob"  # measured: bench/potential_form.py (LEARN's scale pays for losing a life)
 MAX_SMOOTH = 64  # Ext-LEARN's phi_smooth: at most this many windows (640 emulator frames)
+# phi_contrast: none (phi from P(match) alone), contrast (the instruction's softmax probability
+# against K distractor texts on the same input) or baseline (sigmoid of its logit minus a generic
+# text's); extlearn.shaping.contrast
+PHI_CONTRASTS = ("none", "contrast", "baseline")
+DEFAULT_CONTRAST_K = 8  # distractors per run
+MAX_CONTRAST_K = 256
+DEFAULT_BASELINE_TEXT = "the player moves around the room"

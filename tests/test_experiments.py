@@ -263,7 +263,7 @@ def test_spec_settings_reach_every_run_and_old_grids_keep_their_hash(tmp_path, t
     # valid), the reward models named by their content.
     later = ("learn_dir", "text", "phi_floor", "full_window", "phi_smooth", "shaping", "lam_fade",
              "milestone_threshold", "milestone_hold", "milestone_fpr", "normalize_advantage", "model_runtime",
-             "shaping_obs", "death_cost")
+             "shaping_obs", "death_cost", "phi_contrast", "contrast_k", "baseline_text")
     old = {k: v for k, v in plain.as_dict().items() if k not in later}
     old["form"] = old.pop("phi_scale")  # phi_scale's old name, which grid hashes keep
     old["align_models"] = {"learn": model_digest(tiny_runs["learn"])}

@@ -1,4 +1,4 @@
-"""`extlearn data …`: the clip/instruction data set: build, stats, sheet."""
+"""`extlearn data …`: the clip/instruction data set: build, stats, sheet; the task rooms' narrator texts."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import sys
 
 from extlearn.common.errors import ExtlearnError
 from extlearn.data.build import BuildConfig, build, clip_splits
+from extlearn.data.room_texts import write_room_texts
 from extlearn.data.sheet import contact_sheet, pick_clips
 from extlearn.data.store import load_dataset
 from extlearn.game.render import save_png
@@ -58,6 +59,14 @@ def cmd_data_stats(args) -> int:
     return 0
 
 
+def cmd_data_room_texts(args) -> int:
+    card = write_room_texts(args.demo, args.learn_dir, args.out)
+    counts = ", ".join(f"room {r}: {n}" for r, n in card["counts"].items())
+    print(f"wrote {args.out}: narrator descriptions per task room ({counts}); "
+          f"{card['excluded_human_instructions']} left out as human instructions")
+    return 0
+
+
 def cmd_data_sheet(args) -> int:
     ds = load_dataset(args.dir)
     if args.clip:
@@ -77,7 +86,7 @@ def cmd_data_sheet(args) -> int:
 
 
 def add_commands(sub) -> None:
-    data = sub.add_parser("data", help="the clip/instruction data set: build, stats, sheet")
+    data = sub.add_parser("data", help="the clip/instruction data set: build, stats, sheet, room-texts")
     dsub = data.add_subparsers(dest="command", required=True)
     q = dsub.add_parser("build", help="regenerate the human demo, explore, narrate, write a data-set folder")
     q.add_argument("--demo", required=True, help="MontezumaRevenge.demo (openai/atari-reset)")
@@ -108,3 +117,9 @@ def add_commands(sub) -> None:
     q.add_argument("--source", choices=["human", "explore"], help="pick only from this source")
     q.add_argument("--seed", type=int, default=0)
     q.set_defaults(func=cmd_data_sheet)
+    q = dsub.add_parser("room-texts", help="the narrator's descriptions of the demo's segments per task room "
+                                           "(the contrastive potential's distractors; extlearn/data/room_texts.json)")
+    q.add_argument("--demo", required=True, help="MontezumaRevenge.demo (openai/atari-reset)")
+    q.add_argument("--learn-dir", required=True, help="LEARN's data folder: its 45 human instructions are left out")
+    q.add_argument("--out", required=True, help="JSON file to write")
+    q.set_defaults(func=cmd_data_room_texts)

@@ -99,6 +99,11 @@ def room_exploration(demo_rams: np.ndarray, n: int, seed: int, split: str = "tra
     return out
 
 
+def describe_clip(rams: np.ndarray, actions: np.ndarray, n: int, seed: int, index: int) -> list[str]:
+    """The ``n`` descriptions a build with ``seed`` gives its clip number ``index``."""
+    return narrator.descriptions(narrator.events(rams, actions), n, seed=seed * 1_000_003 + index)
+
+
 def build(demo_path: str | Path, out: str | Path, cfg: BuildConfig = BuildConfig(), force: bool = False,
           log=print) -> dict:
     """Build a data set into ``out``; one build per folder at a time (a lock file beside it)."""
@@ -136,9 +141,8 @@ def _build(demo_path: str | Path, out: Path, cfg: BuildConfig, force: bool, log)
     n_human = sum(s == "human" for s in clips.source)
     desc_clip, desc_text = [], []
     for i in tqdm(range(len(clips)), desc="narrate", unit="clip", disable=None):
-        evs = narrator.events(clips.rams[i], clips.actions[i])
         n = cfg.human_descriptions if clips.source[i] == "human" else cfg.explore_descriptions
-        for text in narrator.descriptions(evs, n, seed=cfg.seed * 1_000_003 + i):
+        for text in describe_clip(clips.rams[i], clips.actions[i], n, cfg.seed, i):
             desc_clip.append(i)
             desc_text.append(text)
     rooms = clips.rams[:, 0, R.ROOM].astype(np.int64)

@@ -55,7 +55,7 @@ from extlearn.common.fileio import MAX_JSON_BYTES, read_bounded
 from extlearn.experiments.forks import fork_cells
 from extlearn.game.forks import FORKS, get_fork
 from extlearn.game.tasks import TASKS, start_ram
-from extlearn.kinds import KINDS, REWARD_KINDS
+from extlearn.kinds import CONTRAST_SETTINGS, KINDS, REWARD_KINDS
 from extlearn.recipes import get_recipe
 from extlearn.rl.args import GRID_SETTINGS, TrainArgs, as_hashed, check_text, identity_run_id, legacy_settings
 
@@ -233,6 +233,7 @@ class GridSpec:
                 own = {**common, "text": common["text"] if kind.language else None}
                 if not kind.shapes:  # the grid's shaping form is for the kinds that shape
                     own.update({k: _RUN_DEFAULTS[k] for k in _FORM_SETTINGS})
+                own.update({k: _RUN_DEFAULTS[k] for k in CONTRAST_SETTINGS if k not in kind.reads})  # models' alone
                 words_of = self.instruction_tasks.get(task) if kind.language else None
                 for k in (self.instructions if kind.language and own["text"] is None else [None]):
                     out.append(TrainArgs(task=task, out="", reward=reward, align_model=self.align_models.get(reward)

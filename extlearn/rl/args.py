@@ -9,13 +9,19 @@ from dataclasses import asdict, dataclass, fields
 from extlearn.align.shipped import default_run
 from extlearn.common.config import Range, check_value, check_words, option
 from extlearn.common.errors import ExtlearnError
+from extlearn.data import table_digest
 from extlearn.game.forks import FORKS, check_goal, get_fork
 from extlearn.kinds import (
+    CONTRAST_SETTINGS,
+    DEFAULT_BASELINE_TEXT,
+    DEFAULT_CONTRAST_K,
     DEFAULT_PHI_SCALE,
     KIND_SETTINGS,
     KINDS,
+    MAX_CONTRAST_K,
     MAX_SMOOTH,
     MODEL_RUNTIMES,
+    PHI_CONTRASTS,
     PHI_SCALES,
     REWARD_KINDS,
 )
@@ -63,6 +69,15 @@ class TrainArgs:
     model_runtime: str = option("torch", "Ext-LEARN: how its model scores the windows: torch (PyTorch, as trained) "
                                          "or onnx (onnxruntime, faster; P(match) about 1e-6 apart, so another run)",
                                 choices=MODEL_RUNTIMES)
+    phi_contrast: str = option("none", "reward models: P(match) taken against other texts on the same input: none "
+                                       "(P(match) alone), contrast (the instruction's softmax probability against "
+                                       "--contrast-k narrator descriptions of other segments of the task's room, drawn "
+                                       "by --seed) or baseline (sigmoid of its logit minus --baseline-text's)",
+                               choices=PHI_CONTRASTS)
+    contrast_k: int = option(DEFAULT_CONTRAST_K, "phi_contrast contrast: how many distractor texts",
+                             range=Range(1, MAX_CONTRAST_K, "a whole number of texts"))
+    baseline_text: str = option(DEFAULT_BASELINE_TEXT, "phi_contrast baseline: the generic text whose logit is taken "
+                                                       "off the instruction's")
     shaping: str = option(DEFAULT_SHAPING, "shaping form: potential (lambda (gamma phi' - phi), phi = 0 at "
                                            "termination), kept (the same, phi kept at termination: LEARN's), arrive "
                                            "(the same, phi kept at the goal and the time limit, zeroed at a lost "
@@ -118,10 +133,20 @@ class TrainArgs:
             if self.instruction_task is not None:
                 raise ExtlearnError("is a wrong-words control; not with fork (a fork run is told its task's goal: "
                                     "set task to the other goal)", setting="instruction_task")
+        self._check_contrast(kind)
         if self.milestone_fpr and self.milestone_threshold != _DEFAULTS["milestone_threshold"]:
             raise ExtlearnError("a threshold is set by milestone_threshold or by milestone_fpr, not both",
                                 setting="milestone_fpr")
         return self
+
+    def _check_contrast(self, kind) -> None:
+        check_words(self.baseline_text, "baseline_text")
+        if self.phi_contrast != "none" and kind is not None and "phi_contrast" not in kind.reads:
+            raise ExtlearnError(f"{self.phi_contrast}: reward {self.reward} reads no reward model to contrast texts "
+                                "with", setting="phi_contrast")
+        for name, needs in (("contrast_k", "contrast"), ("baseline_text", "baseline")):
+            if getattr(self, name) != _DEFAULTS[name] and self.phi_contrast != needs:
+                raise ExtlearnError(f"is for phi_contrast {needs}, not {self.phi_contrast}", setting=name)
 
     def shaping_config(self, gamma: float):
         """The run's ``ShapingConfig`` (its gamma the agent's): the one place its numbers are checked."""
@@ -157,6 +182,10 @@ class TrainArgs:
             d["align_model"] = model_digest(self.align_model) or self.align_model
         if "text" in kind.reads and self.text is not None:
             d["instruction"] = None  # the words are the instruction
+        if "phi_contrast" in kind.reads and self.phi_contrast == "contrast":
+            # the distractors' table by content, as the model is: a table written again differently
+            # makes other runs
+            d["room_texts"] = table_digest()
         return as_hashed(d)
 
 
@@ -165,7 +194,7 @@ _NONE_WHEN_UNREAD = ("align_model", "instruction", "lam", "phi_scale")
 _OMITTED_AT_DEFAULT = ("text", "instruction_task", "phi_floor", "full_window", "phi_smooth", "normalize_advantage",
                        "lam_fade", "shaping",
                        "milestone_threshold", "milestone_hold", "milestone_fpr", "model_runtime", "shaping_obs",
-                       "death_cost", "fork")
+                       "death_cost", "fork", *CONTRAST_SETTINGS)
 _DEFAULTS = {f.name: f.default for f in fields(TrainArgs)}
 # Settings a grid spec gives for all its runs (the rest are the grid's axes or where it writes).
 GRID_SETTINGS = tuple(f.name for f in fields(TrainArgs)

@@ -94,7 +94,8 @@ class Prepared:
             return load_potential(args.reward, args.align_model, self.instruction or "", n, args.phi_scale,
                                   floor=args.phi_floor, full_window=args.full_window, seed=args.seed,
                                   smooth=args.phi_smooth, task=self.task.id, ckpt_dir=self.ckpt_dir,
-                                  runtime=args.model_runtime)
+                                  runtime=args.model_runtime, contrast=args.phi_contrast,
+                                  contrast_k=args.contrast_k, baseline_text=args.baseline_text)
 
         self.make_potential, self.shaping_obs = potential, args.shaping_obs
         self.potential = potential(n_envs or self.ppo.n_envs)
@@ -321,6 +322,8 @@ def _train(args: TrainArgs, prepared: Prepared, out: Path, identity: dict, progr
         "image_encodings": int(getattr(prepared.potential, "encoded", 0)),
         "sps": round((model.num_timesteps - start_steps) / wall, 1) if wall > 0 and remaining else None,
     }
+    if args.phi_contrast != "none":  # the texts phi was taken against (older runs' results keep their keys)
+        result["contrast_texts"] = prepared.potential.contrast_texts[1:]
     if args.milestone_fpr:  # the threshold the run set on play (older runs' results keep their keys)
         result["milestone_threshold_from_play"] = prepared.milestone_threshold
     if args.fork is not None:  # training's successes at each goal (the records' goal, counted)

@@ -17,6 +17,11 @@ the floor (false positives hurt shaping more than false negatives). ``full_windo
 P(match) as the mean over the episode's last ``smooth`` windows: neighbouring windows differ by
 noise as much as by progress (along random play of tasks 4 and 8 the window-to-window change
 of phi is about 0.4 of phi's own spread), and PPO sees every change as reward.
+
+``contrast`` (both): P(match) replaced by the instruction's probability against other texts on
+the same input, ``contrast`` (K distractors of the task's room) or ``baseline`` (a generic text),
+scored in the same model call (:mod:`extlearn.shaping.contrast`); smoothing, scale and floor then
+apply to it as to P(match).
 """
 
 from __future__ import annotations
@@ -33,7 +38,17 @@ from extlearn.data.spans import PER_STRIDE
 from extlearn.game import ram as R
 from extlearn.game.solutions import load_solution, replay_solution
 from extlearn.game.tasks import get_task
-from extlearn.kinds import DEFAULT_PHI_SCALE, MAX_SMOOTH, MODEL_RUNTIMES, PHI_SCALES, REWARD_KINDS, reward_kind
+from extlearn.kinds import (
+    DEFAULT_BASELINE_TEXT,
+    DEFAULT_CONTRAST_K,
+    DEFAULT_PHI_SCALE,
+    MAX_SMOOTH,
+    MODEL_RUNTIMES,
+    PHI_SCALES,
+    REWARD_KINDS,
+    reward_kind,
+)
+from extlearn.shaping.contrast import check_contrast, contrast_texts, match_probability
 from extlearn.shaping.runtime import window_scorer
 
 
@@ -67,8 +82,10 @@ def _check_phi_scale(phi_scale: str) -> str:
 class PotentialConfig:
     """What a potential may read besides its alignment run and instruction (each kind takes
     what it uses): ``phi_scale`` and ``floor`` turn a probability into phi; ``full_window`` and
-    ``smooth`` concern Ext-LEARN's windows; ``seed`` the random control; ``task`` and
-    ``ckpt_dir`` (LEARN's start states) the RAM oracles, which replay the task's solution."""
+    ``smooth`` concern Ext-LEARN's windows; ``seed`` the random control and the draw of
+    distractors; ``task`` and ``ckpt_dir`` (LEARN's start states) the RAM oracles, which replay
+    the task's solution; ``contrast``, ``contrast_k`` and ``baseline_text`` (the task's room for
+    the distractors) the reward models' phi against other texts."""
 
     phi_scale: str = DEFAULT_PHI_SCALE
     floor: float = 0.0
@@ -78,13 +95,32 @@ class PotentialConfig:
     task: int | None = None
     ckpt_dir: str | Path | None = None
     runtime: str = "torch"
+    contrast: str = "none"
+    contrast_k: int = DEFAULT_CONTRAST_K
+    baseline_text: str = DEFAULT_BASELINE_TEXT
 
     def check(self) -> PotentialConfig:
         _check_floor(self.floor, _check_phi_scale(self.phi_scale))
         _check_smooth(self.smooth)
+        check_contrast(self.contrast, self.contrast_k, self.baseline_text)
         if self.runtime not in MODEL_RUNTIMES:
             raise ExtlearnError(f"model runtime {self.runtime!r}: expected one of {', '.join(MODEL_RUNTIMES)}")
         return self
+
+    def texts(self, instruction: str) -> list[str]:
+        """What a reward model scores on each input: the instruction, then its contrast's texts."""
+        room = None if self.task is None else get_task(self.task).start_room
+        return contrast_texts(instruction, self.contrast, room, self.contrast_k, self.seed, self.baseline_text)
+
+
+def _check_texts(contrast: str, instruction: str, texts: list[str] | None) -> tuple[str, list[str]]:
+    """A reward model potential's contrast and the texts it scores (the instruction first)."""
+    check_contrast(contrast)
+    texts = [instruction] if texts is None and contrast == "none" else texts
+    if not texts or texts[0] != instruction or (len(texts) == 1) != (contrast == "none"):
+        raise ExtlearnError(f"phi_contrast {contrast}: expected the instruction then the contrast's texts, not "
+                            f"{texts!r:.80}")
+    return contrast, list(texts)
 
 
 class LearnPotential:
@@ -92,13 +128,17 @@ class LearnPotential:
 
     @classmethod
     def create(cls, run, instruction: str, n_envs: int, cfg: PotentialConfig):
-        return cls(run, instruction, n_envs, cfg.phi_scale, floor=cfg.floor)
+        return cls(run, instruction, n_envs, cfg.phi_scale, floor=cfg.floor, contrast=cfg.contrast,
+                   texts=cfg.texts(instruction))
 
-    def __init__(self, run, instruction: str, n_envs: int = 1, phi_scale: str = DEFAULT_PHI_SCALE, floor: float = 0.0):
+    def __init__(self, run, instruction: str, n_envs: int = 1, phi_scale: str = DEFAULT_PHI_SCALE, floor: float = 0.0,
+                 contrast: str = "none", texts: list[str] | None = None):
         self.model, self.phi_scale, self.n_envs = run.model, _check_phi_scale(phi_scale), n_envs
         self.floor = _check_floor(floor, phi_scale)
-        _, _, pooled = run.text_encoder().encode([instruction])
-        self.sentence = torch.from_numpy(pooled)
+        self.contrast, self.contrast_texts = _check_texts(contrast, instruction, texts)
+        _, _, pooled = run.text_encoder().encode(self.contrast_texts)
+        self.sentence = torch.from_numpy(pooled[:1])
+        self.contrast_sentences = torch.from_numpy(pooled)  # (T, dim): the instruction, then its contrast's texts
         self.counts = np.zeros((n_envs, run.cfg["model_config"].get("n_actions", 18)), dtype=np.float32)
         self.phi = np.zeros(n_envs, dtype=np.float32)
 
@@ -115,8 +155,14 @@ class LearnPotential:
         return self.phi.copy()
 
     def _match(self, freq: np.ndarray) -> np.ndarray:
-        """P(match) of every env's action frequencies (n_envs, actions) with the instruction."""
-        return torch.sigmoid(self.model(torch.from_numpy(freq), self.sentence.expand(self.n_envs, -1))).numpy()
+        """P(match) of every env's action frequencies (n_envs, actions) with the instruction (with a
+        contrast: its probability against the contrast's texts, all T scored in one call)."""
+        if self.contrast == "none":
+            return torch.sigmoid(self.model(torch.from_numpy(freq), self.sentence.expand(self.n_envs, -1))).numpy()
+        k = len(self.contrast_sentences)
+        logits = self.model(torch.from_numpy(freq).repeat_interleave(k, 0),
+                            self.contrast_sentences.repeat(self.n_envs, 1))
+        return match_probability(logits.view(self.n_envs, k), self.contrast).numpy()
 
 
 class ExtLearnPotential:
@@ -125,20 +171,22 @@ class ExtLearnPotential:
     @classmethod
     def create(cls, run, instruction: str, n_envs: int, cfg: PotentialConfig):
         return cls(run, instruction, n_envs, cfg.phi_scale, floor=cfg.floor, full_window=cfg.full_window,
-                   smooth=cfg.smooth, runtime=cfg.runtime)
+                   smooth=cfg.smooth, runtime=cfg.runtime, contrast=cfg.contrast, texts=cfg.texts(instruction))
 
     def __init__(self, run, instruction: str, n_envs: int = 1, phi_scale: str = DEFAULT_PHI_SCALE, floor: float = 0.0,
-                 full_window: bool = False, smooth: int = 1, threads: int = 1, runtime: str = "torch"):
+                 full_window: bool = False, smooth: int = 1, threads: int = 1, runtime: str = "torch",
+                 contrast: str = "none", texts: list[str] | None = None):
         self.model, self.phi_scale, self.n_envs = run.model, _check_phi_scale(phi_scale), n_envs
         self.floor, self.full_window = _check_floor(floor, phi_scale), bool(full_window)
         self.recent = np.zeros((n_envs, _check_smooth(smooth)), dtype=np.float32)  # the last windows' P(match)
         self.scored = np.zeros(n_envs, dtype=np.int64)  # windows scored this episode
         self.image = run.image_features(threads)
-        tokens, mask, _ = run.text_encoder().encode([instruction])
+        self.contrast, self.contrast_texts = _check_texts(contrast, instruction, texts)
+        tokens, mask, _ = run.text_encoder().encode(self.contrast_texts)
         cfg = run.cfg
-        with torch.no_grad():
-            self.text = self.model.encode_text(torch.from_numpy(tokens), torch.from_numpy(mask))  # (1, width): once
-        self.score = window_scorer(runtime, self.model, self.text, threads)
+        with torch.no_grad():  # (T, width), once: the instruction, then its contrast's texts
+            self.text = self.model.encode_text(torch.from_numpy(tokens), torch.from_numpy(mask))
+        self.score = window_scorer(runtime, self.model, self.text, threads, self.contrast)
         self.window = int(cfg["model_config"]["n_frames"])
         # A model trained on spans (align train --span-pairs) reads the episode so far, up to its
         # longest span, as 15 frames spread over it; the others the latest 15 frames.
@@ -330,11 +378,18 @@ def load_potential(kind: str, run_dir: str | Path | None, instruction: str, n_en
                    phi_scale: str = DEFAULT_PHI_SCALE,
                    which: str = "best", floor: float = 0.0, full_window: bool = False, seed: int = 0,
                    smooth: int = 1, task: int | None = None, ckpt_dir: str | Path | None = None,
-                   runtime: str = "torch"):
+                   runtime: str = "torch", contrast: str = "none", contrast_k: int = DEFAULT_CONTRAST_K,
+                   baseline_text: str = DEFAULT_BASELINE_TEXT):
     """The potential of reward kind ``kind`` (extlearn.kinds.KINDS); a kind with a model reads
     an alignment run of that model. The other settings are :class:`PotentialConfig`'s."""
-    reward_kind(kind)  # an unknown kind named first
-    cfg = PotentialConfig(phi_scale, floor, full_window, smooth, seed, task, ckpt_dir, runtime).check()
+    spec = reward_kind(kind)  # an unknown kind named first
+    cfg = PotentialConfig(phi_scale, floor, full_window, smooth, seed, task, ckpt_dir, runtime, contrast, contrast_k,
+                          baseline_text).check()
+    if contrast != "none" and "phi_contrast" not in spec.reads:
+        raise ExtlearnError(f"{contrast}: reward {kind} reads no reward model to contrast texts with",
+                            setting="phi_contrast")
+    if contrast != "none":
+        cfg.texts(instruction)  # the distractors exist: refused before a model loads
     return POTENTIALS[kind].create(load_kind_run(kind, run_dir, which), instruction, n_envs, cfg)
 
 

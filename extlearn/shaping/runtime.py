@@ -21,23 +21,28 @@ import torch
 
 from extlearn.common.errors import ExtlearnError
 from extlearn.kinds import MODEL_RUNTIMES
+from extlearn.shaping.contrast import match_probability
 
 
 class _Windows(torch.nn.Module):
-    """Frames windows (B, 15, frame_dim) -> P(match) (B,) for one fixed encoded instruction."""
+    """Frames windows (B, 15, frame_dim) -> P(match) (B,) for one fixed encoded instruction; with
+    a contrast (:mod:`extlearn.shaping.contrast`), its probability against the other fixed texts
+    (T, width), the instruction first, each window's frames encoded once."""
 
-    def __init__(self, model: torch.nn.Module, text: torch.Tensor):
+    def __init__(self, model: torch.nn.Module, text: torch.Tensor, contrast: str = "none"):
         super().__init__()
-        self.model = model
+        self.model, self.contrast = model, contrast
         self.register_buffer("text", text)
 
     def forward(self, windows: torch.Tensor) -> torch.Tensor:
-        return torch.sigmoid(self.model.logit(self.model.encode_frames(windows), self.text))
+        if self.contrast == "none":  # as before contrasts existed, bit for bit
+            return torch.sigmoid(self.model.logit(self.model.encode_frames(windows), self.text))
+        return match_probability(texts_logits(self.model, windows, self.text), self.contrast)
 
 
 class TorchWindows:
-    def __init__(self, model: torch.nn.Module, text: torch.Tensor, threads: int = 1):
-        self.net = _Windows(model, text).eval()
+    def __init__(self, model: torch.nn.Module, text: torch.Tensor, threads: int = 1, contrast: str = "none"):
+        self.net = _Windows(model, text, contrast).eval()
 
     @torch.no_grad()
     def __call__(self, windows: np.ndarray) -> np.ndarray:
@@ -45,10 +50,10 @@ class TorchWindows:
 
 
 class OnnxWindows:
-    def __init__(self, model: torch.nn.Module, text: torch.Tensor, threads: int = 1):
+    def __init__(self, model: torch.nn.Module, text: torch.Tensor, threads: int = 1, contrast: str = "none"):
         import onnxruntime as ort
 
-        net = _Windows(model, text).eval()
+        net = _Windows(model, text, contrast).eval()
         buf = io.BytesIO()
         dummy = torch.zeros((2, model.cfg.n_frames, model.cfg.frame_dim), dtype=torch.float32)
         fast = torch.backends.mha.get_fastpath_enabled()
@@ -69,16 +74,21 @@ class OnnxWindows:
         return self.session.run(None, {"windows": np.ascontiguousarray(windows, dtype=np.float32)})[0]
 
 
-def window_scorer(runtime: str, model: torch.nn.Module, text: torch.Tensor, threads: int = 1):
-    """A callable: windows (B, 15, frame_dim) float32 -> P(match) (B,) float32."""
+def window_scorer(runtime: str, model: torch.nn.Module, text: torch.Tensor, threads: int = 1,
+                  contrast: str = "none"):
+    """A callable: windows (B, 15, frame_dim) float32 -> P(match) (B,) float32 (with a contrast:
+    ``text`` holds its T encoded texts, the instruction first, and the result is the contrast's)."""
     if runtime not in MODEL_RUNTIMES:
         raise ExtlearnError(f"model runtime {runtime!r}: expected one of {', '.join(MODEL_RUNTIMES)}")
-    return {"torch": TorchWindows, "onnx": OnnxWindows}[runtime](model, text, threads)
+    return {"torch": TorchWindows, "onnx": OnnxWindows}[runtime](model, text, threads, contrast)
 
 
 def texts_logits(model: torch.nn.Module, windows: torch.Tensor, texts: torch.Tensor) -> torch.Tensor:
     """Logits (B, K) of windows (B, 15, frame_dim) under K encoded texts (K, width), in one model
-    call: each window's frames are encoded once, and the head reads its K (window, text) rows."""
+    call: each window's frames are encoded once, and the head reads its K (window, text) rows
+    (window-major; written with expand, not repeat, so that an ONNX export keeps B free)."""
     v = model.encode_frames(windows)
-    b, k = len(v), len(texts)
-    return model.logit(v.repeat_interleave(k, 0), texts.repeat(b, 1)).view(b, k)
+    k, width = texts.shape
+    rows_v = v.unsqueeze(1).expand(-1, k, -1).reshape(-1, v.shape[-1])
+    rows_t = texts.unsqueeze(0).expand(v.shape[0], -1, -1).reshape(-1, width)
+    return model.logit(rows_v, rows_t).view(-1, k)
