@@ -79,8 +79,9 @@ class Recipe:
         return get_ppo_preset(self.train_args(task=1, out="").preset)
 
 
-_VERDICT_V3 = ("1.37x ExtOnly's success AUC [1.03, 2.22], report tasks 5, 7, 10, 11 x 10 seeds x 100k; not shown to "
-               "be the words' (another task's words get about as much)")
+_VERDICT_V3 = ("1.37x ExtOnly's success AUC [1.03, 2.22], report tasks 5, 7, 10, 11 x 10 seeds x 100k; not the "
+               "words': another task's words get 1.41x, right against wrong 0.97x [0.81, 1.15] "
+               "(results/verify-report/v3-wrongwords)")
 RECIPES = {r.name: r for r in (
     Recipe("ext-learn-v3-kept", "ext-learn",
            "reward model 3 (extlearn/align/shipped/ext-learn-v3), phi kept at termination (LEARN's form), lambda 1, "
