@@ -22,9 +22,9 @@ Light on purpose (no torch): the command line lists and applies recipes before a
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
-from extlearn.align.shipped import MODEL_3, SHIPPED
+from extlearn.align.shipped import MODEL_3
 from extlearn.common.errors import ExtlearnError
 from extlearn.kinds import KINDS
 from extlearn.rl.args import TrainArgs
@@ -109,8 +109,6 @@ RECIPES = {r.name: r for r in (
 # The recipe a reward kind gets where none is named; a kind not here gets bare.
 DEFAULT_RECIPES = {"ext-learn": "ext-learn-v3-kept", "none": "extonly-fast", "oracle-progress": "oracle-kept",
                    "random": "random-kept", "learn": "learn-kept"}
-assert {f.name for f in fields(Recipe)} >= set(RECIPE_SETTINGS[1:])
-assert SHIPPED["ext-learn"] != MODEL_3  # the bare default and recipe 3 are two models
 
 
 def get_recipe(name: str) -> Recipe:

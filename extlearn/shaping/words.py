@@ -18,7 +18,7 @@ Per task, pooled over the rollouts (and ``per_epsilon``):
   ``against`` has both per other task, with its mean score near the goal (``mean_near``);
 * ``own_rank``: the own instruction's mean rank among the 15 (1 = best, ties counted half; the
   middle, 8, for a model that ignores its text). Over the same steps it is K - (K - 1) * win;
-* ``siblings``: on a fork (tasks that start from one state, read from the task table), the win
+* ``siblings``: on a fork (extlearn.game.forks.FORKS), the win
   against each sibling's words, over all steps and near the goal;
 * ``never_fires_near_goal``: the own instruction's phi <= :data:`NEVER_FIRES` at every near-goal
   step (null without near-goal steps); ``mean_own_near`` and ``best_other_near`` (the other
@@ -35,6 +35,7 @@ import numpy as np
 import torch
 
 from extlearn.common.errors import ExtlearnError
+from extlearn.game.forks import FORKS
 from extlearn.game.tasks import TASKS, get_task, learn_files, task_instruction
 from extlearn.shaping.diagnose import NEAR, Settings, by_task_split, rollouts, settings_record
 from extlearn.shaping.potentials import ExtLearnPotential, LearnPotential, _to_phi, load_kind_run
@@ -137,9 +138,8 @@ def never_fires(own_near: np.ndarray) -> bool | None:
 
 
 def siblings(task_id: int) -> tuple[int, ...]:
-    """The other tasks that start from the same state as ``task_id`` (a fork), from the task table."""
-    start = TASKS[task_id].start_file
-    return tuple(t for t, task in TASKS.items() if task.start_file == start and t != task_id)
+    """The other goals of the forks ``task_id`` is a goal of (extlearn.game.forks.FORKS)."""
+    return tuple(f.other(task_id) for f in FORKS.values() if task_id in f.goals)
 
 
 def _mean(x: np.ndarray) -> float | None:
